@@ -1,0 +1,35 @@
+"""Where the package's data files are, in a source checkout and in an installed wheel.
+
+In the repository the MJCF lives in ``models/`` and the scenarios in ``scenarios/`` at the top level;
+an installed wheel carries them as the sub-packages ``ssmr_mj.models`` and ``ssmr_mj.scenarios``
+(see ``[tool.setuptools.package-dir]`` in pyproject.toml).
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+_REPO = Path(__file__).resolve().parent.parent
+
+
+def _data_dir(name: str) -> Path:
+    repo_dir = _REPO / name
+    if repo_dir.is_dir():
+        return repo_dir
+    return Path(str(resources.files(f"ssmr_mj.{name}")))
+
+
+def models_dir() -> Path:
+    """The folder that holds ``mms/`` (the robot model and its scenes)."""
+    return _data_dir("models")
+
+
+def scenarios_dir() -> Path:
+    """The folder that holds the built-in scenario files."""
+    return _data_dir("scenarios")
+
+
+def default_scene() -> Path:
+    """The default scene: ``models/mms/scene.xml``."""
+    return models_dir() / "mms" / "scene.xml"
