@@ -15,7 +15,7 @@ _REPO = Path(__file__).resolve().parent.parent
 
 def _data_dir(name: str) -> Path:
     repo_dir = _REPO / name
-    if repo_dir.is_dir():
+    if (_REPO / "pyproject.toml").is_file() and repo_dir.is_dir():  # a source checkout
         return repo_dir
     return Path(str(resources.files(f"ssmr_mj.{name}")))
 
