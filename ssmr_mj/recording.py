@@ -1,0 +1,833 @@
+"""Rerun recordings (``recording.rrd``) of one run log, written headless, and the viewer launcher.
+
+The recording is the 3D scene and the paper's signals on one timeline ``sim_time`` (a duration,
+seconds of simulation time). Entity paths are a contract (``ENTITIES``):
+
+3D, under ``world/`` (world frame, z up, metres):
+
+- ``world/floor``: the floor (the model's plane geom, or a box spanning the run when it is
+  infinite or there is no model), static;
+- ``world/patches``: friction patches of ``meta["patches"]`` on the floor, labelled with mu, static;
+- ``world/reference``: the reference path (X_r, Y_r) as a line strip, static;
+- ``world/robot/<body>``: one entity per body with its pose over time (``Transform3D``), and the
+  body's geoms from the compiled model under it (``world/robot/<body>/<geom>``, static, in the body
+  frame). With ``body_pos``/``body_quat`` in the log every body named in ``meta["bodies"]`` moves
+  with its logged pose; without them (the velocity-input plants) the chassis (the model's free
+  body) is placed at (X, Y, z0) with yaw theta from ``q``, and all robot geoms ride on it;
+- ``world/trail``: the path driven so far (a line strip growing with time);
+- ``world/icr``: the instantaneous centre of rotation, the pose applied to (p_Ix, 0), shown while
+  |omega| >= ``ICR_OMEGA_MIN`` (empty otherwise);
+- ``world/wheel_contacts``: the four wheel contact points ``wheel_xy``.
+
+3D data are sampled at ``rate_3d`` [Hz] (default 30 Hz), the time series at every logged sample.
+
+Time series (``rr.Scalars``, names and colours in static ``rr.SeriesLines``):
+
+- ``plots/errors``: theta - theta_r [rad], X - X_r [m], Y - Y_r [m] (paper Figs. 3, 7);
+- ``plots/velocities``: omega [rad/s], v_x [m/s], v_y [m/s] measured, omega_d, v_xd commanded
+  (Figs. 4, 8);
+- ``plots/aux``: z1, z2, z3 (Fig. 5);
+- ``plots/icr``: p_Ix [m] with its bounds -a and b (Fig. 6);
+- ``plots/zs``: z_s [m] (Fig. 6);
+- ``plots/torques``: tau_L, tau_R [N m] (NaN on velocity-input plants);
+- ``plots/wheels``: N_1..N_4 [N]; ``plots/wheels/mu``: mu_1..mu_4 [-];
+- ``plots/scaling``: the scaling factor s [-].
+
+NaN samples (p_Ix at omega ~ 0, torques of the paper's plants) are logged as NaN, never replaced.
+Poses that are not finite (the tail of a diverged run) are left out of the 3D view only.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from .errors import InputError, ModelError
+from .plant_base import WHEELS
+from .runlog import RunLog
+
+try:  # the recording needs mujoco only when a model is given
+    import mujoco
+except ImportError:  # pragma: no cover - mujoco is a hard dependency of the package
+    mujoco = None  # type: ignore[assignment]
+
+#: Rerun application id of every recording.
+APP_ID = "ssmr-mj"
+#: Name of the timeline (a duration: simulation time [s]).
+TIMELINE = "sim_time"
+#: File name of the recording inside a run folder.
+RECORDING_NAME = "recording.rrd"
+#: The ICR is drawn while |omega| >= this [rad/s] (as in the metrics' ICR statistics).
+ICR_OMEGA_MIN = 0.1
+#: MuJoCo geom groups drawn (MuJoCo's viewer shows 0-2 by default; 3+ are collision helpers).
+VISIBLE_GROUPS = (0, 1, 2)
+#: The trail's full history is kept at every TRAIL_DECIMATE-th 3D frame, the newest part at every
+#: 3D frame, so its size grows linearly, not quadratically, with the run's length.
+TRAIL_DECIMATE = 6
+
+#: Contract entity paths.
+ENTITIES: dict[str, str] = {
+    "floor": "world/floor",
+    "patches": "world/patches",
+    "reference": "world/reference",
+    "robot": "world/robot",
+    "trail": "world/trail",
+    "icr": "world/icr",
+    "wheel_contacts": "world/wheel_contacts",
+    "errors": "plots/errors",
+    "velocities": "plots/velocities",
+    "aux": "plots/aux",
+    "icr_plot": "plots/icr",
+    "zs": "plots/zs",
+    "torques": "plots/torques",
+    "wheels": "plots/wheels",
+    "wheels_mu": "plots/wheels/mu",
+    "scaling": "plots/scaling",
+}
+
+_C_THETA = (31, 119, 180)
+_C_X = (255, 127, 14)
+_C_Y = (44, 160, 44)
+_C_CMD = ((120, 170, 220), (255, 190, 130))
+_C_WHEEL = ((214, 39, 40), (148, 103, 189), (140, 86, 75), (227, 119, 194))
+_C_BOUND = (128, 128, 128)
+
+
+# --------------------------------------------------------------------------------------------
+# small helpers
+
+
+def _quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
+    """MuJoCo (w, x, y, z) -> Rerun (x, y, z, w), along the last axis."""
+    q = np.asarray(q, dtype=np.float64)
+    return q[..., [1, 2, 3, 0]]
+
+
+def _yaw_quat_xyzw(theta: np.ndarray) -> np.ndarray:
+    """Quaternions (x, y, z, w) of rotations by theta [rad] about the world z axis."""
+    h = 0.5 * np.asarray(theta, dtype=np.float64)
+    z = np.zeros_like(h)
+    return np.stack([z, z, np.sin(h), np.cos(h)], axis=-1)
+
+
+def _quat_mul_wxyz(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
+
+
+def _quat_to_mat_wxyz(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def _rgba255(rgba: np.ndarray) -> list[int]:
+    return [round(float(np.clip(v, 0.0, 1.0)) * 255) for v in rgba]
+
+
+def _entity_part(name: str) -> str:
+    return rr.escape_entity_path_part(name)
+
+
+def _indices_at_rate(t: np.ndarray, rate: float) -> np.ndarray:
+    """Indices of the first samples at or after t0 + k / rate, plus the last sample."""
+    if len(t) == 0:
+        return np.zeros(0, dtype=np.int64)
+    grid = np.arange(t[0], t[-1], 1.0 / rate)
+    idx = np.searchsorted(t, grid - 1e-12 * max(1.0, abs(t[-1])), side="left")
+    idx = np.unique(np.append(idx[idx < len(t)], len(t) - 1))
+    return idx.astype(np.int64)
+
+
+def _check_log(log: RunLog, rate_3d: float) -> None:
+    if not isinstance(log, RunLog):
+        raise InputError(f"recording: expected a RunLog, got {type(log).__name__}")
+    if not (isinstance(rate_3d, int | float) and math.isfinite(rate_3d) and rate_3d > 0):
+        raise InputError(f"recording: rate_3d must be a finite positive rate [Hz], got {rate_3d!r}")
+    t = np.asarray(log["t"], dtype=np.float64)
+    if log.n < 1:
+        raise InputError("recording: the run log has no samples")
+    if not np.all(np.isfinite(t)):
+        raise InputError("recording: the time vector 't' has non-finite samples")
+    if log.n > 1 and not np.all(np.diff(t) > 0):
+        raise InputError("recording: the time vector 't' is not strictly increasing")
+    for name in ("q", "q_r"):
+        if name not in log.signals:
+            raise InputError(f"recording: the run log has no signal {name!r}")
+    has_pos = "body_pos" in log.signals
+    has_quat = "body_quat" in log.signals
+    if has_pos != has_quat:
+        raise InputError("recording: body_pos and body_quat must be logged together")
+    if has_pos:
+        pos, quat = log["body_pos"], log["body_quat"]
+        bodies = log.meta.get("bodies")
+        if not isinstance(bodies, list | tuple) or not all(isinstance(b, str) for b in bodies):
+            raise InputError("recording: body_pos is logged but meta['bodies'] is not a name list")
+        nb = len(bodies)
+        if pos.shape[1:] != (nb, 3) or quat.shape[1:] != (nb, 4):
+            raise InputError(
+                f"recording: body_pos {pos.shape[1:]} / body_quat {quat.shape[1:]} do not match "
+                f"{nb} bodies in meta['bodies'] (expected ({nb}, 3) / ({nb}, 4))"
+            )
+
+
+def _patches(meta: dict[str, Any]) -> list[dict[str, float]]:
+    raw = meta.get("patches", []) or []
+    if not isinstance(raw, list | tuple):
+        raise InputError("recording: meta['patches'] must be a list of patch dicts")
+    out = []
+    for i, p in enumerate(raw):
+        if not isinstance(p, dict):
+            raise InputError(f"recording: meta['patches'][{i}] is not a dict")
+        try:
+            vals = {k: float(p[k]) for k in ("x_min", "x_max", "y_min", "y_max", "mu")}
+        except KeyError as e:
+            raise InputError(f"recording: meta['patches'][{i}] has no key {e.args[0]!r}") from None
+        except (TypeError, ValueError):
+            raise InputError(f"recording: meta['patches'][{i}] has a non-numeric value") from None
+        if not all(math.isfinite(v) for v in vals.values()):
+            raise InputError(f"recording: meta['patches'][{i}] has a non-finite value")
+        if vals["x_max"] <= vals["x_min"] or vals["y_max"] <= vals["y_min"]:
+            raise InputError(f"recording: meta['patches'][{i}] is empty (max <= min)")
+        out.append(vals)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# geometry from the compiled model
+
+
+def _geom_archetype(model: Any, g: int, pos: np.ndarray, quat_wxyz: np.ndarray) -> Any | None:
+    """The Rerun archetype drawing geom g at pose (pos, quat) [m, w,x,y,z] in its parent entity.
+
+    Returns None for geom types that are not drawn (height fields, SDFs).
+    """
+    gt = mujoco.mjtGeom
+    typ = int(model.geom_type[g])
+    size = np.asarray(model.geom_size[g], dtype=np.float64)
+    mat = int(model.geom_matid[g])
+    rgba = model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[g]
+    color = [_rgba255(rgba)]
+    q = [_quat_wxyz_to_xyzw(quat_wxyz)]
+    c = [pos]
+    solid = rr.components.FillMode.Solid
+    if typ == gt.mjGEOM_BOX:
+        return rr.Boxes3D(
+            half_sizes=[size], centers=c, quaternions=q, colors=color, fill_mode=solid
+        )
+    if typ == gt.mjGEOM_SPHERE:
+        return rr.Ellipsoids3D(
+            half_sizes=[[size[0]] * 3], centers=c, quaternions=q, colors=color, fill_mode=solid
+        )
+    if typ == gt.mjGEOM_ELLIPSOID:
+        return rr.Ellipsoids3D(
+            half_sizes=[size], centers=c, quaternions=q, colors=color, fill_mode=solid
+        )
+    if typ == gt.mjGEOM_CYLINDER:  # MuJoCo: radius, half-length along local z, centred
+        return rr.Cylinders3D(
+            lengths=[2 * size[1]],
+            radii=[size[0]],
+            centers=c,
+            quaternions=q,
+            colors=color,
+            fill_mode=solid,
+        )
+    if typ == gt.mjGEOM_CAPSULE:  # Rerun capsules run from the origin along +z
+        start = pos + _quat_to_mat_wxyz(quat_wxyz) @ np.array([0.0, 0.0, -size[1]])
+        return rr.Capsules3D(
+            lengths=[2 * size[1]], radii=[size[0]], translations=[start], quaternions=q,
+            colors=color,
+        )  # fmt: skip
+    if typ == gt.mjGEOM_MESH:
+        m = int(model.geom_dataid[g])
+        va, vn = int(model.mesh_vertadr[m]), int(model.mesh_vertnum[m])
+        fa, fn = int(model.mesh_faceadr[m]), int(model.mesh_facenum[m])
+        verts = np.asarray(model.mesh_vert[va : va + vn], dtype=np.float64)
+        verts = verts @ _quat_to_mat_wxyz(quat_wxyz).T + pos
+        faces = np.asarray(model.mesh_face[fa : fa + fn], dtype=np.uint32)
+        return rr.Mesh3D(vertex_positions=verts, triangle_indices=faces, albedo_factor=color[0])
+    if typ == gt.mjGEOM_PLANE:
+        hx, hy = size[0], size[1]
+        return rr.Boxes3D(
+            half_sizes=[[hx, hy, 0.0]], centers=c, quaternions=q, colors=color, fill_mode=solid
+        )
+    return None
+
+
+def _geom_name(model: Any, g: int) -> str:
+    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g)
+    return name if name else f"geom_{g}"
+
+
+def _body_name(model: Any, b: int) -> str:
+    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b)
+    return name if name else f"body_{b}"
+
+
+def _relative_pose(
+    p_parent: np.ndarray, q_parent: np.ndarray, p_child: np.ndarray, q_child: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pose of child in the parent's frame (positions [m], quaternions w,x,y,z)."""
+    r_parent = _quat_to_mat_wxyz(q_parent)
+    q_inv = np.array([q_parent[0], -q_parent[1], -q_parent[2], -q_parent[3]])
+    return r_parent.T @ (p_child - p_parent), _quat_mul_wxyz(q_inv, q_child)
+
+
+def _free_root_body(model: Any) -> int:
+    """The robot's root: the body of the first free joint."""
+    for j in range(model.njnt):
+        if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE):
+            return int(model.jnt_bodyid[j])
+    raise ModelError("recording: the model has no free joint, so no chassis to place from q")
+
+
+def _is_descendant(model: Any, b: int, root: int) -> bool:
+    while b > 0:
+        if b == root:
+            return True
+        b = int(model.body_parentid[b])
+    return root == 0
+
+
+def _log_model_geoms(
+    rec: rr.RecordingStream, model: Any, attach: dict[int, str]
+) -> tuple[bool, float]:
+    """Log every visible geom static: under the entity of its nearest attached ancestor body, in
+    that body's frame at qpos0, else in the world at its qpos0 pose. Returns (floor_logged, z0),
+    z0 the height [m] of the first attached body at qpos0."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    floor = False
+    for g in range(model.ngeom):
+        if int(model.geom_group[g]) not in VISIBLE_GROUPS:
+            continue
+        mat = int(model.geom_matid[g])
+        alpha = (model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[g])[3]
+        if alpha <= 0:
+            continue
+        gp = np.array(data.geom_xpos[g])
+        gq = np.zeros(4)
+        mujoco.mju_mat2Quat(gq, np.array(data.geom_xmat[g]))
+        b = int(model.geom_bodyid[g])
+        anc = b
+        while anc > 0 and anc not in attach:
+            anc = int(model.body_parentid[anc])
+        if anc > 0:
+            pos, quat = _relative_pose(data.xpos[anc], data.xquat[anc], gp, gq)
+            entity = f"{attach[anc]}/{_entity_part(_geom_name(model, g))}"
+        else:
+            pos, quat = gp, gq
+            is_plane = int(model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_PLANE)
+            if is_plane and not floor and model.geom_size[g][0] > 0 and model.geom_size[g][1] > 0:
+                entity = ENTITIES["floor"]
+                floor = True
+            elif is_plane:
+                continue  # an infinite plane: the floor box spanning the run is drawn instead
+            else:
+                entity = f"world/scene/{_entity_part(_geom_name(model, g))}"
+        arch = _geom_archetype(model, g, pos, quat)
+        if arch is not None:
+            rec.log(entity, arch, static=True)
+    z0 = float(data.xpos[next(iter(attach))][2]) if attach else 0.0
+    return floor, z0
+
+
+# --------------------------------------------------------------------------------------------
+# the recording
+
+
+def default_blueprint(has_torques: bool = True) -> rrb.Blueprint:
+    """The default layout: the 3D view on the left, the paper's plots in a grid on the right."""
+    plots: list[Any] = [
+        rrb.TimeSeriesView(origin=ENTITIES["errors"], name="tracking errors (Fig. 3)"),
+        rrb.TimeSeriesView(origin=ENTITIES["velocities"], name="velocities (Fig. 4)"),
+        rrb.TimeSeriesView(origin=ENTITIES["aux"], name="auxiliary errors z (Fig. 5)"),
+        rrb.TimeSeriesView(origin=ENTITIES["icr_plot"], name="ICR p_Ix [m] (Fig. 6)"),
+        rrb.TimeSeriesView(origin=ENTITIES["zs"], name="filtered error z_s (Fig. 6)"),
+        rrb.TimeSeriesView(origin=ENTITIES["scaling"], name="scaling factor s"),
+        rrb.TimeSeriesView(
+            origin=ENTITIES["wheels"], contents=f"+ {ENTITIES['wheels']}", name="normal forces [N]"
+        ),
+        rrb.TimeSeriesView(origin=ENTITIES["wheels_mu"], name="friction mu_i"),
+    ]
+    if has_torques:
+        plots.append(rrb.TimeSeriesView(origin=ENTITIES["torques"], name="torques [N m]"))
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="world", name="3D (world frame)"),
+            rrb.Grid(*plots, grid_columns=2),
+            column_shares=[1.0, 1.4],
+        )
+    )
+
+
+def _series(
+    rec: rr.RecordingStream,
+    entity: str,
+    times: rr.TimeColumn,
+    values: np.ndarray,
+    names: list[str],
+    colors: list[tuple[int, int, int]],
+    widths: list[float] | None = None,
+) -> None:
+    rec.log(entity, rr.SeriesLines(names=names, colors=colors, widths=widths), static=True)
+    vals = np.asarray(values, dtype=np.float64).reshape(len(values), -1)
+    rec.send_columns(entity, indexes=[times], columns=rr.Scalars.columns(scalars=vals))
+
+
+def _log_series(rec: rr.RecordingStream, log: RunLog, icr_low: float, icr_high: float) -> None:
+    t = np.asarray(log["t"], dtype=np.float64)
+    times = rr.TimeColumn(TIMELINE, duration=t)
+    sig = log.signals
+    n = log.n
+    _series(
+        rec, ENTITIES["errors"], times, log["err"],
+        ["theta - theta_r [rad]", "X - X_r [m]", "Y - Y_r [m]"], [_C_THETA, _C_X, _C_Y],
+    )  # fmt: skip
+    eta = log["eta"]
+    cmd = sig.get("eta_cmd", np.full((n, 2), np.nan))
+    _series(
+        rec, ENTITIES["velocities"], times, np.column_stack([eta, cmd]),
+        ["omega [rad/s]", "v_x [m/s]", "v_y [m/s]", "omega_d [rad/s]", "v_xd [m/s]"],
+        [_C_THETA, _C_X, _C_Y, *_C_CMD], [2.0, 2.0, 2.0, 1.0, 1.0],
+    )  # fmt: skip
+    if "z" in sig:
+        _series(rec, ENTITIES["aux"], times, sig["z"], ["z1", "z2", "z3"], [_C_THETA, _C_X, _C_Y])
+    if "p_ix" in sig:
+        bounds = np.column_stack([sig["p_ix"], np.full(n, icr_low), np.full(n, icr_high)])
+        _series(
+            rec, ENTITIES["icr_plot"], times, bounds,
+            ["p_Ix [m]", "-a [m]", "b [m]"], [_C_THETA, _C_BOUND, _C_BOUND], [2.0, 1.0, 1.0],
+        )  # fmt: skip
+    if "z_s" in sig:
+        _series(rec, ENTITIES["zs"], times, sig["z_s"], ["z_s [m]"], [_C_X])
+    if "torque" in sig:
+        _series(
+            rec, ENTITIES["torques"], times, sig["torque"],
+            ["tau_L [N m]", "tau_R [N m]"], [_C_THETA, _C_X],
+        )  # fmt: skip
+    labels = [f"{i + 1} {w}" for i, w in enumerate(WHEELS)]
+    if "wheel_normal" in sig:
+        _series(
+            rec, ENTITIES["wheels"], times, sig["wheel_normal"],
+            [f"N_{lb} [N]" for lb in labels], list(_C_WHEEL),
+        )  # fmt: skip
+    if "mu" in sig:
+        _series(
+            rec, ENTITIES["wheels_mu"], times, sig["mu"], [f"mu_{lb}" for lb in labels],
+            list(_C_WHEEL),
+        )  # fmt: skip
+    if "s" in sig:
+        _series(rec, ENTITIES["scaling"], times, sig["s"], ["s"], [(0, 0, 0)])
+
+
+def _floor_extent(log: RunLog) -> tuple[float, float, float, float]:
+    xy = np.concatenate([log["q"][:, 1:3], log["q_r"][:, 1:3]])
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    if len(xy) == 0:
+        xy = np.zeros((1, 2))
+    lo, hi = xy.min(axis=0) - 1.0, xy.max(axis=0) + 1.0
+    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+
+
+def _log_world_static(
+    rec: rr.RecordingStream, log: RunLog, patches: list[dict[str, float]], floor_logged: bool
+) -> None:
+    if not floor_logged:
+        x0, x1, y0, y1 = _floor_extent(log)
+        rec.log(
+            ENTITIES["floor"],
+            rr.Boxes3D(
+                half_sizes=[[(x1 - x0) / 2, (y1 - y0) / 2, 0.0]],
+                centers=[[(x0 + x1) / 2, (y0 + y1) / 2, 0.0]],
+                colors=[(60, 80, 100, 255)],
+                fill_mode=rr.components.FillMode.Solid,
+            ),
+            static=True,
+        )
+    if patches:
+        mus = np.array([p["mu"] for p in patches])
+        shade = (80 + 175 * np.clip(mus, 0.0, 1.0)).astype(int)  # darker = more slippery
+        rec.log(
+            ENTITIES["patches"],
+            rr.Boxes3D(
+                half_sizes=[[(p["x_max"] - p["x_min"]) / 2, (p["y_max"] - p["y_min"]) / 2, 0.0]
+                            for p in patches],
+                centers=[[(p["x_max"] + p["x_min"]) / 2, (p["y_max"] + p["y_min"]) / 2, 0.002]
+                         for p in patches],
+                colors=[(int(s), int(s), 255, 160) for s in shade],
+                labels=[f"mu={p['mu']:g}" for p in patches],
+                fill_mode=rr.components.FillMode.Solid,
+            ),
+            static=True,
+        )  # fmt: skip
+    ref = np.asarray(log["q_r"][:, 1:3], dtype=np.float64)
+    ref = ref[np.all(np.isfinite(ref), axis=1)]
+    if len(ref) >= 2:
+        strip = np.column_stack([ref, np.full(len(ref), 0.003)])
+        rec.log(
+            ENTITIES["reference"],
+            rr.LineStrips3D([strip], colors=[(255, 255, 255)], radii=[0.006]),
+            static=True,
+        )
+
+
+def _log_trail(rec: rr.RecordingStream, t3: np.ndarray, xy3: np.ndarray) -> None:
+    """A trail growing with time: at frame k the strip holds every TRAIL_DECIMATE-th point so far
+    and then every point since the last kept one, ending at the robot's position."""
+    k = len(t3)
+    if k == 0:
+        return
+    strips, lengths = [], []
+    pts = np.column_stack([xy3, np.full(k, 0.004)])
+    for i in range(k):
+        last_kept = (i // TRAIL_DECIMATE) * TRAIL_DECIMATE
+        s = np.concatenate([pts[0 : last_kept + 1 : TRAIL_DECIMATE], pts[last_kept + 1 : i + 1]])
+        strips.append(s)
+        lengths.append(1)
+    rec.log(ENTITIES["trail"], rr.LineStrips3D.from_fields(colors=[(255, 200, 0)], radii=[0.005]),
+            static=True)  # fmt: skip
+    rec.send_columns(
+        ENTITIES["trail"],
+        indexes=[rr.TimeColumn(TIMELINE, duration=t3)],
+        columns=rr.LineStrips3D.columns(strips=strips).partition(lengths),
+    )
+
+
+def _log_motion(rec: rr.RecordingStream, log: RunLog, model: Any | None, rate_3d: float) -> None:
+    t = np.asarray(log["t"], dtype=np.float64)
+    q = np.asarray(log["q"], dtype=np.float64)
+    idx = _indices_at_rate(t, rate_3d)
+    sig = log.signals
+    robot = ENTITIES["robot"]
+
+    # bodies: poses over time and their geoms
+    if "body_pos" in sig:
+        names = list(log.meta["bodies"])
+        pos_all, quat_all = sig["body_pos"], sig["body_quat"]
+        attach: dict[int, str] = {}
+        if model is not None:
+            for name in names:
+                bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name)
+                if bid < 0:
+                    raise InputError(f"recording: logged body {name!r} is not in the model")
+                attach[bid] = f"{robot}/{_entity_part(name)}"
+        floor, _ = _log_model_geoms(rec, model, attach) if model is not None else (False, 0.0)
+        for j, name in enumerate(names):
+            p, qu = pos_all[idx, j], quat_all[idx, j]
+            ok = np.all(np.isfinite(p), axis=1) & np.all(np.isfinite(qu), axis=1)
+            if not np.any(ok):
+                continue
+            rec.send_columns(
+                f"{robot}/{_entity_part(name)}",
+                indexes=[rr.TimeColumn(TIMELINE, duration=t[idx[ok]])],
+                columns=rr.Transform3D.columns(
+                    translation=p[ok], quaternion=_quat_wxyz_to_xyzw(qu[ok])
+                ),
+            )
+    else:
+        chassis = f"{robot}/chassis"
+        z0 = 0.0
+        floor = False
+        if model is not None:
+            root = _free_root_body(model)
+            chassis = f"{robot}/{_entity_part(_body_name(model, root))}"
+            floor, z0 = _log_model_geoms(rec, model, {root: chassis})
+        else:
+            _log_box_chassis(rec, log, chassis)
+        ok = np.all(np.isfinite(q[idx]), axis=1)
+        if np.any(ok):
+            qi = q[idx[ok]]
+            rec.send_columns(
+                chassis,
+                indexes=[rr.TimeColumn(TIMELINE, duration=t[idx[ok]])],
+                columns=rr.Transform3D.columns(
+                    translation=np.column_stack([qi[:, 1], qi[:, 2], np.full(len(qi), z0)]),
+                    quaternion=_yaw_quat_xyzw(qi[:, 0]),
+                ),
+            )
+
+    _log_world_static(rec, log, _patches(log.meta), floor)
+
+    ok = np.all(np.isfinite(q[idx]), axis=1)
+    _log_trail(rec, t[idx[ok]], q[idx[ok], 1:3])
+
+    # ICR in the world: pose applied to (p_Ix, 0) while |omega| >= ICR_OMEGA_MIN
+    if "p_ix" in sig and "eta" in sig:
+        p_ix = np.asarray(sig["p_ix"], dtype=np.float64)[idx]
+        omega = np.asarray(sig["eta"], dtype=np.float64)[idx, 0]
+        qi = q[idx]
+        show = (
+            np.isfinite(p_ix)
+            & np.isfinite(omega)
+            & (np.abs(np.nan_to_num(omega)) >= ICR_OMEGA_MIN)
+            & np.all(np.isfinite(qi), axis=1)
+        )
+        th = qi[show, 0]
+        pts = np.column_stack(
+            [
+                qi[show, 1] + np.cos(th) * p_ix[show],
+                qi[show, 2] + np.sin(th) * p_ix[show],
+                np.full(int(show.sum()), 0.01),
+            ]
+        )
+        rec.log(
+            ENTITIES["icr"],
+            rr.Points3D.from_fields(colors=[(255, 0, 255)], radii=[0.02], labels=["ICR"]),
+            static=True,
+        )
+        rec.send_columns(
+            ENTITIES["icr"],
+            indexes=[rr.TimeColumn(TIMELINE, duration=t[idx])],
+            columns=rr.Points3D.columns(positions=pts).partition(show.astype(np.int64)),
+        )
+
+    if "wheel_xy" in sig:
+        wxy = np.asarray(sig["wheel_xy"], dtype=np.float64)[idx]
+        okw = np.all(np.isfinite(wxy), axis=(1, 2))
+        if np.any(okw):
+            pts = np.concatenate([wxy[okw], np.zeros((int(okw.sum()), 4, 1))], axis=2).reshape(
+                -1, 3
+            )
+            rec.log(
+                ENTITIES["wheel_contacts"],
+                rr.Points3D.from_fields(colors=list(_C_WHEEL), radii=[0.012]),
+                static=True,
+            )
+            rec.send_columns(
+                ENTITIES["wheel_contacts"],
+                indexes=[rr.TimeColumn(TIMELINE, duration=t[idx[okw]])],
+                columns=rr.Points3D.columns(positions=pts).partition(np.full(int(okw.sum()), 4)),
+            )
+
+
+def _log_box_chassis(rec: rr.RecordingStream, log: RunLog, entity: str) -> None:
+    """Without a model: a flat box over the wheel contact points, found in the body frame from the
+    first finite sample of ``wheel_xy`` and ``q`` (so nothing is retyped), else nothing."""
+    if "wheel_xy" not in log.signals:
+        return
+    q, wxy = log["q"], log["wheel_xy"]
+    ok = np.flatnonzero(np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(wxy), axis=(1, 2)))
+    if len(ok) == 0:
+        return
+    i = int(ok[0])
+    th, x, y = q[i]
+    c, s = math.cos(th), math.sin(th)
+    d = wxy[i] - np.array([x, y])
+    body = np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+    lo, hi = body.min(axis=0), body.max(axis=0)
+    rec.log(
+        entity,
+        rr.Boxes3D(
+            half_sizes=[[(hi[0] - lo[0]) / 2, (hi[1] - lo[1]) / 2, 0.02]],
+            centers=[[(hi[0] + lo[0]) / 2, (hi[1] + lo[1]) / 2, 0.03]],
+            colors=[(204, 102, 26)],
+            fill_mode=rr.components.FillMode.Solid,
+        ),
+        static=True,
+    )
+
+
+def _recording_path(path: str | Path) -> Path:
+    p = Path(path)
+    if p.suffix == ".rrd":
+        return p
+    return p / RECORDING_NAME
+
+
+def write_recording(
+    log: RunLog,
+    path: str | Path,
+    model: Any | None = None,
+    rate_3d: float = 30.0,
+) -> Path:
+    """Write the run's Rerun recording, headless (no viewer is started).
+
+    Args:
+        log: the run log (``ssmr_mj.runlog.RunLog``); needs at least t, q, q_r; every other
+            signal of ``SIGNALS`` present is logged (see the module docstring for entity paths).
+        path: a run folder (the file is ``path/recording.rrd``, the folder is created) or a file
+            path ending in ``.rrd``.
+        model: the compiled ``mujoco.MjModel`` of the run's scene, for the floor and the robot's
+            geoms; None draws a box over the wheel contacts from the log instead.
+        rate_3d: sampling rate of the 3D data (poses, trail, ICR, contacts) [Hz], > 0; the time
+            series are logged at every sample.
+
+    Returns:
+        The path of the written ``.rrd`` file.
+
+    Raises:
+        InputError: a malformed log (time not increasing, missing q/q_r, inconsistent body poses,
+            malformed patches), a bad rate_3d, or a logged body the model does not have.
+        ModelError: no free joint in the model when the log has no body poses.
+    """
+    _check_log(log, rate_3d)
+    if model is not None and mujoco is not None and not isinstance(model, mujoco.MjModel):
+        raise InputError(f"recording: model must be a mujoco.MjModel, got {type(model).__name__}")
+    out = _recording_path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    meta = log.meta
+    icr_low = float(meta.get("icr_low", float("nan")))
+    icr_high = float(meta.get("icr_high", float("nan")))
+    has_torques = "torque" in log.signals and bool(np.any(np.isfinite(log["torque"])))
+
+    rec = rr.RecordingStream(APP_ID, send_properties=False)
+    name = f"{meta.get('scenario', 'run')} ({meta.get('plant', '?')})"
+    rec.save(str(out), default_blueprint=default_blueprint(has_torques))
+    rec.send_recording_name(name)
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    _log_motion(rec, log, model, float(rate_3d))
+    _log_series(rec, log, icr_low, icr_high)
+    rec.flush()
+    rec.disconnect()
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# viewer
+
+
+def resolve_recording(path: str | Path) -> Path:
+    """The ``.rrd`` file of a run folder or file path; InputError when it does not exist."""
+    p = Path(path)
+    f = p / RECORDING_NAME if p.is_dir() else p
+    if not f.is_file():
+        where = f"run folder {p} has no {RECORDING_NAME}" if p.is_dir() else f"no such file {p}"
+        raise InputError(f"view: {where}")
+    if f.suffix != ".rrd":
+        raise InputError(f"view: {f} is not a Rerun recording (.rrd)")
+    return f
+
+
+def viewer_command(path: str | Path) -> list[str]:
+    """The command line that opens the Rerun viewer (of the installed rerun-sdk) on a recording."""
+    f = resolve_recording(path)
+    exe = shutil.which("rerun")
+    prefix = [exe] if exe else [sys.executable, "-m", "rerun"]
+    return [*prefix, str(f)]
+
+
+def view(path: str | Path, wait: bool = True) -> int:
+    """Open the Rerun viewer on a recording: ``path`` is a run folder or a ``.rrd`` file.
+
+    Runs the ``rerun`` executable shipped with the installed rerun-sdk (its version matches the
+    one that wrote the file). With ``wait`` it blocks until the viewer closes and returns its exit
+    code; otherwise it returns 0 once the viewer has started.
+
+    Raises:
+        InputError: the file (or the run folder's ``recording.rrd``) does not exist.
+    """
+    cmd = viewer_command(path)
+    if wait:
+        return subprocess.run(cmd, check=False).returncode
+    subprocess.Popen(cmd, start_new_session=True)
+    return 0
+
+
+# --------------------------------------------------------------------------------------------
+# a synthetic run for tests, docs and benchmarks
+
+
+def circle_log(
+    duration: float = 10.0,
+    dt: float = 0.01,
+    radius: float = 1.0,
+    speed: float = 0.5,
+    a: float = 0.075,
+    b: float = 0.075,
+    c: float = 0.125,
+    r: float = 0.0625,
+    with_bodies: bool = True,
+) -> RunLog:
+    """A synthetic run log: the robot drives a circle of ``radius`` [m] at ``speed`` [m/s] (CCW)
+    while skidding with p_Ix = a/2, on a reference circle shifted by 0.05 m; for tests and
+    benchmarks of recordings and figures, not physics.
+
+    Body poses (``chassis`` and the four ``<wheel>_wheel`` bodies spinning at
+    (v_x -+ c omega) / r [rad/s]) are included when ``with_bodies``; positions in the world
+    frame [m], quaternions w,x,y,z.
+    """
+    n = round(duration / dt) + 1
+    t = np.arange(n) * dt
+    w = speed / radius
+    th = w * t
+    x, y = radius * np.sin(th), radius * (1.0 - np.cos(th))
+    p_ix = np.full(n, a / 2)
+    v_y = -p_ix * w
+    eta = np.column_stack([np.full(n, w), np.full(n, speed), v_y])
+    q = np.column_stack([th, x, y])
+    q_r = q + np.array([0.0, 0.05, 0.0]) * np.cos(th)[:, None]
+    err = q - q_r
+    wx = np.array([a, -b, -b, a])
+    wy = np.array([c, c, -c, -c])
+    cth, sth = np.cos(th)[:, None], np.sin(th)[:, None]
+    wheel_xy = np.stack([x[:, None] + cth * wx - sth * wy, y[:, None] + sth * wx + cth * wy], -1)
+    signals: dict[str, np.ndarray] = {
+        "t": t,
+        "tau": t.copy(),
+        "s": 0.8 + 0.2 * np.cos(0.5 * t),
+        "q": q,
+        "q_r": q_r,
+        "err": err,
+        "q_tilde": err.copy(),
+        "eta": eta,
+        "eta_cmd": eta[:, :2] * 1.02,
+        "z": np.column_stack([np.exp(-t), 0.5 * np.exp(-0.5 * t), -0.3 * np.exp(-t)]),
+        "z_s": 0.05 + 0.95 * np.exp(-0.3 * t),
+        "Omega": np.full(n, 2.0),
+        "xi": np.column_stack([np.cos(2 * t), np.sin(2 * t)]),
+        "phi": np.ones((n, 4)),
+        "p_ix": p_ix,
+        "torque": np.column_stack([np.sin(t), np.cos(t)]),
+        "saturated": np.zeros(n),
+        "wheel_speed": np.tile((speed + np.array([-1, -1, 1, 1.0]) * c * w) / r, (n, 1)),
+        "wheel_slip": np.zeros((n, 4)),
+        "wheel_vy": v_y[:, None] + w * wx[None, :],
+        "wheel_normal": 34.3 + np.sin(np.outer(t, [1.0, 1.5, 2.0, 2.5])),
+        "mu": np.tile([0.7, 0.7, 0.4, 0.4], (n, 1)),
+        "wheel_xy": wheel_xy,
+    }
+    meta: dict[str, Any] = {
+        "scenario": "circle",
+        "plant": "synthetic",
+        "icr_low": -a,
+        "icr_high": b,
+        "patches": [{"x_min": 0.5, "x_max": 1.5, "y_min": 1.0, "y_max": 2.5, "mu": 0.4}],
+    }
+    if with_bodies:
+        names = ["chassis", *[f"{wh}_wheel" for wh in WHEELS]]
+        z_c, z_w = 0.085, 0.065
+        pos = np.zeros((n, 5, 3))
+        quat = np.zeros((n, 5, 4))
+        pos[:, 0] = np.column_stack([x, y, np.full(n, z_c)])
+        quat[:, 0] = np.column_stack([np.cos(th / 2), 0 * th, 0 * th, np.sin(th / 2)])
+        for i in range(4):
+            pos[:, i + 1] = np.column_stack([wheel_xy[:, i], np.full(n, z_w)])
+            spin = signals["wheel_speed"][:, i] * t  # rotation about the body y axis
+            qs = np.column_stack([np.cos(spin / 2), 0 * t, np.sin(spin / 2), 0 * t])
+            quat[:, i + 1] = _quat_mul_wxyz(quat[:, 0].T, qs.T).T
+        signals["body_pos"] = pos
+        signals["body_quat"] = quat
+        meta["bodies"] = names
+    return RunLog(signals, meta)
