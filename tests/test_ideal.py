@@ -1,0 +1,486 @@
+"""The paper's plants (ssmr_mj.ideal): Coulomb lateral dynamics (12), (10) and the unicycle.
+
+The physics checked here: the Moreau step solves the set-valued inclusion exactly (against an
+independent bisection), Coulomb's law holds wheel by wheel, friction never does positive work, the
+corrected friction limit (13) separates sticking from sliding on both sides, the scheme converges
+with order 1 to a fine regularised (tanh) reference whose width does not matter, and the
+kinematics give exact circles and the unicycle constraint (5) with p_Ix = 0.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from ssmr_mj.errors import InputError
+from ssmr_mj.ideal import IdealPlant, UnicyclePlant, lateral_step, se2_step
+from ssmr_mj.plant_base import Geometry, Plant
+
+# The paper's a = b = 0.075 m, m = 14 kg, g = 9.81 m/s^2 (Sec. IV); c, r as in DESIGN.md.
+GEO = Geometry(
+    a=0.075, b=0.075, c=0.125, r=0.0625, m=14.0, I=0.3, g=9.81, tau_max=4.0, wheel_speed_max=15.0
+)
+# An asymmetric robot, to tell a from b in the ICR bounds.
+GEO_ASYM = Geometry(
+    a=0.05, b=0.11, c=0.125, r=0.0625, m=9.0, I=0.2, g=9.81, tau_max=4.0, wheel_speed_max=15.0
+)
+MU_VAR = np.array([0.7, 0.5, 0.9, 0.6])
+TOL = 1e-12
+
+
+def friction_limit(geo: Geometry, mu: np.ndarray) -> float:
+    """Corrected (13): |v_x omega| limit (g/2) sum_i gamma_i mu_i [m/s^2]."""
+    gamma = np.array([geo.b, geo.a, geo.a, geo.b]) / (geo.a + geo.b)
+    return 0.5 * geo.g * float(np.sum(gamma * mu))
+
+
+def run_const(plant, omega: float, v_x: float, n: int, vy0: float = 0.0):
+    """Hold (omega, v_x) for n steps; return per-step v_y, p_ix, wheel forces, v_yi, poses."""
+    plant.reset([0.3, 0.1, -0.2], [omega, v_x, vy0])
+    out = {"vy": [], "pix": [], "f": [], "vyi": [], "q": []}
+    for _ in range(n):
+        plant.step()
+        m = plant.measure()
+        out["vy"].append(m.eta[2])
+        out["pix"].append(m.p_ix)
+        out["f"].append(plant.wheel_lateral_force())
+        out["vyi"].append(m.v_yi)
+        out["q"].append(m.q)
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def inputs(t: float) -> tuple[float, float]:
+    """A time-varying command that crosses the friction limit: |v_x omega| up to ~8.7 m/s^2."""
+    return 1.5 + 2.0 * math.sin(1.3 * t), 1.5 + 1.0 * math.cos(0.9 * t)
+
+
+# --------------------------------------------------------------------------------------------
+# The Moreau step itself
+# --------------------------------------------------------------------------------------------
+
+
+def bisect_inclusion(v, omega, v_x, h, m, x, fmax):
+    """Independent solver: root of the monotone g(w) = w - u + (h/m) sum fmax_i Sgn(w + omega x_i).
+
+    A breakpoint is the answer where the sign of g flips across it.
+    """
+    u = v - h * v_x * omega
+
+    def g_lo(w):  # lower end of the value set of g at w
+        return w - u + h / m * float(np.sum(fmax * np.where(w + omega * x > 0, 1.0, -1.0)))
+
+    lo, hi = u - h / m * fmax.sum() - 1.0, u + h / m * fmax.sum() + 1.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if g_lo(mid) > 0:
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+def test_lateral_step_solves_inclusion_against_bisection():
+    rng = np.random.default_rng(7)
+    x = GEO_ASYM.wheel_x
+    n_stick = n_slip = 0
+    for _ in range(400):
+        omega = rng.choice([0.0, rng.uniform(-4, 4)])
+        v_x, v = rng.uniform(-2, 2), rng.uniform(-0.6, 0.6)
+        h = rng.choice([1e-4, 1e-3, 1e-2, 0.1])
+        fmax = rng.uniform(5.0, 40.0, 4)
+        vp, f = lateral_step(v, omega, v_x, h, GEO_ASYM.m, x, fmax)
+        assert vp == pytest.approx(
+            bisect_inclusion(v, omega, v_x, h, GEO_ASYM.m, x, fmax), abs=1e-9
+        )
+        vyi = vp + omega * x
+        # the discrete (12) holds with these forces
+        resid = GEO_ASYM.m * (vp - v) / h + GEO_ASYM.m * v_x * omega - f.sum()
+        assert abs(resid) <= 1e-9 * (1 + np.abs(f).sum())
+        # Coulomb (10) wheel by wheel: |f| <= mu N; sliding wheels take -mu N sgn(v_yi)
+        assert np.all(np.abs(f) <= fmax * (1 + 1e-12))
+        slide = np.abs(vyi) > 1e-12
+        np.testing.assert_array_equal(f[slide], -fmax[slide] * np.sign(vyi[slide]))
+        assert np.all(f * vyi <= 0.0)
+        n_stick += int(np.any(~slide))
+        n_slip += int(np.all(slide))
+    assert n_stick > 50 and n_slip > 50  # both regimes were exercised
+
+
+def test_sticking_is_exact_and_does_not_chatter():
+    # below the limit the front axle sticks: v_y = -omega a exactly, and stays there bit for bit
+    plant = IdealPlant(GEO, dt=1e-3, mu=MU_VAR)
+    lim = friction_limit(GEO, MU_VAR)
+    omega = 1.2
+    r = run_const(plant, omega, 0.5 * lim / omega, 1500)
+    stuck = np.flatnonzero(r["vyi"][:, 0] == 0.0)
+    assert stuck.size > 0 and stuck[0] < 1000
+    after = r["vy"][stuck[0] :]
+    assert np.all(after == after[0])  # no chattering at all
+    np.testing.assert_array_equal(r["vyi"][stuck[0] :, [0, 3]], 0.0)
+    assert np.all(np.abs(r["pix"][stuck[0] :] - GEO.a) <= TOL)
+
+
+def test_straight_line_lateral_slide_decays_linearly_and_stops():
+    # omega = 0: every wheel slides with v_y; m v_y-dot = -sum mu_i N_i until v_y = 0, then stop
+    plant = IdealPlant(GEO, dt=1e-3, mu=MU_VAR)
+    v0 = 0.4
+    r = run_const(plant, 0.0, 1.0, 400, vy0=v0)
+    decel = float(np.sum(MU_VAR * GEO.static_loads)) / GEO.m
+    t = plant.dt * np.arange(1, 401)
+    exact = np.maximum(v0 - decel * t, 0.0)
+    np.testing.assert_allclose(r["vy"], exact, atol=1e-12)
+    assert r["vy"][-1] == 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# Proposition 1 with (13) corrected
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("geo", [GEO, GEO_ASYM], ids=["a=b", "a!=b"])
+@pytest.mark.parametrize("mu", [np.full(4, 0.7), MU_VAR], ids=["mu-uniform", "mu-varied"])
+@pytest.mark.parametrize("sign", [1.0, -1.0], ids=["vx-omega>0", "vx-omega<0"])
+def test_friction_limit_separates_stick_from_slide(geo, mu, sign):
+    """|v_x omega| < (g/2) sum gamma_i mu_i keeps p_Ix between the axles; above it, it leaves.
+
+    The ICR of a wheel axle at x_i is p_Ix = x_i, so the interval is [-b, a] (the paper's (15)
+    writes [-a, b]; the two coincide for the paper's a = b).
+    """
+    lim = friction_limit(geo, mu)
+    omega = 2.0
+    n = 600
+    lo, hi = -geo.b - TOL, geo.a + TOL
+    below = run_const(IdealPlant(geo, dt=1e-3, mu=mu), omega, sign * 0.98 * lim / omega, n)
+    assert np.all((below["pix"] >= lo) & (below["pix"] <= hi))
+    # it settles on the axle that the centripetal force pushes it to, exactly
+    settled = geo.a if sign > 0 else -geo.b
+    assert abs(below["pix"][-1] - settled) <= TOL
+    above = run_const(IdealPlant(geo, dt=1e-3, mu=mu), omega, sign * 1.02 * lim / omega, n)
+    assert not np.all((above["pix"] >= lo) & (above["pix"] <= hi))
+    # and once every wheel slides, v_y accelerates at exactly -(v_x omega - sign * limit)
+    acc = np.diff(above["vy"][-100:]) / 1e-3
+    np.testing.assert_allclose(acc, -sign * 0.02 * lim, rtol=1e-6)
+
+
+def test_printed_limit_13_is_twice_too_large():
+    # at 1.5 x the corrected limit (inside the printed g sum gamma_i mu_i) the ICR leaves
+    mu = np.full(4, 0.7)
+    lim = friction_limit(GEO, mu)
+    printed = GEO.g * 0.7 * 2.0  # g sum_i gamma_i mu_i with sum gamma_i = 2
+    assert printed == pytest.approx(2.0 * lim)
+    r = run_const(IdealPlant(GEO, dt=1e-3, mu=mu), 2.0, 1.5 * lim / 2.0, 300)
+    assert np.nanmax(r["pix"]) > GEO.a + 0.01
+
+
+def test_threshold_measured_by_bisection_matches_corrected_13():
+    mu = MU_VAR
+    lim = friction_limit(GEO_ASYM, mu)
+    omega = 1.5
+
+    def leaves(acc: float) -> bool:
+        r = run_const(IdealPlant(GEO_ASYM, dt=1e-3, mu=mu), omega, acc / omega, 400)
+        return bool(np.any(r["pix"] > GEO_ASYM.a + 1e-9))
+
+    lo, hi = 0.5 * lim, 1.5 * lim
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if leaves(mid) else (mid, hi)
+    assert 0.5 * (lo + hi) == pytest.approx(lim, rel=2e-3)
+
+
+# --------------------------------------------------------------------------------------------
+# Dissipation and convergence on a time-varying command that slips and sticks
+# --------------------------------------------------------------------------------------------
+
+
+def run_varying(plant, t_end: float):
+    """Drive with inputs() sampled at mid-step; return v_y, wheel forces, v_yi and poses."""
+    h = plant.dt
+    plant.reset([0.0, 0.0, 0.0])
+    n = round(t_end / h)
+    vy, f, vyi, q = np.empty(n), np.empty((n, 4)), np.empty((n, 4)), np.empty((n, 3))
+    for k in range(n):
+        plant.set_velocity(*inputs((k + 0.5) * h))
+        plant.step()
+        m = plant.measure()
+        vy[k], f[k], vyi[k], q[k] = m.eta[2], plant.wheel_lateral_force(), m.v_yi, m.q
+    return vy, f, vyi, q
+
+
+def test_friction_power_never_positive_and_lateral_energy_balance():
+    plant = IdealPlant(GEO, dt=2e-3, mu=MU_VAR)
+    vy, f, vyi, _ = run_varying(plant, 3.0)
+    power = np.sum(f * vyi, axis=1)  # friction power on the contact points [W]
+    assert np.all(power <= 0.0)
+    assert np.min(power) < -1.0  # it does dissipate
+    # discrete energy balance of (12): (m/2)(v+^2 - v^2) = h v+ (F_ry - m v_x omega) - (m/2) dv^2
+    h, m = plant.dt, GEO.m
+    v_prev = np.concatenate([[0.0], vy[:-1]])
+    t_mid = (np.arange(vy.size) + 0.5) * h
+    om, vx = np.array([inputs(t) for t in t_mid]).T
+    lhs = 0.5 * m * (vy**2 - v_prev**2)
+    rhs = h * vy * (f.sum(axis=1) - m * vx * om) - 0.5 * m * (vy - v_prev) ** 2
+    np.testing.assert_allclose(lhs, rhs, atol=1e-12)
+
+
+def test_spin_on_the_spot_slides_down_to_the_wheelbase_and_stops():
+    # v_x = 0, a = b, uniform mu: the front and rear Coulomb forces balance between the axles, so
+    # the lateral kinetic energy m v_y^2 / 2 never grows and v_y stops exactly where the rear axle
+    # sticks (p_Ix = -b), reached at t = m (v0 - omega b) / sum mu_i N_i.
+    mu = np.full(4, 0.7)
+    plant = IdealPlant(GEO, dt=1e-3, mu=mu)
+    omega, v0 = 2.5, 0.5
+    r = run_const(plant, omega, 0.0, 300, vy0=v0)
+    ke = 0.5 * GEO.m * r["vy"] ** 2
+    assert np.all(np.diff(ke) <= 0.0)
+    decel = float(np.sum(mu * GEO.static_loads)) / GEO.m
+    t = plant.dt * np.arange(1, 301)
+    np.testing.assert_allclose(r["vy"], np.maximum(v0 - decel * t, omega * GEO.b), atol=1e-12)
+    assert abs(r["pix"][-1] + GEO.b) <= TOL
+
+
+@pytest.fixture(scope="module")
+def tanh_reference():
+    """Regularised Coulomb F_ryi = -mu_i N_i tanh(v_yi / eps), stiff solver, two widths."""
+    fmax = MU_VAR * GEO.static_loads
+    x = GEO.wheel_x
+
+    def rhs(t, y, eps):
+        om, vx = inputs(t)
+        th, _, _, vy = y
+        fr = -np.sum(fmax * np.tanh((vy + om * x) / eps))
+        return [
+            om,
+            vx * math.cos(th) - vy * math.sin(th),
+            vx * math.sin(th) + vy * math.cos(th),
+            -vx * om + fr / GEO.m,
+        ]
+
+    def jac(t, y, eps):
+        om, vx = inputs(t)
+        th, _, _, vy = y
+        j = np.zeros((4, 4))
+        j[1, 0], j[1, 3] = -vx * math.sin(th) - vy * math.cos(th), -math.sin(th)
+        j[2, 0], j[2, 3] = vx * math.cos(th) - vy * math.sin(th), math.cos(th)
+        j[3, 3] = -np.sum(fmax * (1 - np.tanh((vy + om * x) / eps) ** 2) / eps) / GEO.m
+        return j
+
+    out = {}
+    for eps in (1e-6, 1e-7):
+        out[eps] = solve_ivp(
+            rhs,
+            (0.0, 2.0),
+            [0.0, 0.0, 0.0, 0.0],
+            method="Radau",
+            args=(eps,),
+            jac=jac,
+            rtol=1e-10,
+            atol=1e-12,
+            dense_output=True,
+        )
+        assert out[eps].success
+    return out
+
+
+def test_moreau_converges_to_regularised_reference_with_order_one(tanh_reference):
+    ref, ref_wide = tanh_reference[1e-7], tanh_reference[1e-6]
+    t_chk = np.linspace(0.01, 2.0, 200)
+    width_effect = np.max(np.abs(ref.sol(t_chk)[3] - ref_wide.sol(t_chk)[3]))
+    errs = []
+    for h in (4e-3, 2e-3, 1e-3, 5e-4):
+        vy, _, _, q = run_varying(IdealPlant(GEO, dt=h, mu=MU_VAR), 2.0)
+        idx = np.round(t_chk / h).astype(int) - 1
+        t_s = (idx + 1) * h
+        e_vy = np.max(np.abs(vy[idx] - ref.sol(t_s)[3]))
+        e_q = np.max(np.abs(q[-1] - ref.sol(2.0)[:3]))
+        errs.append((e_vy, e_q))
+    errs = np.array(errs)
+    # the width of the regularisation is far below the smallest step's error
+    assert width_effect < 0.3 * errs[-1, 0]
+    # the run does leave the wheelbase (slides) and comes back (sticks)
+    vy_ref = ref.sol(t_chk)[3]
+    om_ref = np.array([inputs(t)[0] for t in t_chk])
+    assert np.max(-vy_ref / om_ref) > GEO.a + 0.02
+    order = np.log2(errs[:-1] / errs[1:])
+    assert np.all((order > 0.85) & (order < 1.15)), order
+    assert errs[-1, 0] < 1e-4 and errs[-1, 1] < 3e-4
+
+
+# --------------------------------------------------------------------------------------------
+# Kinematics (1) and the unicycle
+# --------------------------------------------------------------------------------------------
+
+
+def test_unicycle_constant_command_is_the_exact_circle():
+    plant = UnicyclePlant(GEO, dt=1e-2)
+    q0 = np.array([0.4, 1.0, -1.0])
+    omega, v_x = 0.8, 0.5
+    plant.reset(q0, [omega, v_x, 0.0])
+    rad = v_x / omega
+    centre = q0[1:] + rad * np.array([-math.sin(q0[0]), math.cos(q0[0])])
+    for k in range(1, 1001):
+        plant.step()
+        q = plant.measure().q
+        th = q0[0] + omega * k * plant.dt
+        exact = centre + rad * np.array([math.sin(th), -math.cos(th)])
+        assert abs(q[0] - th) <= 1e-9
+        assert np.max(np.abs(q[1:] - exact)) <= 1e-12
+
+
+def test_ideal_stuck_motion_is_a_circle_about_the_world_fixed_icr():
+    plant = IdealPlant(GEO_ASYM, dt=1e-3, mu=MU_VAR)
+    omega, v_x = 1.1, 0.9
+    r = run_const(plant, omega, v_x, 3000)
+    stuck = np.flatnonzero(r["vyi"][:, 0] == 0.0)[0]
+    # ICR in the body frame: (p_Ix, v_x / omega); in the world it must not move while stuck
+    th, xy = r["q"][stuck:, 0], r["q"][stuck:, 1:]
+    body = np.array([GEO_ASYM.a, v_x / omega])
+    icr = xy + np.column_stack(
+        [np.cos(th) * body[0] - np.sin(th) * body[1], np.sin(th) * body[0] + np.cos(th) * body[1]]
+    )
+    assert np.max(np.abs(icr - icr[0])) <= 1e-11
+    assert th[-1] - th[0] > math.pi  # more than half a turn checked
+
+
+def test_unicycle_satisfies_constraint_5_with_zero_icr():
+    plant = UnicyclePlant(GEO, dt=5e-3)
+    _, _, _, q = run_varying(plant, 2.0)
+    q = np.vstack([[0.0, 0.0, 0.0], q])
+    dq = np.diff(q, axis=0)
+    th_mid = 0.5 * (q[:-1, 0] + q[1:, 0])  # chord of an arc points along the mid angle
+    lateral = -np.sin(th_mid) * dq[:, 1] + np.cos(th_mid) * dq[:, 2]
+    assert np.max(np.abs(lateral)) <= 1e-14
+    assert np.max(np.abs(dq[:, 1:])) > 1e-3
+    m = plant.measure()
+    assert m.eta[2] == 0.0 and m.p_ix == 0.0
+    f = plant.wheel_lateral_force()
+    assert f.sum() == pytest.approx(GEO.m * m.eta[0] * m.eta[1], rel=1e-12)
+
+
+def test_se2_step_matches_integrated_kinematics():
+    q0, eta, h = np.array([0.7, 0.2, -0.3]), np.array([3.0, 0.8, -0.25]), 0.4
+    sol = solve_ivp(
+        lambda t, q: [
+            eta[0],
+            eta[1] * math.cos(q[0]) - eta[2] * math.sin(q[0]),
+            eta[1] * math.sin(q[0]) + eta[2] * math.cos(q[0]),
+        ],
+        (0.0, h),
+        q0,
+        rtol=1e-12,
+        atol=1e-13,
+    )
+    np.testing.assert_allclose(se2_step(q0, eta, h), sol.y[:, -1], atol=1e-10)
+    # and the omega -> 0 limit is the straight line
+    np.testing.assert_allclose(
+        se2_step(q0, np.array([0.0, 0.8, -0.25]), h),
+        q0
+        + h
+        * np.array(
+            [
+                0.0,
+                0.8 * math.cos(0.7) + 0.25 * math.sin(0.7),
+                0.8 * math.sin(0.7) - 0.25 * math.cos(0.7),
+            ]
+        ),
+        atol=1e-15,
+    )
+
+
+def test_measurement_is_the_kinematic_one():
+    plant = IdealPlant(GEO_ASYM, dt=1e-3, mu=MU_VAR)
+    plant.reset([0.5, 1.0, 2.0], [0.9, 0.6, 0.05])
+    plant.step(7)
+    m = plant.measure()
+    om, vx, vy = m.eta
+    assert m.t == pytest.approx(7e-3, abs=1e-15)
+    assert m.p_ix == pytest.approx(-vy / om, rel=1e-15)
+    np.testing.assert_allclose(m.v_yi, vy + om * np.array([0.05, -0.11, -0.11, 0.05]), atol=1e-15)
+    # rolling wheels: r w_i = v_x -/+ c omega, left/right; slip zero
+    np.testing.assert_allclose(
+        m.wheel_speed * GEO_ASYM.r, vx + np.array([-1, -1, 1, 1]) * GEO_ASYM.c * om
+    )
+    np.testing.assert_array_equal(m.slip, 0.0)
+    np.testing.assert_allclose(m.normal_force.sum(), GEO_ASYM.m * GEO_ASYM.g)
+    np.testing.assert_array_equal(m.mu, MU_VAR)
+    # contact points: each at its body offset from the COM, rotated by theta
+    xy = plant.wheel_contact_xy()
+    rot = np.array([[math.cos(m.q[0]), -math.sin(m.q[0])], [math.sin(m.q[0]), math.cos(m.q[0])]])
+    body = (xy - m.q[1:]) @ rot
+    np.testing.assert_allclose(body[:, 0], GEO_ASYM.wheel_x, atol=1e-14)
+    np.testing.assert_allclose(body[:, 1], GEO_ASYM.wheel_y, atol=1e-14)
+    assert isinstance(plant, Plant) and isinstance(UnicyclePlant(GEO, dt=1e-3), Plant)
+
+
+def test_set_friction_acts_on_next_step():
+    # sliding straight sideways: the deceleration is sum mu_i N_i / m with the mu in force
+    plant = IdealPlant(GEO, dt=1e-3, mu=0.4)
+    plant.reset([0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+    plant.step()
+    v1 = plant.measure().eta[2]
+    plant.set_friction([0.9, 0.8, 0.7, 0.6])
+    plant.step()
+    v2 = plant.measure().eta[2]
+    assert 1.0 - v1 == pytest.approx(0.4 * GEO.g * 1e-3, rel=1e-9)
+    assert v1 - v2 == pytest.approx(
+        np.sum([0.9, 0.8, 0.7, 0.6] * GEO.static_loads) / GEO.m * 1e-3, rel=1e-9
+    )
+
+
+def test_deterministic_bit_identical():
+    a = run_varying(IdealPlant(GEO, dt=2e-3, mu=MU_VAR), 1.0)
+    b = run_varying(IdealPlant(GEO, dt=2e-3, mu=MU_VAR), 1.0)
+    for x, y in zip(a, b, strict=True):
+        assert x.tobytes() == y.tobytes()
+
+
+# --------------------------------------------------------------------------------------------
+# Bad input: typed, one-line errors naming what is wrong
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("call", "match"),
+    [
+        (lambda p: p.set_velocity(float("nan"), 0.1), "omega"),
+        (lambda p: p.set_velocity(0.1, float("inf")), "v_x"),
+        (lambda p: p.set_friction([0.7, 0.7, 0.0, 0.7]), r"mu\[2\] \(wheel 3\).*> 0"),
+        (lambda p: p.set_friction(-0.5), r"mu\[0\]"),
+        (lambda p: p.set_friction([0.7, float("nan"), 0.7, 0.7]), r"mu\[1\].*finite"),
+        (lambda p: p.set_friction([0.7, 0.7]), "shape"),
+        (lambda p: p.reset([0.0, float("nan"), 0.0]), "pose q"),
+        (lambda p: p.reset([0.0, 0.0]), "pose q.*shape"),
+        (lambda p: p.reset([0.0, 0.0, 0.0], [0.0, 0.0, float("inf")]), "velocity eta"),
+        (lambda p: p.step(0), "step count"),
+        (lambda p: p.step(1.5), "step count"),
+    ],
+)
+def test_bad_input_raises_named_input_error(call, match):
+    plant = IdealPlant(GEO, dt=1e-3)
+    with pytest.raises(InputError, match=match) as info:
+        call(plant)
+    assert "\n" not in str(info.value)
+
+
+def test_bad_construction_and_unicycle_lateral_velocity():
+    with pytest.raises(InputError, match="dt"):
+        IdealPlant(GEO, dt=0.0)
+    with pytest.raises(InputError, match="dt"):
+        IdealPlant(GEO, dt=float("nan"))
+    with pytest.raises(InputError, match=r"mu\[0\]"):
+        IdealPlant(GEO, dt=1e-3, mu=0.0)
+    with pytest.raises(InputError, match=r"geometry\.m "):
+        IdealPlant(Geometry(0.075, 0.075, 0.125, 0.0625, -1.0, 0.3, 9.81, 4.0, 15.0), dt=1e-3)
+    with pytest.raises(InputError, match=r"unicycle.*v_y"):
+        UnicyclePlant(GEO, dt=1e-3).reset([0.0, 0.0, 0.0], [0.0, 0.0, 0.1])
+
+
+def test_defaults_come_from_the_mjcf():
+    model = pytest.importorskip("ssmr_mj.model", reason="ssmr_mj.model not written yet")
+    plant = IdealPlant()
+    assert plant.geometry == model.load_geometry()
+    assert plant.dt == model.load_model().opt.timestep
+    np.testing.assert_array_equal(plant.measure().mu, 0.7)
