@@ -77,43 +77,49 @@ def lateral_step(
         ``|f_i| <= f_max_i``. Where a group of wheels at the same x sticks (``v_yi+ = 0``), their
         common reaction is shared in proportion to ``f_max_i``.
     """
-    wheel_x = np.asarray(wheel_x, dtype=float)
-    f_max = np.asarray(f_max, dtype=float)
+    # Plain floats: this runs once per physics step on four wheels, where numpy's per-call
+    # overhead would dominate.
+    xs = [float(v) for v in np.asarray(wheel_x, dtype=float).ravel()]
+    fm = [float(v) for v in np.asarray(f_max, dtype=float).ravel()]
+    n = len(xs)
     u = v_y - h * v_x * omega  # free velocity: the step without friction
     k_of_m = h / m
-    s = -(omega * wheel_x)  # breakpoints: v+ at which wheel i has v_yi+ = 0
-    levels = np.unique(s)  # sorted ascending, ties merged (wheels on one axle, omega = 0)
-    f = np.empty_like(f_max)
-    for s_k in levels:
-        below = s < s_k
-        at = s == s_k
-        above = s > s_k
-        b_k = float(f_max[below].sum())
-        a_k = float(f_max[above].sum())
-        g_k = float(f_max[at].sum())
+    s = [-(omega * x) for x in xs]  # breakpoints: v+ at which wheel i has v_yi+ = 0
+    f = [0.0] * n
+    for s_k in sorted(set(s)):  # ascending, ties merged (wheels on one axle, omega = 0)
+        b_k = a_k = g_k = 0.0
+        for i in range(n):
+            if s[i] < s_k:
+                b_k += fm[i]
+            elif s[i] > s_k:
+                a_k += fm[i]
+            else:
+                g_k += fm[i]
         # g(v) = v - u + (h/m) sum_i f_max_i Sgn(v - s_i), monotone; its value set at s_k:
         base = (s_k - u) + k_of_m * (b_k - a_k)
         if base + k_of_m * g_k < 0.0:
             continue  # root lies above s_k
-        f[below] = -f_max[below]
-        f[above] = f_max[above]
         if base - k_of_m * g_k <= 0.0:
             # stick: v+ = s_k; the group's sign sigma in [-1, 1] closes the inclusion
             sigma = -base / k_of_m / g_k if g_k > 0.0 else 0.0
             sigma = min(1.0, max(-1.0, sigma))  # only round-off can push it outside
-            f[at] = -sigma * f_max[at]
-            return float(s_k), f
-        # slip in the open segment just below s_k: groups >= k have v_yi+ < 0
-        f[at] = f_max[at]
-        return float(u - k_of_m * (b_k - a_k - g_k)), f
+            v_plus = s_k
+        else:
+            # slip in the open segment just below s_k: groups >= k have v_yi+ < 0
+            sigma = -1.0
+            v_plus = u - k_of_m * (b_k - a_k - g_k)
+        for i in range(n):
+            f[i] = -fm[i] if s[i] < s_k else (fm[i] if s[i] > s_k else -sigma * fm[i])
+        return float(v_plus), np.array(f)
     # slip above every breakpoint: all v_yi+ > 0
-    f[:] = -f_max
-    return float(u - k_of_m * float(f_max.sum())), f
+    return float(u - k_of_m * sum(fm)), -np.array(fm)
 
 
 def _sinc(x: float) -> float:
-    """sin(x)/x, exact at 0."""
-    return float(np.sinc(x / math.pi))
+    """sin(x)/x; its Taylor series below |x| = 1e-4 (truncation error < 1e-18)."""
+    if abs(x) < 1e-4:
+        return 1.0 - x * x / 6.0
+    return math.sin(x) / x
 
 
 def se2_step(q: np.ndarray, eta: np.ndarray, h: float) -> np.ndarray:
