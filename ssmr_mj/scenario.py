@@ -876,11 +876,26 @@ class Scenario:
 # --------------------------------------------------------------------------------------------
 
 
+_DEFINES_SCENARIO = re.compile(r"^def scenario\(", re.MULTILINE)
+
+
+def _is_scenario_script(path: Path) -> bool:
+    """A ``.py`` file is a scenario when it defines ``scenario()`` at top level (read, not run)."""
+    try:
+        return bool(_DEFINES_SCENARIO.search(path.read_text(encoding="utf-8")))
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
 def builtin_names() -> list[str]:
-    """Names of the built-in scenarios (files in scenarios_dir(), '_' written as '-')."""
+    """Names of the built-in scenarios in scenarios_dir() ('_' of the file name written as '-').
+
+    Every ``.toml`` file, and every ``.py`` file that defines ``scenario()`` (other scripts in the
+    folder, such as measurement scripts, are not scenarios).
+    """
     d = scenarios_dir()
     names = {p.stem.replace("_", "-") for p in d.glob("*.toml")}
-    names |= {p.stem.replace("_", "-") for p in d.glob("*.py") if not p.stem.startswith("_")}
+    names |= {p.stem.replace("_", "-") for p in d.glob("*.py") if _is_scenario_script(p)}
     return sorted(names)
 
 
@@ -971,6 +986,7 @@ def _load_py(path: Path) -> Scenario:
     if spec is None or spec.loader is None:
         raise ScenarioError(f"{where}: cannot load as a Python module")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[mod_name] = module  # dataclasses defined in the script look their module up
     try:
         spec.loader.exec_module(module)
         fn = getattr(module, "scenario", None)
