@@ -1,0 +1,140 @@
+"""Velocity limitation by scaling of signals and time (Sec. III.D).
+
+A kinematic command (omega, v_x) is multiplied by one factor s in (0, 1], the largest that keeps
+
+- |s v_x| <= v_max,
+- |s omega| <= omega_max,
+- |s (v_x +- c omega)| / r <= wheel_speed_max (the no-slip wheel speeds of each side),
+- s^2 |v_x omega| <= a_max (the lateral-acceleration bound of Proposition 1, corrected (13)),
+
+and the whole closed loop (reference clock, oscillator, filter) runs on the scaled time tau with
+d tau / dt = s. Because every rate of the closed loop is multiplied by the same s, the closed-loop
+path as a function of tau is the unscaled one: the motion is slowed down, not distorted.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from controllers.errors import ControllerError
+
+__all__ = ["VelocityLimits", "a_max_from_friction", "scale_factor"]
+
+
+def _positive(name: str, value: object) -> float:
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise ControllerError(f"{name} must be a number, got {value!r}") from None
+    if not (math.isfinite(v) and v > 0.0):
+        raise ControllerError(f"{name} must be finite and > 0, got {v!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class VelocityLimits:
+    """The limits the scaling keeps (all finite and > 0).
+
+    Attributes:
+        v_max: forward-speed limit |v_x| [m/s], body x.
+        omega_max: yaw-rate limit |omega| [rad/s].
+        wheel_speed_max: wheel spin limit [rad/s] on (v_x +- c omega) / r.
+        a_max: limit on |v_x omega| [m/s^2] (see :func:`a_max_from_friction`).
+        c: half track [m] (from the model).
+        r: wheel radius [m] (from the model).
+    """
+
+    v_max: float
+    omega_max: float
+    wheel_speed_max: float
+    a_max: float
+    c: float
+    r: float
+
+    def __post_init__(self) -> None:
+        for name in ("v_max", "omega_max", "wheel_speed_max", "a_max", "c", "r"):
+            object.__setattr__(self, name, _positive(name, getattr(self, name)))
+
+    def violations(self, omega: float, v_x: float, tol: float = 0.0) -> list[str]:
+        """Names of the limits (omega [rad/s], v_x [m/s]) exceeds by more than ``tol`` (rel.)."""
+        f = 1.0 + tol
+        out = []
+        if abs(v_x) > self.v_max * f:
+            out.append("v_max")
+        if abs(omega) > self.omega_max * f:
+            out.append("omega_max")
+        w = max(abs(v_x + self.c * omega), abs(v_x - self.c * omega)) / self.r
+        if w > self.wheel_speed_max * f:
+            out.append("wheel_speed_max")
+        if abs(v_x * omega) > self.a_max * f:
+            out.append("a_max")
+        return out
+
+
+def a_max_from_friction(
+    mu: Sequence[float], g: float, a: float, b: float, safety: float = 1.0
+) -> float:
+    """The |v_x omega| bound of Proposition 1 with the corrected (13), times a safety factor.
+
+    (g / 2) sum_i gamma_i mu_i * safety [m/s^2], gamma = (b, a, a, b) / (a + b) (14): the
+    static loads are N_i = gamma_i m g / 2, so sum(mu_i N_i) / m = (g/2) sum(gamma_i mu_i), which
+    is mu g for a uniform mu (the printed (13) is twice that).
+
+    Args:
+        mu: friction coefficients of the wheels 1 FL, 2 RL, 3 RR, 4 FR [-] (> 0).
+        g: gravity [m/s^2] (> 0).
+        a: COM to front axle [m] (> 0).
+        b: COM to rear axle [m] (> 0).
+        safety: factor in (0, 1] [-]; MuJoCo's soft contacts lose the ICR bound earlier than the
+            ideal Coulomb model, so the bound should be measured and this factor set from it.
+
+    Raises:
+        ControllerError: naming the bad argument.
+    """
+    if len(mu) != 4:
+        raise ControllerError(f"mu must have 4 entries (wheels 1..4), got {len(mu)}")
+    m = [_positive(f"mu[{i}]", x) for i, x in enumerate(mu)]
+    g = _positive("g", g)
+    a = _positive("a", a)
+    b = _positive("b", b)
+    safety = _positive("safety", safety)
+    if safety > 1.0:
+        raise ControllerError(f"safety must be in (0, 1], got {safety!r}")
+    gam = (b, a, a, b)
+    return 0.5 * g * sum(gi * mi for gi, mi in zip(gam, m, strict=True)) / (a + b) * safety
+
+
+def scale_factor(omega: float, v_x: float, limits: VelocityLimits) -> float:
+    """The largest s in (0, 1] with s (omega, v_x) inside ``limits``.
+
+    Args:
+        omega: commanded yaw rate [rad/s].
+        v_x: commanded forward speed [m/s], body x.
+        limits: the limits.
+
+    Returns:
+        s = min(1, v_max/|v_x|, omega_max/|omega|, r w_max/|v_x +- c omega|,
+        sqrt(a_max/|v_x omega|)) [-] (terms with a zero denominator are absent).
+
+    Raises:
+        ControllerError: if omega or v_x is not finite.
+    """
+    if not math.isfinite(omega + v_x):
+        raise ControllerError(f"scale_factor: omega = {omega!r}, v_x = {v_x!r} must be finite")
+    s = 1.0
+    av = abs(v_x)
+    aw = abs(omega)
+    if av * s > limits.v_max:
+        s = limits.v_max / av
+    if aw * s > limits.omega_max:
+        s = limits.omega_max / aw
+    cw = limits.c * aw
+    wheel = (av + cw) / limits.r  # max(|v + c w|, |v - c w|) = |v| + c |w|
+    if wheel * s > limits.wheel_speed_max:
+        s = limits.wheel_speed_max / wheel
+    p = av * aw
+    if p * s * s > limits.a_max:
+        s = math.sqrt(limits.a_max / p)
+    return s
