@@ -36,9 +36,6 @@ from .plant_base import Geometry, Measurement, icr_x
 
 __all__ = ["IdealPlant", "UnicyclePlant", "lateral_step", "se2_step"]
 
-_DEFAULT_MU = 0.7
-
-
 # --------------------------------------------------------------------------------------------
 # The two numerical building blocks (pure functions, also used by the tests)
 # --------------------------------------------------------------------------------------------
@@ -202,24 +199,30 @@ def _check_geometry(geometry: Geometry) -> Geometry:
     return geometry
 
 
-def _model_defaults(geometry: Geometry | None, dt: float | None) -> tuple[Geometry, float]:
-    """Fill geometry and dt from the compiled default MJCF where not given."""
-    if geometry is None or dt is None:
+def _model_defaults(
+    geometry: Geometry | None, dt: float | None, mu: object | None
+) -> tuple[Geometry, float, np.ndarray]:
+    """Fill geometry, dt and mu from the compiled default MJCF where not given (one compile)."""
+    if geometry is None or dt is None or mu is None:
         try:
             from . import model as _model  # the MuJoCo side; imported only when needed
         except ImportError as exc:
             raise ModelError(
-                f"cannot read defaults from the MJCF ({exc}); pass geometry and dt explicitly"
+                f"cannot read defaults from the MJCF ({exc}); pass geometry, dt and mu explicitly"
             ) from exc
+        mj_model = _model.load_model()
         if geometry is None:
-            geometry = _model.load_geometry()
+            geometry = _model.read_geometry(mj_model)
         if dt is None:
-            dt = float(_model.load_model().opt.timestep)
+            dt = float(mj_model.opt.timestep)
+        if mu is None:
+            wheel_geoms = _model.RobotIds.resolve(mj_model).wheel_geoms
+            mu = np.array(mj_model.geom_friction[wheel_geoms, 0], dtype=float)
     geometry = _check_geometry(geometry)
     dt = _finite_scalar("dt", dt)
     if dt <= 0.0:
         raise InputError(f"dt must be > 0 [s], got {dt}")
-    return geometry, dt
+    return geometry, dt, _friction_vector(mu)
 
 
 # --------------------------------------------------------------------------------------------
@@ -233,10 +236,9 @@ class _VelocityPlant:
     input_kind: Literal["torque", "velocity"] = "velocity"
 
     def __init__(
-        self, geometry: Geometry | None = None, dt: float | None = None, mu: object = _DEFAULT_MU
+        self, geometry: Geometry | None = None, dt: float | None = None, mu: object | None = None
     ) -> None:
-        self.geometry, self.dt = _model_defaults(geometry, dt)
-        self._mu = _friction_vector(mu)
+        self.geometry, self.dt, self._mu = _model_defaults(geometry, dt, mu)
         self._q = np.zeros(3)
         self._v_y = 0.0
         self._cmd = (0.0, 0.0)  # (omega [rad/s], v_x [m/s])
@@ -362,7 +364,8 @@ class IdealPlant(_VelocityPlant):
         geometry: robot parameters; default: read from the default MJCF scene
             (``ssmr_mj.model.load_geometry()``).
         dt: step [s]; default: the MJCF's physics time step.
-        mu: friction coefficient of each wheel [-] (a scalar sets all four); finite, > 0.
+        mu: friction coefficient of each wheel [-] (a scalar sets all four); finite, > 0;
+            default: the MJCF wheel geoms' sliding friction (0.7 in the shipped model).
     """
 
     def _advance_vy(self, v_y: float, omega: float, v_x: float) -> tuple[float, np.ndarray]:

@@ -315,7 +315,7 @@ def test_moreau_converges_to_regularised_reference_with_order_one(tanh_reference
 
 
 def test_unicycle_constant_command_is_the_exact_circle():
-    plant = UnicyclePlant(GEO, dt=1e-2)
+    plant = UnicyclePlant(GEO, dt=1e-2, mu=0.7)
     q0 = np.array([0.4, 1.0, -1.0])
     omega, v_x = 0.8, 0.5
     plant.reset(q0, [omega, v_x, 0.0])
@@ -346,7 +346,7 @@ def test_ideal_stuck_motion_is_a_circle_about_the_world_fixed_icr():
 
 
 def test_unicycle_satisfies_constraint_5_with_zero_icr():
-    plant = UnicyclePlant(GEO, dt=5e-3)
+    plant = UnicyclePlant(GEO, dt=5e-3, mu=0.7)
     _, _, _, q = run_varying(plant, 2.0)
     q = np.vstack([[0.0, 0.0, 0.0], q])
     dq = np.diff(q, axis=0)
@@ -412,7 +412,7 @@ def test_measurement_is_the_kinematic_one():
     body = (xy - m.q[1:]) @ rot
     np.testing.assert_allclose(body[:, 0], GEO_ASYM.wheel_x, atol=1e-14)
     np.testing.assert_allclose(body[:, 1], GEO_ASYM.wheel_y, atol=1e-14)
-    assert isinstance(plant, Plant) and isinstance(UnicyclePlant(GEO, dt=1e-3), Plant)
+    assert isinstance(plant, Plant) and isinstance(UnicyclePlant(GEO, dt=1e-3, mu=0.7), Plant)
 
 
 def test_set_friction_acts_on_next_step():
@@ -459,7 +459,7 @@ def test_deterministic_bit_identical():
     ],
 )
 def test_bad_input_raises_named_input_error(call, match):
-    plant = IdealPlant(GEO, dt=1e-3)
+    plant = IdealPlant(GEO, dt=1e-3, mu=0.7)
     with pytest.raises(InputError, match=match) as info:
         call(plant)
     assert "\n" not in str(info.value)
@@ -467,20 +467,28 @@ def test_bad_input_raises_named_input_error(call, match):
 
 def test_bad_construction_and_unicycle_lateral_velocity():
     with pytest.raises(InputError, match="dt"):
-        IdealPlant(GEO, dt=0.0)
+        IdealPlant(GEO, dt=0.0, mu=0.7)
     with pytest.raises(InputError, match="dt"):
-        IdealPlant(GEO, dt=float("nan"))
+        IdealPlant(GEO, dt=float("nan"), mu=0.7)
     with pytest.raises(InputError, match=r"mu\[0\]"):
         IdealPlant(GEO, dt=1e-3, mu=0.0)
     with pytest.raises(InputError, match=r"geometry\.m "):
         IdealPlant(Geometry(0.075, 0.075, 0.125, 0.0625, -1.0, 0.3, 9.81, 4.0, 15.0), dt=1e-3)
     with pytest.raises(InputError, match=r"unicycle.*v_y"):
-        UnicyclePlant(GEO, dt=1e-3).reset([0.0, 0.0, 0.0], [0.0, 0.0, 0.1])
+        UnicyclePlant(GEO, dt=1e-3, mu=0.7).reset([0.0, 0.0, 0.0], [0.0, 0.0, 0.1])
 
 
 def test_defaults_come_from_the_mjcf():
     model = pytest.importorskip("ssmr_mj.model", reason="ssmr_mj.model not written yet")
-    plant = IdealPlant()
-    assert plant.geometry == model.load_geometry()
-    assert plant.dt == model.load_model().opt.timestep
-    np.testing.assert_array_equal(plant.measure().mu, 0.7)
+    mj = model.load_model()
+    mu_mjcf = mj.geom_friction[model.RobotIds.resolve(mj).wheel_geoms, 0]
+    for cls in (IdealPlant, UnicyclePlant):
+        plant = cls()
+        assert plant.geometry == model.read_geometry(mj)
+        assert plant.dt == mj.opt.timestep
+        np.testing.assert_array_equal(plant.measure().mu, mu_mjcf)
+        np.testing.assert_array_equal(plant.measure().normal_force, plant.geometry.static_loads)
+    # explicit values win over the file's
+    plant = IdealPlant(GEO, dt=2e-3, mu=0.4)
+    assert plant.geometry == GEO and plant.dt == 2e-3
+    np.testing.assert_array_equal(plant.mu, 0.4)
