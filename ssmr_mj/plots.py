@@ -1,0 +1,312 @@
+"""Matplotlib reproductions of the paper's figures from a run log, and plant comparisons; headless.
+
+Figures are built on ``matplotlib.figure.Figure`` with the Agg canvas (no pyplot, no display, no
+global backend switch), so they work in CI and inside other programs.
+
+Which figures ``paper_figures`` writes (``which="auto"``): the paper drew Figs. 3-6 for the SSMR
+and Figs. 7-8 for the unicycle, so a run whose ``meta["plant"]`` is ``"unicycle"`` gets
+``fig7_errors.png`` and ``fig8_velocities.png``, every other plant gets ``fig3_errors.png`` ...
+``fig6_icr_zs.png`` and, when the log has finite torques or normal forces,
+``torques_and_wheels.png``. ``which="all"`` writes every figure from whatever run.
+
+Line styles follow the captions: solid (—), dashed (---), dash-dot (-.-) for the first, second and
+third signal; commanded velocities are drawn thin and dotted beside the measured ones (Fig. 4, 8),
+the ICR bounds -a and b as thin grey lines (Fig. 6). The abscissa is simulation time t [s].
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .errors import InputError
+from .plant_base import WHEELS
+from .runlog import RunLog
+
+#: Line styles of the captions: (—), (---), (-.-).
+STYLES = ("-", "--", "-.")
+_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c")
+_WHEEL_COLORS = ("#d62728", "#9467bd", "#8c564b", "#e377c2")
+_DPI = 120
+_SIZE = (7.0, 3.6)
+
+#: Figure name -> caption (the paper's, with "SSMR" or "Unicycle").
+CAPTIONS: dict[str, str] = {
+    "fig3_errors": "Fig. 3. SSMR – tracking errors",
+    "fig4_velocities": "Fig. 4. SSMR – velocities",
+    "fig5_aux": "Fig. 5. SSMR – auxiliary errors",
+    "fig6_icr_zs": "Fig. 6. SSMR – coordinate of ICR and filtered error",
+    "fig7_errors": "Fig. 7. Unicycle – tracking errors",
+    "fig8_velocities": "Fig. 8. Unicycle – velocities",
+    "torques_and_wheels": "Torques, wheel normal forces, friction and scaling",
+}
+
+
+def _new_figure(nrows: int = 1, ncols: int = 1, size: tuple[float, float] = _SIZE) -> Figure:
+    fig = Figure(figsize=size, dpi=_DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _title(log: RunLog, name: str) -> str:
+    m = log.meta
+    run = ", ".join(str(m[k]) for k in ("scenario", "plant") if k in m)
+    return f"{CAPTIONS[name]}" + (f"  [{run}]" if run else "")
+
+
+def _finish(ax: Axes, ylabel: str) -> None:
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="small")
+
+
+def _styled(ax: Axes, t: np.ndarray, cols: Sequence[np.ndarray], labels: Sequence[str]) -> None:
+    for i, (y, lb) in enumerate(zip(cols, labels, strict=True)):
+        ax.plot(t, y, linestyle=STYLES[i], color=_COLORS[i], label=lb, linewidth=1.4)
+
+
+def _errors(log: RunLog, name: str) -> Figure:
+    fig = _new_figure()
+    ax = fig.add_subplot()
+    e = log["err"]
+    _styled(
+        ax, log["t"], [e[:, 0], e[:, 1], e[:, 2]],
+        [r"$\theta-\theta_r$ [rad]", r"$X-X_r$ [m]", r"$Y-Y_r$ [m]"],
+    )  # fmt: skip
+    ax.set_title(_title(log, name), fontsize="medium")
+    _finish(ax, "tracking errors [rad], [m]")
+    return fig
+
+
+def _velocities(log: RunLog, name: str, with_vy: bool) -> Figure:
+    fig = _new_figure()
+    ax = fig.add_subplot()
+    t, eta = log["t"], log["eta"]
+    cols = [eta[:, 0], eta[:, 1]] + ([eta[:, 2]] if with_vy else [])
+    labels = [r"$\omega$ [rad/s]", r"$v_x$ [m/s]"] + ([r"$v_y$ [m/s]"] if with_vy else [])
+    _styled(ax, t, cols, labels)
+    if "eta_cmd" in log.signals:
+        cmd = log["eta_cmd"]
+        for i, lb in enumerate([r"$\omega_d$ (cmd)", r"$v_{xd}$ (cmd)"]):
+            ax.plot(t, cmd[:, i], linestyle=":", color=_COLORS[i], linewidth=0.9, alpha=0.8,
+                    label=lb)  # fmt: skip
+    ax.set_title(_title(log, name), fontsize="medium")
+    _finish(ax, "velocities [rad/s], [m/s]")
+    return fig
+
+
+def _aux(log: RunLog, name: str) -> Figure:
+    fig = _new_figure()
+    ax = fig.add_subplot()
+    z = log["z"]
+    _styled(ax, log["t"], [z[:, 0], z[:, 1], z[:, 2]], [r"$z_1$", r"$z_2$", r"$z_3$"])
+    ax.set_title(_title(log, name), fontsize="medium")
+    _finish(ax, "auxiliary errors z")
+    return fig
+
+
+def _icr_bounds(log: RunLog) -> tuple[float, float]:
+    lo = float(log.meta.get("icr_low", math.nan))
+    hi = float(log.meta.get("icr_high", math.nan))
+    return lo, hi
+
+
+def _icr_zs(log: RunLog, name: str) -> Figure:
+    fig = _new_figure()
+    ax = fig.add_subplot()
+    t = log["t"]
+    _styled(ax, t, [log["p_ix"], log["z_s"]], [r"$p_{Ix}$ [m]", r"$z_s$ [m]"])
+    lo, hi = _icr_bounds(log)
+    for v, lb in ((lo, r"$-a$"), (hi, r"$b$")):
+        if math.isfinite(v):
+            ax.axhline(v, color="0.5", linewidth=0.8, linestyle=(0, (1, 2)), label=lb)
+    ax.set_title(_title(log, name), fontsize="medium")
+    _finish(ax, r"$p_{Ix}$ [m], $z_s$ [m]")
+    return fig
+
+
+def _torques_and_wheels(log: RunLog, name: str) -> Figure:
+    fig = _new_figure(size=(7.0, 8.0))
+    axs = fig.subplots(4, 1, sharex=True)
+    t = log["t"]
+    sig = log.signals
+    if "torque" in sig:
+        _styled(axs[0], t, [sig["torque"][:, 0], sig["torque"][:, 1]],
+                [r"$\tau_L$ [N m]", r"$\tau_R$ [N m]"])  # fmt: skip
+    axs[0].set_ylabel("torque [N m]")
+    for key, ax, unit in (("wheel_normal", axs[1], "N"), ("mu", axs[2], "-")):
+        if key in sig:
+            sym = "N" if key == "wheel_normal" else r"\mu"
+            for i, w in enumerate(WHEELS):
+                ax.plot(t, sig[key][:, i], color=_WHEEL_COLORS[i], linewidth=1.0,
+                        label=f"${sym}_{i + 1}$ ({w}) [{unit}]")  # fmt: skip
+        ax.set_ylabel((r"$N_i$" if key == "wheel_normal" else r"$\mu_i$") + f" [{unit}]")
+    if "s" in sig:
+        axs[3].plot(t, sig["s"], color="k", linewidth=1.2, label="s [-]")
+    axs[3].set_ylabel("scaling s [-]")
+    for ax in axs:
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best", fontsize="x-small", ncol=2)
+    axs[-1].set_xlabel("t [s]")
+    axs[0].set_title(_title(log, name), fontsize="medium")
+    return fig
+
+
+_BUILDERS: dict[str, Callable[[RunLog, str], Figure]] = {
+    "fig3_errors": _errors,
+    "fig4_velocities": lambda log, n: _velocities(log, n, with_vy=True),
+    "fig5_aux": _aux,
+    "fig6_icr_zs": _icr_zs,
+    "fig7_errors": _errors,
+    "fig8_velocities": lambda log, n: _velocities(log, n, with_vy=False),
+    "torques_and_wheels": _torques_and_wheels,
+}
+
+
+def figure(log: RunLog, name: str) -> Figure:
+    """Build one figure (not saved): ``name`` is a key of ``CAPTIONS`` (e.g. ``"fig3_errors"``).
+
+    Raises:
+        InputError: unknown name, or a signal the figure needs is not in the log.
+    """
+    if name not in _BUILDERS:
+        raise InputError(f"plots: unknown figure {name!r}; known: {', '.join(_BUILDERS)}")
+    _check(log)
+    return _BUILDERS[name](log, name)
+
+
+def _check(log: RunLog) -> None:
+    if not isinstance(log, RunLog):
+        raise InputError(f"plots: expected a RunLog, got {type(log).__name__}")
+    if log.n < 2:
+        raise InputError(f"plots: the run log has {log.n} sample(s); a figure needs at least 2")
+
+
+def _has_finite(log: RunLog, name: str) -> bool:
+    return name in log.signals and bool(np.any(np.isfinite(log.signals[name])))
+
+
+def figure_names(log: RunLog, which: Literal["auto", "all"] = "auto") -> list[str]:
+    """The figures ``paper_figures`` writes for this log (see the module docstring)."""
+    if which == "all":
+        return list(_BUILDERS)
+    if which != "auto":
+        raise InputError(f"plots: which must be 'auto' or 'all', got {which!r}")
+    if log.meta.get("plant") == "unicycle":
+        return ["fig7_errors", "fig8_velocities"]
+    names = ["fig3_errors", "fig4_velocities", "fig5_aux", "fig6_icr_zs"]
+    if _has_finite(log, "torque") or _has_finite(log, "wheel_normal"):
+        names.append("torques_and_wheels")
+    return names
+
+
+def paper_figures(
+    log: RunLog, out_dir: str | Path, which: Literal["auto", "all"] = "auto"
+) -> list[Path]:
+    """Write the paper's figures of one run as PNG files into ``out_dir`` (created).
+
+    Args:
+        log: the run log.
+        out_dir: the folder for the PNGs (a run's ``figures/``).
+        which: ``"auto"``: Figs. 3-6 (+ ``torques_and_wheels``) for SSMR plants, Figs. 7-8 for the
+            unicycle; ``"all"``: every figure.
+
+    Returns:
+        The written paths, in figure order.
+
+    Raises:
+        InputError: a signal a figure needs is missing, or fewer than 2 samples.
+    """
+    _check(log)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name in figure_names(log, which):
+        fig = _BUILDERS[name](log, name)
+        p = out / f"{name}.png"
+        fig.savefig(p, dpi=_DPI, metadata={"Software": None})
+        paths.append(p)
+    return paths
+
+
+def _label(log: RunLog, i: int) -> str:
+    m = log.meta
+    lb = str(m.get("plant", f"run {i + 1}"))
+    if m.get("scaling") is False:
+        lb += " (no scaling)"
+    return lb
+
+
+def compare_plants(logs: Sequence[RunLog], out_path: str | Path) -> Path:
+    """Overlay several runs of one scenario (e.g. MuJoCo, ideal, unicycle) in one figure.
+
+    A 3 x 3 grid: tracking errors (theta - theta_r [rad], X - X_r [m], Y - Y_r [m]); velocities
+    (omega [rad/s], v_x [m/s], v_y [m/s]), body frame; p_Ix [m] with the bounds -a, b, z_s [m] and
+    the scaling factor s [-]; one colour per run, labelled by ``meta["plant"]``.
+
+    Args:
+        logs: one or more run logs of the same scenario (``meta["scenario"]`` equal where given).
+        out_path: a ``.png`` file, or a folder (the file is ``compare_plants.png`` in it).
+
+    Returns:
+        The written path.
+
+    Raises:
+        InputError: no logs, logs of different scenarios, a missing signal.
+    """
+    logs = list(logs)
+    if not logs:
+        raise InputError("compare_plants: no run logs given")
+    for lg in logs:
+        _check(lg)
+    scen = {str(lg.meta["scenario"]) for lg in logs if "scenario" in lg.meta}
+    if len(scen) > 1:
+        raise InputError(f"compare_plants: the runs are of different scenarios {sorted(scen)}")
+    out = Path(out_path)
+    if out.suffix.lower() not in (".png", ".pdf", ".svg"):
+        out = out / "compare_plants.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
+
+    fig = _new_figure(size=(12.0, 8.0))
+    axs = fig.subplots(3, 3, sharex=True)
+    panels = [
+        ("err", 0, r"$\theta-\theta_r$ [rad]"),
+        ("err", 1, r"$X-X_r$ [m]"),
+        ("err", 2, r"$Y-Y_r$ [m]"),
+        ("eta", 0, r"$\omega$ [rad/s]"),
+        ("eta", 1, r"$v_x$ [m/s]"),
+        ("eta", 2, r"$v_y$ [m/s]"),
+        ("p_ix", None, r"$p_{Ix}$ [m]"),
+        ("z_s", None, r"$z_s$ [m]"),
+        ("s", None, "s [-]"),
+    ]
+    colors = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b")
+    for i, lg in enumerate(logs):
+        c = colors[i % len(colors)]
+        for ax, (key, col, _) in zip(axs.flat, panels, strict=True):
+            y = lg[key] if col is None else lg[key][:, col]
+            ax.plot(
+                lg["t"], y, color=c, linewidth=1.1, linestyle=STYLES[i % 3], label=_label(lg, i)
+            )
+    lo, hi = _icr_bounds(logs[0])
+    for v in (lo, hi):
+        if math.isfinite(v):
+            axs[2, 0].axhline(v, color="0.5", linewidth=0.8, linestyle=(0, (1, 2)))
+    for ax, (_, _, ylabel) in zip(axs.flat, panels, strict=True):
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+    for ax in axs[-1]:
+        ax.set_xlabel("t [s]")
+    axs[0, 0].legend(loc="best", fontsize="small")
+    fig.suptitle(f"Plants compared: {next(iter(scen)) if scen else 'run'}")
+    fig.savefig(out, dpi=_DPI, metadata={"Software": None} if out.suffix == ".png" else None)
+    return out
