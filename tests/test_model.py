@@ -17,8 +17,16 @@ from ssmr_mj.plant import MujocoPlant
 SCENES = sorted((models_dir() / "mms").glob("scene*.xml"))
 
 #: The parameter table of models/mms/README.md (paper or assumed values, not results).
-TABLE = {"a": 0.075, "b": 0.075, "c": 0.125, "r": 0.0625, "m": 14.0, "g": 9.81, "tau_max": 4.0,
-         "wheel_speed_max": 15.0}
+TABLE = {
+    "a": 0.075,
+    "b": 0.075,
+    "c": 0.125,
+    "r": 0.0625,
+    "m": 14.0,
+    "g": 9.81,
+    "tau_max": 4.0,
+    "wheel_speed_max": 15.0,
+}
 
 
 @pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.name)
@@ -101,7 +109,8 @@ def test_motor_torque_falls_linearly_to_zero_at_wheel_speed_max(geometry) -> Non
     for w in np.linspace(0.0, wmax, 7):
         d.qvel[ids.wheel_dofs] = w
         mujoco.mj_forward(m, d)
-        np.testing.assert_allclose(d.actuator_force[ids.actuators], tmax * (1 - w / wmax), atol=1e-9)
+        expected = tmax * (1 - w / wmax)
+        np.testing.assert_allclose(d.actuator_force[ids.actuators], expected, atol=1e-9)
     # below the voltage limit the command is delivered exactly, in both directions
     d.qvel[ids.wheel_dofs] = 0.5 * wmax
     for cmd in (-tmax, -1.0, 0.3, 0.5 * tmax):
@@ -148,7 +157,7 @@ def test_load_geometry_default_is_default_scene() -> None:
 # ---------------------------------------------------------------- bad input
 def test_missing_file_is_model_error(tmp_path: Path) -> None:
     path = tmp_path / "nope.xml"
-    with pytest.raises(ModelError, match="not found.*nope.xml"):
+    with pytest.raises(ModelError, match=r"not found.*nope\.xml"):
         load_model(path)
 
 
