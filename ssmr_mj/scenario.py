@@ -12,10 +12,10 @@ The generic machinery works for any frozen dataclass:
   (``from_dict(type(x), to_dict(x)) == x``);
 - ``to_toml(obj)`` writes that data as TOML text.
 
-Components' own parameter classes (``controllers.transverse.TransverseParams`` etc.) are the one
-home of their defaults; this module nests them. Where a component module is not importable yet, a
-stand-in with the same fields is used (see ``STAND_INS``) so the TOML schema does not change when
-the real class arrives.
+Components' own parameter classes (``controllers.transverse.TransverseParams``,
+``controllers.kanayama.KanayamaParams``, ``controllers.backstepping.BacksteppingParams``,
+``controllers.wheel_pi.WheelPIParams``, ``controllers.references.*``, ``ssmr_mj.friction.Patch``)
+are the one home of their defaults and their validation; this module nests them.
 
 ``load_scenario("figure-eight")`` reads ``scenarios/figure_eight.toml``; a path to a ``.toml``
 file or to a ``.py`` file defining ``scenario() -> Scenario`` works too. The schema is documented
@@ -41,7 +41,12 @@ from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
 import numpy as np
 
+from controllers.backstepping import BacksteppingParams
 from controllers.errors import ControllerError
+from controllers.kanayama import KanayamaParams
+from controllers.references import Circle, FigureEight, FixedPoint, Line
+from controllers.transverse import TransverseParams
+from controllers.wheel_pi import WheelPIParams
 
 from .errors import InputError, ScenarioError
 from .friction import Patch, Terrain, WheelFriction, wheel_friction_from_dict
@@ -49,7 +54,6 @@ from .paths import models_dir, scenarios_dir
 from .plant_base import WHEELS, Geometry
 
 __all__ = [
-    "STAND_INS",
     "ControllerSection",
     "FrictionSection",
     "InitialSection",
@@ -72,10 +76,6 @@ __all__ = [
 
 #: Errors a component's own validation may raise; from_dict wraps them into ScenarioError.
 _COMPONENT_ERRORS: tuple[type[Exception], ...] = (ControllerError, InputError, ValueError)
-
-#: Names of component classes for which a stand-in of this module is in use (empty when every
-#: component module is importable).
-STAND_INS: list[str] = []
 
 
 # --------------------------------------------------------------------------------------------
@@ -408,7 +408,7 @@ def to_toml(obj: Any) -> str:
 
 
 # --------------------------------------------------------------------------------------------
-# Components: the real parameter classes where they exist, stand-ins with their fields otherwise
+# Components
 # --------------------------------------------------------------------------------------------
 
 
@@ -418,128 +418,6 @@ def _positive(obj: Any, *names: str) -> None:
         if v is not None and not v > 0:
             raise InputError(f"{name}: must be > 0, got {v!r}")
 
-
-def _import(module: str, name: str) -> Any:
-    try:
-        mod = importlib.import_module(module)
-    except ModuleNotFoundError as exc:
-        if exc.name != module:
-            raise
-        return None
-    return getattr(mod, name, None)
-
-
-def _component(module: str, name: str, stand_in: type) -> type:
-    real = _import(module, name)
-    if real is None:
-        STAND_INS.append(f"{module}.{name}")
-        return stand_in
-    return real
-
-
-@dataclass(frozen=True)
-class _TransverseParams:
-    """Stand-in for controllers.transverse.TransverseParams (the paper's Sec. IV values)."""
-
-    K: tuple[float, float, float] = (1.0, 1.0, 1.0)  # diagonal of the gain K [1/s]
-    eps_s: float = 0.05  # smoothing of sgn in f_s (36) [m]
-    rho: float = 0.2  # robust gain [m/s]
-    T: float = 1.5  # time constant of the z_s filter (45) [s]
-    zs0: float = 1.0  # z_s(0) [m]
-    eps: float = 0.08  # epsilon of (45) [m]
-    c11a: float = 0.75  # tuning (47)-(48) [-]
-    c11b: float = 6.0  # [1/m]
-    c22: float = 1.0  # [-]
-    xi0: tuple[float, float] = (-1.0, 0.0)  # oscillator initial state, |xi0| = 1 [-]
-
-    def __post_init__(self) -> None:
-        _positive(self, "eps_s", "rho", "T", "zs0", "eps", "c11a", "c11b", "c22")
-        if any(not k > 0 for k in self.K):
-            raise ControllerError(f"K: every entry must be > 0, got {self.K}")
-        if abs(math.hypot(*self.xi0) - 1.0) > 1e-9:
-            raise ControllerError(f"xi0: must have unit norm, got {self.xi0}")
-
-
-@dataclass(frozen=True)
-class _KanayamaParams:
-    """Stand-in for controllers.kanayama.KanayamaParams (Kanayama et al. 1990 gains)."""
-
-    kx: float = 1.0  # [1/s]
-    ky: float = 4.0  # [1/m^2]
-    ktheta: float = 2.0  # [1/m]
-
-    def __post_init__(self) -> None:
-        _positive(self, "kx", "ky", "ktheta")
-
-
-@dataclass(frozen=True)
-class _BacksteppingParams:
-    """Stand-in for controllers.backstepping.BacksteppingParams."""
-
-    k_omega: float = 20.0  # yaw-rate loop gain [1/s]
-    k_v: float = 20.0  # forward-speed loop gain [1/s]
-
-    def __post_init__(self) -> None:
-        _positive(self, "k_omega", "k_v")
-
-
-@dataclass(frozen=True)
-class _WheelPIParams:
-    """Stand-in for controllers.wheel_pi.WheelPIParams."""
-
-    kp: float = 0.5  # [N m s/rad]
-    ki: float = 5.0  # [N m/rad]
-
-    def __post_init__(self) -> None:
-        _positive(self, "kp", "ki")
-
-
-@dataclass(frozen=True)
-class _FigureEight:
-    """Stand-in for controllers.references.FigureEight: X = ax sin(wx t), Y = ay cos(wy t) (49)."""
-
-    ax: float = 0.7  # [m]
-    ay: float = 0.7  # [m]
-    wx: float = 0.4  # [rad/s]
-    wy: float = 0.2  # [rad/s]
-
-
-@dataclass(frozen=True)
-class _Circle:
-    """Stand-in for controllers.references.Circle."""
-
-    radius: float = 1.0  # [m]
-    speed: float = 0.3  # [m/s]
-    center: tuple[float, float] = (0.0, 0.0)  # world [m]
-    phase: float = 0.0  # [rad]
-
-
-@dataclass(frozen=True)
-class _Line:
-    """Stand-in for controllers.references.Line."""
-
-    speed: float = 0.3  # [m/s]
-    heading: float = 0.0  # world [rad]
-    start: tuple[float, float] = (0.0, 0.0)  # world [m]
-
-
-@dataclass(frozen=True)
-class _FixedPoint:
-    """Stand-in for controllers.references.FixedPoint."""
-
-    q: tuple[float, float, float] = (0.0, 0.0, 0.0)  # (theta [rad], X [m], Y [m]), world
-
-
-TransverseParams = _component("controllers.transverse", "TransverseParams", _TransverseParams)
-KanayamaParams = _component("controllers.kanayama", "KanayamaParams", _KanayamaParams)
-BacksteppingParams = _component(
-    "controllers.backstepping", "BacksteppingParams", _BacksteppingParams
-)
-WheelPIParams = _component("controllers.wheel_pi", "WheelPIParams", _WheelPIParams)
-FigureEight = _component("controllers.references", "FigureEight", _FigureEight)
-Circle = _component("controllers.references", "Circle", _Circle)
-Line = _component("controllers.references", "Line", _Line)
-FixedPoint = _component("controllers.references", "FixedPoint", _FixedPoint)
 
 #: [reference] kind -> class (its fields are the table's other keys).
 REFERENCE_KINDS: dict[str, type] = {
@@ -602,8 +480,8 @@ class ControllerSection:
     """
 
     kind: Literal["transverse", "kanayama"] = "transverse"
-    transverse: TransverseParams = field(default_factory=TransverseParams)  # type: ignore[valid-type]
-    kanayama: KanayamaParams = field(default_factory=KanayamaParams)  # type: ignore[valid-type]
+    transverse: TransverseParams = field(default_factory=TransverseParams)
+    kanayama: KanayamaParams = field(default_factory=KanayamaParams)
 
     @property
     def params(self) -> Any:
@@ -623,8 +501,8 @@ class TorqueLayerSection:
     """
 
     kind: Literal["backstepping", "wheel-pi"] = "backstepping"
-    backstepping: BacksteppingParams = field(default_factory=BacksteppingParams)  # type: ignore[valid-type]
-    wheel_pi: WheelPIParams = field(default_factory=WheelPIParams)  # type: ignore[valid-type]
+    backstepping: BacksteppingParams = field(default_factory=BacksteppingParams)
+    wheel_pi: WheelPIParams = field(default_factory=WheelPIParams)
 
     @property
     def params(self) -> Any:
@@ -815,7 +693,7 @@ class Scenario:
     torque_layer: TorqueLayerSection = field(default_factory=TorqueLayerSection)
     limits: LimitsSection = field(default_factory=LimitsSection)
     friction: FrictionSection = field(default_factory=FrictionSection)
-    terrain: tuple[Patch, ...] = ()  # type: ignore[valid-type]
+    terrain: tuple[Patch, ...] = ()
     rates: RatesSection = field(default_factory=RatesSection)
     metrics: MetricsSection = field(default_factory=MetricsSection)
     recording: RecordingSection = field(default_factory=RecordingSection)

@@ -105,7 +105,8 @@ def test_figure_eight_is_the_papers_section_iv():
     assert sc.initial.q == (0.0, 1.0, -1.0)
     p = sc.controller.params
     assert sc.controller.kind == "transverse" and p is sc.controller.transverse
-    assert np.array_equal(np.diag(np.atleast_1d(p.K)) if np.ndim(p.K) == 2 else p.K, np.ones(3))
+    k = np.asarray(p.K, dtype=float)
+    assert np.array_equal(np.diag(k) if k.size == 3 else k.reshape(3, 3), np.eye(3))  # K = I
     got = (p.eps_s, p.rho, p.T, p.zs0, p.eps, p.c11a, p.c11b, p.c22)
     assert got == (0.05, 0.2, 1.5, 1.0, 0.08, 0.75, 6.0, 1.0)
     assert tuple(p.xi0) == (-1.0, 0.0)
@@ -313,6 +314,8 @@ def test_wrong_type_names_the_key(tmp_path, text, key, what):
     [
         ("[controller.transverse]\neps_s = -1", "controller.transverse.eps_s", "-1"),
         ("[controller.transverse]\nT = 0", "controller.transverse.T", "0"),
+        ("[controller.kanayama]\nky = -2", "controller.kanayama.ky", "-2"),
+        ("[torque_layer.wheel_pi]\nkp = -1", "torque_layer.wheel_pi.kp", "-1"),
         ("duration = -5", "duration", "-5"),
         ("seed = -1", "seed", "-1"),
         ("[rates]\ncontrol_dt = 0", "rates.control_dt", "0"),
