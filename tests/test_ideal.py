@@ -188,7 +188,7 @@ def test_threshold_measured_by_bisection_matches_corrected_13():
     for _ in range(12):
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if leaves(mid) else (mid, hi)
-    assert 0.5 * (lo + hi) == pytest.approx(lim, rel=2e-3)
+    assert 0.5 * (lo + hi) == pytest.approx(lim, rel=5e-4)  # resolution 2.4e-4
 
 
 # --------------------------------------------------------------------------------------------
