@@ -60,7 +60,8 @@ class BacksteppingParams:
         eps_omega: boundary layer of the yaw robust term [rad/s].
         eps_v: boundary layer of the forward robust term [m/s].
         gamma_omega: adaptation gain of the yaw offset d_hat_omega [N m / rad]; 0 disables.
-        gamma_v: adaptation gain of the forward offset d_hat_v [N / m]; 0 disables.
+        gamma_v: adaptation gain of the forward offset d_hat_v [N / m]; 0 disables. The slow pole
+            of the adaptive loop is about gamma / (M (k + k_r / (M eps))) [1/s], ~2 1/s here.
         d_max_omega: projection bound |d_hat_omega| <= d_max_omega [N m].
         d_max_v: projection bound |d_hat_v| <= d_max_v [N].
         anti_windup: freeze d_hat while the torques saturate (False only for comparisons).
@@ -74,10 +75,10 @@ class BacksteppingParams:
     v_eps: float = 0.01
     k_r_omega: float = 0.5
     k_r_v: float = 3.0
-    eps_omega: float = 0.1
+    eps_omega: float = 0.2
     eps_v: float = 0.05
-    gamma_omega: float = 2.0
-    gamma_v: float = 50.0
+    gamma_omega: float = 6.0
+    gamma_v: float = 400.0
     d_max_omega: float = 4.0
     d_max_v: float = 20.0
     anti_windup: bool = True
@@ -264,17 +265,26 @@ class BacksteppingTorque:
         except AttributeError as exc:
             raise ControllerError(f"geometry lacks an attribute: {exc}") from exc
 
-    def reset(self) -> None:
-        """Forget filter and adaptive estimate; the next call restarts from the measurement."""
+    def reset(self, eta_ref: np.ndarray | None = None) -> None:
+        """Zero the adaptive estimate and restart the command filter.
+
+        Args:
+            eta_ref: filter start (omega [rad/s], v_x [m/s]), body frame, with zero derivative;
+                None starts it at the next call's measured (omega, v_x).
+        """
         self.d_hat = np.zeros(2)
-        self._started = False
+        if eta_ref is None:
+            self._started = False
+        else:
+            self.filter.reset(_vector("eta_ref", eta_ref, 2))
+            self._started = True
 
     def nominal_resistance(self, eta: np.ndarray) -> np.ndarray:
         """Q_nom(eta) = (M_r,nom [N m], F_rx,nom + m v_y omega [N]), body frame.
 
-        eta = (omega, v_x, v_y) measured, body frame. With uniform mu_nom and the ICR inside the
-        wheelbase (-a < p_Ix < b) the nominal moment is -mu_nom (2ab/(a+b)) m g sgn(omega),
-        independent of v_y (docs/torque_layer.md).
+        eta = (omega, v_x, v_y) measured, body frame. With uniform mu_nom and the ICR between
+        the axles (-b < p_Ix = -v_y/omega < a) the nominal moment is
+        -mu_nom (2ab/(a+b)) m g sgn(omega), independent of v_y (docs/torque_layer.md).
         """
         coriolis = self.m * eta[2] * eta[0]
         if not self._nominal:
@@ -320,9 +330,14 @@ class BacksteppingTorque:
             self._started = True
         ref = self.filter.x.copy()
         ref_dot = self.filter.xd.copy()
+        self.filter.advance(eta_d, dt)
+        # Feed-forward: the filter's exact mean derivative over the coming step (its secant under
+        # the held command) = ref_dot + O(dt); it makes the sampled error recursion exact:
+        # M (e_k+1 - e_k) / dt = -M K e_k - k_r tanh(e_k / eps) - d_hat - cross + (Q_mean - Q_nom).
+        ff = (self.filter.x - ref) / dt
         e = eta[:2] - ref
         u = (
-            self.M * (ref_dot - self.K * e)
+            self.M * (ff - self.K * e)
             - self.nominal_resistance(eta)
             - self.d_hat
             - cross_v
@@ -343,15 +358,17 @@ class BacksteppingTorque:
         )
         if not (sat and self.params.anti_windup):
             self.d_hat = np.clip(self.d_hat + dt * self.gamma * e, -self.d_max, self.d_max)
-        self.filter.advance(eta_d, dt)
         return out
 
     def ultimate_bound(self, delta: np.ndarray) -> np.ndarray:
         """Per-channel ultimate bound on |e| [rad/s, m/s] under a disturbance |d_i| <= delta_i.
 
         Each channel obeys M_i e_i' = -M_i k_i e_i - k_r,i tanh(e_i / eps_i) + d_i (adaptation
-        off, no saturation); |e_i| settles below the root e* of M_i k_i e + k_r,i tanh(e/eps_i) =
-        delta_i. delta = (|M_r - M_r,nom| bound [N m], |F_rx - F_rx,nom| bound [N]).
+        off, no saturation, cross = 0); |e_i| settles below, and once below stays below, the root
+        e* of M_i k_i e + k_r,i tanh(e / eps_i) = delta_i. The same holds for the sampled loop
+        (step dt) when 1 - dt (k_i + k_r,i / (M_i eps_i)) > 0, with d_i the step's mean
+        resistance minus the nominal at the sample. delta = (bound on |M_r - M_r,nom| [N m],
+        bound on |F_rx + m v_y omega - its nominal| [N]).
         """
         delta = _vector("delta", delta, 2)
         out = np.zeros(2)

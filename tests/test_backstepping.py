@@ -1,0 +1,417 @@
+"""The backstepping torque layer on the reduced model (11)-(12): Lyapunov decrease, bounds, filter.
+
+Robot numbers here are test data for the plain-numpy model (the testbed reads them from the MJCF).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from controllers.backstepping import (
+    BacksteppingParams,
+    BacksteppingTorque,
+    CommandFilter,
+    saturate_sides,
+)
+from controllers.errors import ControllerError
+from controllers.reduced_dynamics import ReducedDynamics, ReducedParams
+
+GEO = {"a": 0.09, "b": 0.06, "c": 0.125, "r": 0.0625, "m": 14.0, "I": 0.12, "g": 9.81}
+DT = 1e-3  # physics step [s]
+CONTROL_DT = 0.01  # kinematic update period [s] (zero-order hold)
+
+
+def make_layer(params: BacksteppingParams, tau_side_max: float = 1000.0) -> BacksteppingTorque:
+    g = GEO
+    return BacksteppingTorque(
+        params, g["m"], g["I"], g["c"], g["r"], tau_side_max, a=g["a"], b=g["b"], g=g["g"]
+    )
+
+
+def make_plant(**kw) -> ReducedDynamics:
+    return ReducedDynamics(ReducedParams(**GEO, **kw))
+
+
+def run(layer, plant, command, duration, eta0=None, cross=None, substeps=2):
+    """Close the loop; command(t) is sampled every CONTROL_DT and held. Returns a dict of arrays."""
+    n = round(duration / DT)
+    eta = np.zeros(3) if eta0 is None else np.array(eta0, dtype=float)
+    log = {k: [] for k in ("t", "eta", "e", "ref", "tau", "req", "sat", "dhat", "Q", "u")}
+    eta_d = command(0.0)
+    for k in range(n):
+        t = k * DT
+        if k % round(CONTROL_DT / DT) == 0:
+            eta_d = np.asarray(command(t), dtype=float)
+        c = None if cross is None else cross(k, eta)
+        out = layer.torques(eta, eta_d, DT, c)
+        log["t"].append(t)
+        log["eta"].append(eta.copy())
+        log["e"].append(out.error)
+        log["ref"].append(out.eta_ref)
+        log["tau"].append((out.tau_L, out.tau_R))
+        log["req"].append((out.tau_L_request, out.tau_R_request))
+        log["sat"].append(out.saturated)
+        log["dhat"].append(out.estimate)
+        log["Q"].append(plant.generalized_resistance(eta))
+        log["u"].append(layer.torques_to_force(out.tau_L, out.tau_R))
+        eta = plant.step(eta, out.tau_L, out.tau_R, DT, substeps=substeps)
+    return {k: np.array(v) for k, v in log.items()}
+
+
+def smooth_command(t: float) -> np.ndarray:
+    return np.array([0.8 * math.sin(1.3 * t) + 0.3, 0.4 + 0.2 * math.sin(0.9 * t)])
+
+
+def step_command(t: float) -> np.ndarray:
+    return np.array([0.6 if t < 0.6 else -0.5, 0.3 if t < 0.9 else 0.6])
+
+
+# --- the command filter --------------------------------------------------------------------
+
+
+def test_filter_matches_exact_step_response_and_its_derivative():
+    w = 25.0
+    f = CommandFilter(w)
+    f.reset(np.zeros(2))
+    u = np.array([1.5, -0.7])
+    xs, xds = [], []
+    for _ in range(300):
+        xs.append(f.x.copy())
+        xds.append(f.xd.copy())
+        f.advance(u, DT)
+    t = np.arange(300)[:, None] * DT
+    x_exact = u * (1.0 - (1.0 + w * t) * np.exp(-w * t))
+    xd_exact = u * (w * w * t * np.exp(-w * t))
+    np.testing.assert_allclose(np.array(xs), x_exact, atol=1e-12)
+    np.testing.assert_allclose(np.array(xds), xd_exact, atol=1e-10)
+
+
+def test_filter_derivative_vs_finite_differences_under_held_steps():
+    f = CommandFilter(25.0)
+    f.reset(np.zeros(2))
+    rng = np.random.default_rng(3)
+    xs, xds = [], []
+    u = np.zeros(2)
+    for k in range(600):
+        if k % 10 == 0:
+            u = rng.uniform(-1.0, 1.0, 2)
+        xs.append(f.x.copy())
+        xds.append(f.xd.copy())
+        f.advance(u, DT)
+    x, xd = np.array(xs), np.array(xds)
+    # Over each step the input is held, x is smooth inside it: the increment equals the
+    # trapezoid of x' up to dt^3 w^3 |u| / 12.
+    inc = x[1:] - x[:-1]
+    trap = 0.5 * DT * (xd[1:] + xd[:-1])
+    assert np.max(np.abs(inc - trap)) < DT**3 * 25.0**3 * 2.0 / 12.0 * 4
+    assert np.max(np.abs(inc)) > 1e-4  # the filter moved
+
+
+# --- the nominal resistance ----------------------------------------------------------------
+
+
+def test_nominal_moment_inside_wheelbase_is_the_derived_closed_form():
+    params = dataclasses.replace(BacksteppingParams(), v_eps=1e-7)
+    layer = make_layer(params)
+    a, b, m, g = GEO["a"], GEO["b"], GEO["m"], GEO["g"]
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        omega = rng.choice([-1, 1]) * rng.uniform(0.2, 2.0)
+        p_ix = rng.uniform(-b * 0.95, a * 0.95)  # ICR between the axles x = -b, +a
+        eta = np.array([omega, rng.uniform(-1, 1), -p_ix * omega])
+        q = layer.nominal_resistance(eta)
+        expected = -params.mu_nom * (2 * a * b / (a + b)) * m * g * np.sign(omega)
+        assert q[0] == pytest.approx(expected, rel=1e-9)
+        assert q[1] == pytest.approx(m * eta[2] * eta[0], rel=1e-9)
+
+
+def test_coulomb_moment_is_the_cross_product_of_the_contact_forces():
+    plant = make_plant(mu=(0.5, 0.9, 0.7, 0.6), f_roll=(0.02, 0.03, 0.01, 0.04))
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        eta = rng.uniform(-1, 1, 3)
+        m_r, f_rx, f_ry = plant.resistive(eta)
+        moment, fx_sum, fy_sum = 0.0, 0.0, 0.0
+        for i in range(4):
+            p = np.array([plant.x[i], plant.y[i], 0.0])
+            v = np.array([eta[1], eta[2], 0.0]) + np.cross([0, 0, eta[0]], p)
+            n = plant.normal[i]
+            f = np.array(
+                [
+                    -plant.f_roll[i] * n * math.tanh(v[0] / 0.01),
+                    -plant.mu[i] * n * math.tanh(v[1] / 0.01),
+                    0.0,
+                ]
+            )
+            moment += np.cross(p, f)[2]
+            fx_sum += f[0]
+            fy_sum += f[1]
+        assert m_r == pytest.approx(moment, abs=1e-12)
+        assert (f_rx, f_ry) == pytest.approx((fx_sum, fy_sum), abs=1e-12)
+    n = plant.normal  # N_i = gamma_i m g / 2 carry the weight and balance the pitch moment
+    assert n.sum() == pytest.approx(GEO["m"] * GEO["g"])
+    assert GEO["a"] * (n[0] + n[3]) == pytest.approx(GEO["b"] * (n[1] + n[2]))
+
+
+# --- Lyapunov decrease ---------------------------------------------------------------------
+
+
+def test_error_energy_decreases_outside_boundary_layer_with_exact_nominal_model():
+    params = dataclasses.replace(BacksteppingParams(), gamma_omega=0.0, gamma_v=0.0)
+    layer = make_layer(params)
+    plant = make_plant(mu=(params.mu_nom,) * 4)  # nominal model exact
+    layer.reset(eta_ref=np.array([0.0, 0.0]))
+    eta0 = np.array([1.2, -0.6, 0.0])  # start far from the filter
+    log = run(layer, plant, step_command, 1.0, eta0=eta0, substeps=1)
+    e = log["e"]
+    M = np.array([GEO["I"], GEO["m"]])
+    w = 0.5 * np.sum(M * e * e, axis=1)
+    outside = np.any(np.abs(e) > np.array([params.eps_omega, params.eps_v]), axis=1)[:-1]
+    assert outside.sum() > 50
+    dw = np.diff(w)
+    assert np.all(dw[outside] < 0.0)
+    # derivation check: dW/dt = -e^T M K e - e^T k_r tanh(e / eps), trapezoid along the run
+    kk = np.array([params.k_omega, params.k_v])
+    kr = np.array([params.k_r_omega, params.k_r_v])
+    eps = np.array([params.eps_omega, params.eps_v])
+    wdot = -np.sum(M * kk * e * e, axis=1) - np.sum(e * kr * np.tanh(e / eps), axis=1)
+    pred = 0.5 * DT * (wdot[1:] + wdot[:-1])
+    big = outside & (np.abs(pred) > 1e-3 * np.max(np.abs(pred)))
+    np.testing.assert_allclose(dw[big], pred[big], rtol=0.05)
+    assert not np.any(log["sat"])
+
+
+def test_cross_term_makes_the_composite_lyapunov_function_decrease():
+    """Artificial kinematic layer z-dot = -Kz z + G e, V = 1/2 z^T z, cross = G^T z.
+
+    Derived: d/dt (V + 1/2 e^T M e) = -z^T Kz z - e^T M K e - e^T k_r tanh(e / eps).
+    """
+    params = dataclasses.replace(BacksteppingParams(), gamma_omega=0.0, gamma_v=0.0)
+    kz = np.array([2.0, 1.5, 3.0])
+    gm = 8.0 * np.array([[2.0, 0.0], [0.0, 3.0], [1.0, -1.5]])
+    M = np.array([GEO["I"], GEO["m"]])
+    cmd = np.array([0.4, 0.2])
+
+    def closed_loop(with_cross: bool, dt: float):
+        layer = make_layer(params)
+        plant = make_plant(mu=(params.mu_nom,) * 4)
+        layer.reset(eta_ref=cmd)
+        z = np.array([-1.0, 1.0, -0.5])  # chosen so that z^T G e > 0 at the start
+        eta = np.array([0.0, 0.2, 0.0])
+        ws, wdots = [], []
+        for _ in range(round(0.5 / dt)):
+            e = eta[:2] - layer.filter.x
+            out = layer.torques(eta, cmd, dt, gm.T @ z if with_cross else None)
+            assert np.array_equal(out.error, e)
+            ws.append(0.5 * z @ z + 0.5 * np.sum(M * e * e))
+            wdots.append(
+                -np.sum(kz * z * z)
+                - np.sum(M * layer.K * e * e)
+                - np.sum(e * layer.k_r * np.tanh(e / layer.eps))
+            )
+            eta_next = plant.step(eta, out.tau_L, out.tau_R, dt, substeps=1)
+            e_next = eta_next[:2] - layer.filter.x
+            # z by the trapezoid rule, implicit in z
+            z = (z + 0.5 * dt * (-kz * z + gm @ e + gm @ e_next)) / (1.0 + 0.5 * dt * kz)
+            eta = eta_next
+        w, wdot = np.array(ws), np.array(wdots)
+        dw = np.diff(w)
+        pred = 0.5 * dt * (wdot[1:] + wdot[:-1])
+        return dw, np.max(np.abs(dw - pred)) / np.max(np.abs(pred))
+
+    dw, resid = closed_loop(True, DT)
+    assert np.all(dw < 0.0)
+    assert resid < 0.15
+    # finite-difference check of the derivation: the residual is the sampling error, O(dt)
+    _, resid_fine = closed_loop(True, DT / 4)
+    assert resid_fine < 0.5 * resid
+    # without the cancellation the coupling makes W grow: the test can tell
+    dw_nc, resid_nc = closed_loop(False, DT)
+    assert np.any(dw_nc > 0.0)
+    assert resid_nc > 1.0
+
+
+def test_adaptive_lyapunov_function_decreases_and_estimate_converges_to_offset():
+    params = BacksteppingParams()
+    layer = make_layer(params)
+    offset = np.array([0.8, -6.0])  # unmodelled constant generalized force [N m, N]
+    plant = make_plant(mu=(params.mu_nom,) * 4, extra=tuple(offset))
+    gamma = np.array([params.gamma_omega, params.gamma_v])
+    M = np.array([GEO["I"], GEO["m"]])
+    log = run(layer, plant, lambda t: np.array([0.5, 0.4]), 3.0, substeps=1)
+    e, dhat = log["e"], log["dhat"]
+    w = 0.5 * np.sum(M * e * e, axis=1) + 0.5 * np.sum((dhat - offset) ** 2 / gamma, axis=1)
+    dw = np.diff(w)
+    # decrease at every sample once e has left 0 (the first few steps start at e = 0, where the
+    # one-step lag of the sampled adaptation is all there is)
+    active = np.any(np.abs(e) > 0.1 * np.array([params.eps_omega, params.eps_v]), axis=1)[:-1]
+    active[:10] = False
+    assert active.sum() > 100
+    assert np.all(dw[active] < 0.0)
+    assert w[-1] < 0.02 * w[np.argmax(w)]
+    np.testing.assert_allclose(dhat[-1], offset, rtol=0.02)
+    assert np.all(np.abs(dhat) <= np.array([params.d_max_omega, params.d_max_v]))
+
+
+# --- tracking ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("command", [smooth_command, step_command], ids=["smooth", "steps"])
+def test_tracking_error_stays_within_derived_bound_under_friction_mismatch(command):
+    params = dataclasses.replace(BacksteppingParams(), gamma_omega=0.0, gamma_v=0.0)
+    layer = make_layer(params)
+    plant = make_plant(mu=(0.55, 0.85, 0.8, 0.6), f_roll=(0.02,) * 4)
+    log = run(layer, plant, command, 2.0)
+    M = np.array([GEO["I"], GEO["m"]])
+    q_nom = np.array([layer.nominal_resistance(x) for x in log["eta"]])
+    # the disturbance the law meets in step k: the plant's mean resistance over the step (from
+    # M (eta_k+1 - eta_k) / dt = u_k + Q_mean) minus the nominal model at the sample
+    q_mean = M * np.diff(log["eta"][:, :2], axis=0) / DT - log["u"][:-1]
+    delta = np.max(np.abs(q_mean - q_nom[:-1]), axis=0)
+    bound = layer.ultimate_bound(delta)
+    err = np.max(np.abs(log["e"]), axis=0)
+    assert np.all(err <= bound * (1 + 1e-9)), (err, bound)
+    assert np.all(err > 0.3 * bound)  # the bound is not vacuous
+    assert not np.any(log["sat"])
+
+
+def test_steady_error_equals_predicted_equilibrium_and_adaptation_removes_it():
+    off = dataclasses.replace(BacksteppingParams(), gamma_omega=0.0, gamma_v=0.0)
+    mismatch = {"mu": (0.55, 0.85, 0.8, 0.6), "f_roll": (0.02,) * 4}
+    cmd = np.array([0.7, 0.3])
+    layer = make_layer(off)
+    plant = make_plant(**mismatch)
+    log = run(layer, plant, lambda t: cmd, 1.0)
+    eta_end = log["eta"][-1]
+    d = plant.generalized_resistance(eta_end) - layer.nominal_resistance(eta_end)
+    predicted = np.sign(d) * layer.ultimate_bound(np.abs(d))
+    np.testing.assert_allclose(log["e"][-1], predicted, rtol=0.01, atol=1e-6)
+    assert abs(predicted[0]) > 0.01  # a visible offset without adaptation
+    layer = make_layer(BacksteppingParams())
+    log = run(layer, make_plant(**mismatch), lambda t: cmd, 2.5, substeps=1)
+    assert np.all(np.abs(log["eta"][-1][:2] - cmd) < 0.05 * np.abs(predicted) + 1e-5)
+
+
+# --- saturation and wind-up ----------------------------------------------------------------
+
+
+def test_saturate_sides_box_and_yaw_priority():
+    rng = np.random.default_rng(5)
+    tmax = 2.0
+    for _ in range(2000):
+        tl, tr = rng.uniform(-6, 6, 2)
+        ol, orr, sat = saturate_sides(tl, tr, tmax)
+        assert abs(ol) <= tmax + 1e-12 and abs(orr) <= tmax + 1e-12
+        assert sat == (max(abs(tl), abs(tr)) > tmax)
+        if not sat:
+            assert (ol, orr) == (tl, tr)
+        elif abs(tr - tl) <= 2 * tmax:
+            assert orr - ol == pytest.approx(tr - tl)  # the turning torque is kept
+
+
+def test_saturation_bounds_flag_and_no_windup_overshoot():
+    tmax = 1.0  # a weak robot: 1 N m per side
+    cmd = lambda t: np.array([0.0, 1.0])  # noqa: E731
+    extra = (0.0, -3.0)  # unmodelled drag [N]
+
+    def overshoot(anti_windup: bool):
+        p = dataclasses.replace(BacksteppingParams(), anti_windup=anti_windup)
+        layer = make_layer(p, tau_side_max=tmax)
+        log = run(layer, make_plant(mu=(p.mu_nom,) * 4, extra=extra), cmd, 2.0, substeps=1)
+        tau, req, sat = log["tau"], log["req"], log["sat"]
+        assert np.all(np.abs(tau) <= tmax + 1e-12)
+        np.testing.assert_array_equal(sat, np.max(np.abs(req), axis=1) > tmax)
+        np.testing.assert_array_equal(tau[~sat], req[~sat])
+        assert sat[:300].mean() > 0.9  # a long saturation at the start
+        last_sat = np.nonzero(sat)[0][-1]
+        return np.max(log["eta"][:, 1]) - 1.0, log, last_sat, layer
+
+    ov, log, last_sat, layer = overshoot(True)
+    ov_wind, _, _, _ = overshoot(False)
+    # after the saturation the error obeys the unsaturated law with disturbance d - d_hat
+    resid = np.max(np.abs(extra[1] - log["dhat"][last_sat:, 1]))
+    bound = layer.ultimate_bound(np.array([0.0, resid]))[1]
+    assert ov <= bound + 1e-3, (ov, bound)
+    assert ov_wind > 3.0 * max(ov, 1e-3), (ov, ov_wind)
+    assert np.all(np.diff(log["dhat"][: last_sat + 1], axis=0)[log["sat"][:last_sat]] == 0.0)
+
+
+# --- determinism, construction, bad input --------------------------------------------------
+
+
+def test_same_inputs_give_bit_identical_results():
+    runs = [run(make_layer(BacksteppingParams()), make_plant(), step_command, 0.3) for _ in "ab"]
+    for key in ("tau", "eta", "dhat"):
+        assert np.array_equal(runs[0][key], runs[1][key])
+
+
+def test_from_geometry_reads_attributes():
+    geo = SimpleNamespace(tau_max=4.0, **GEO)
+    layer = BacksteppingTorque.from_geometry(BacksteppingParams(), geo)
+    assert layer.tau_side_max == 8.0 and layer.I == GEO["I"]
+    with pytest.raises(ControllerError, match="tau_max"):
+        BacksteppingTorque.from_geometry(BacksteppingParams(), SimpleNamespace(**GEO))
+
+
+@pytest.mark.parametrize(
+    "field", [f.name for f in dataclasses.fields(BacksteppingParams) if f.name != "anti_windup"]
+)
+@pytest.mark.parametrize("value", [float("nan"), -1.0, float("inf")])
+def test_bad_params_name_the_field(field, value):
+    with pytest.raises(ControllerError, match=field):
+        BacksteppingParams(**{field: value})
+
+
+@pytest.mark.parametrize("field", ["k_omega", "k_v", "filter_bandwidth", "eps_v", "v_eps"])
+def test_zero_is_refused_where_a_positive_value_is_needed(field):
+    with pytest.raises(ControllerError, match=field):
+        BacksteppingParams(**{field: 0.0})
+
+
+@pytest.mark.parametrize("name", ["m", "I", "c", "r", "tau_side_max", "a", "b", "g"])
+@pytest.mark.parametrize("value", [0.0, float("nan")])
+def test_bad_constructor_values_name_the_argument(name, value):
+    kw = {**GEO, "tau_side_max": 8.0, name: value}
+    with pytest.raises(ControllerError, match=rf"\b{name}\b"):
+        BacksteppingTorque(
+            BacksteppingParams(),
+            kw["m"],
+            kw["I"],
+            kw["c"],
+            kw["r"],
+            kw["tau_side_max"],
+            a=kw["a"],
+            b=kw["b"],
+            g=kw["g"],
+        )
+
+
+def test_missing_geometry_for_nominal_model_is_refused():
+    with pytest.raises(ControllerError, match="a, b, g"):
+        BacksteppingTorque(BacksteppingParams(), 14.0, 0.1, 0.125, 0.0625, 8.0)
+    p = dataclasses.replace(BacksteppingParams(), mu_nom=0.0)
+    BacksteppingTorque(p, 14.0, 0.1, 0.125, 0.0625, 8.0)  # no nominal model: no geometry needed
+
+
+@pytest.mark.parametrize(
+    ("kw", "name"),
+    [
+        ({"eta": [np.nan, 0, 0]}, "eta"),
+        ({"eta": [0, 0]}, "eta"),
+        ({"eta_d": [0, 0, 0]}, "eta_d"),
+        ({"eta_d": [0, np.inf]}, "eta_d"),
+        ({"dt": 0.0}, "dt"),
+        ({"dt": np.nan}, "dt"),
+        ({"cross": [np.nan, 0.0]}, "cross"),
+    ],
+)
+def test_bad_call_arguments_name_the_argument(kw, name):
+    layer = make_layer(BacksteppingParams())
+    args = {"eta": np.zeros(3), "eta_d": np.zeros(2), "dt": DT, "cross": None, **kw}
+    with pytest.raises(ControllerError, match=rf"^{name}\b"):
+        layer.torques(**args)
