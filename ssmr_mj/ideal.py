@@ -27,7 +27,7 @@ Numerics (see docs/ideal_plant.md for the reasons and measured numbers):
 from __future__ import annotations
 
 import math
-from typing import Literal
+from typing import Literal, Self
 
 import numpy as np
 
@@ -244,6 +244,17 @@ class _VelocityPlant:
         self._cmd = (0.0, 0.0)  # (omega [rad/s], v_x [m/s])
         self._steps = 0
         self._f = np.zeros(4)  # lateral wheel forces over the last step [N], body frame
+
+    @classmethod
+    def from_model(cls, mj_model: object, mu: object | None = None) -> Self:
+        """The plant for an already compiled ``mujoco.MjModel``: its geometry, time step and (unless
+        ``mu`` is given) its wheel geoms' sliding friction, without compiling the MJCF again."""
+        from . import model as _model
+
+        if mu is None:
+            wheel_geoms = _model.RobotIds.resolve(mj_model).wheel_geoms
+            mu = np.array(mj_model.geom_friction[wheel_geoms, 0], dtype=float)
+        return cls(_model.read_geometry(mj_model), float(mj_model.opt.timestep), mu)
 
     # -- state --------------------------------------------------------------------------------
 

@@ -488,6 +488,9 @@ def test_defaults_come_from_the_mjcf():
         assert plant.dt == mj.opt.timestep
         np.testing.assert_array_equal(plant.measure().mu, mu_mjcf)
         np.testing.assert_array_equal(plant.measure().normal_force, plant.geometry.static_loads)
+        same = cls.from_model(mj)
+        assert same.geometry == plant.geometry and same.dt == plant.dt
+        np.testing.assert_array_equal(same.mu, plant.mu)
     # explicit values win over the file's
     plant = IdealPlant(GEO, dt=2e-3, mu=0.4)
     assert plant.geometry == GEO and plant.dt == 2e-3
