@@ -138,10 +138,6 @@ def _toml_kind(value: Any) -> str:
     return type(value).__name__
 
 
-def _is_optional(tp: Any) -> bool:
-    return get_origin(tp) in (Union, types.UnionType) and type(None) in get_args(tp)
-
-
 def _convert(value: Any, tp: Any, where: str) -> Any:
     """Convert TOML data ``value`` to type ``tp``; ScenarioError naming ``where`` if it cannot."""
     origin = get_origin(tp)
