@@ -181,9 +181,12 @@ class MujocoPlant:
         for _ in range(int(n)):
             mujoco.mj_step(m, d)
             w, x, y, z = qpos[qa + 3], qpos[qa + 4], qpos[qa + 5], qpos[qa + 6]
-            yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+            # scale-free form: qpos's quaternion is not renormalised until the next step
+            yaw = math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
             self._theta += _wrap(yaw - self._yaw)
             self._yaw = yaw
+        # mj_step leaves xpos/xmat at the start of its last step: bring the frames to qpos
+        mujoco.mj_kinematics(m, d)
         self._check()
 
     def _check(self) -> None:
@@ -210,7 +213,11 @@ class MujocoPlant:
         return omega, float(c * vw[0] + s * vw[1]), float(-s * vw[0] + c * vw[1])
 
     def normal_forces(self) -> np.ndarray:
-        """(4,) ground normal force on each wheel [N], summed over its geom's contacts."""
+        """(4,) ground normal force on each wheel [N], summed over its geom's contacts.
+
+        The forces are those of the last step's constraint solve (the ones that moved the robot to
+        the present state); after ``reset`` they are those of the reset pose.
+        """
         m, d = self.model, self.data
         out = np.zeros(4)
         nc = d.ncon

@@ -1,0 +1,280 @@
+"""The MuJoCo plant: statics, straight drive, turning, constraint (5), measurement identities."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+
+from ssmr_mj.errors import InputError, SimulationError
+from ssmr_mj.plant import MujocoPlant
+from ssmr_mj.plant_base import Plant
+
+
+def _hold_wheel_speeds(plant: MujocoPlant, w_left: float, w_right: float, steps: int):
+    """Drive with a proportional wheel-speed loop (a test harness, not the torque layer).
+
+    Yields the Measurement after every physics step.
+    """
+    target = np.array([w_left, w_left, w_right, w_right])
+    lim = plant.geometry.tau_max
+    dofs = plant.ids.wheel_dofs
+    for _ in range(steps):
+        err = target - plant.data.qvel[dofs]
+        plant.set_wheel_torques(np.clip(2.0 * err, -lim, lim))
+        plant.step()
+        yield plant.measure()
+
+
+def test_is_a_plant(plant: MujocoPlant) -> None:
+    assert isinstance(plant, Plant)
+    assert plant.input_kind == "torque"
+    assert plant.dt == plant.model.opt.timestep == pytest.approx(1e-3)
+
+
+def test_rest_loads_and_no_creep(plant: MujocoPlant, geometry) -> None:
+    m0 = plant.measure()
+    np.testing.assert_allclose(m0.normal_force, geometry.m * geometry.g / 4, rtol=0.01)
+    np.testing.assert_allclose(m0.normal_force, geometry.static_loads, rtol=0.01)
+    xy0 = plant.data.xpos[plant.ids.chassis, :2].copy()
+    plant.step(10_000)  # 10 s
+    m1 = plant.measure()
+    assert np.linalg.norm(plant.data.xpos[plant.ids.chassis, :2] - xy0) < 1e-3
+    assert abs(m1.q[0]) < 1e-6
+    np.testing.assert_allclose(m1.normal_force, geometry.m * geometry.g / 4, rtol=0.01)
+    # the four normal forces carry the whole weight
+    assert m1.normal_force.sum() == pytest.approx(geometry.m * geometry.g, rel=1e-3)
+
+
+def test_equal_torques_drive_straight(plant: MujocoPlant, geometry) -> None:
+    plant.set_torques(1.0, 1.0)
+    speeds = []
+    for _ in range(100):  # 5 s
+        plant.step(50)
+        me = plant.measure()
+        speeds.append(me.wheel_speed)
+        assert abs(me.q[0]) < 0.01
+        assert abs(me.q[2]) < 1e-3
+    assert me.q[1] > 1.0  # it went forward
+    assert me.eta[1] > 0
+    # the motor's speed limit is physics: no wheel ever exceeds it
+    assert np.max(np.abs(speeds)) <= geometry.wheel_speed_max * (1 + 1e-6)
+
+
+def test_opposite_torques_turn_on_the_spot(plant: MujocoPlant, geometry) -> None:
+    plant.set_torques(-2.0, 2.0)  # right side forward: counter-clockwise
+    plant.step(1000)
+    xy0 = plant.data.xpos[plant.ids.chassis, :2].copy()
+    pix = []
+    for _ in range(200):  # 2 s
+        plant.step(10)
+        me = plant.measure()
+        pix.append(me.p_ix)
+        assert me.eta[0] > 0.5
+    assert np.max(np.abs(pix)) < 0.01 * geometry.a  # a = b: the ICR sits at the COM
+    assert np.linalg.norm(plant.data.xpos[plant.ids.chassis, :2] - xy0) < 1e-3
+
+
+def test_theta_is_continuous_and_matches_mujoco_yaw(plant: MujocoPlant) -> None:
+    plant.set_torques(-4.0, 4.0)
+    integral = 0.0
+    for _ in range(3000):
+        plant.step()
+        me = plant.measure()
+        # semi-implicit Euler: the pose advances with the velocity at the end of the step
+        integral += me.eta[0] * plant.dt
+        quat = plant.data.xquat[plant.ids.chassis]
+        yaw = math.atan2(
+            2 * (quat[0] * quat[3] + quat[1] * quat[2]), 1 - 2 * (quat[2] ** 2 + quat[3] ** 2)
+        )
+        assert math.cos(me.q[0]) == pytest.approx(math.cos(yaw), abs=1e-12)
+        assert math.sin(me.q[0]) == pytest.approx(math.sin(yaw), abs=1e-12)
+    assert me.q[0] > 2 * math.pi  # more than a full turn, not wrapped
+    assert me.q[0] == pytest.approx(integral, abs=1e-6)  # theta = integral of omega
+
+
+def test_constraint_5_and_contact_velocities_along_a_turning_run(geometry) -> None:
+    """A(q, p_Ix) q-dot = 0 with MuJoCo's q-dot; v_yi and slip equal MuJoCo's point velocities."""
+    plant = MujocoPlant()
+    m, d, ids = plant.model, plant.data, plant.ids
+    jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    n_checked = 0
+    for k, me in enumerate(_hold_wheel_speeds(plant, 4.0, 12.0, 2000)):
+        theta = me.q[0]
+        if math.isnan(me.p_ix):  # omega ~ 0 only while starting
+            assert k < 5
+            continue
+        # world angular velocity z from MuJoCo (cvel rows: angular then linear, world frame)
+        mujoco.mj_comVel(m, d)
+        qdot = np.array([d.cvel[ids.chassis, 2], *d.qvel[ids.root_dof : ids.root_dof + 2]])
+        A = np.array([me.p_ix, -math.sin(theta), math.cos(theta)])
+        assert abs(A @ qdot) < 1e-9
+        assert me.eta[0] == pytest.approx(qdot[0], abs=1e-12)
+        if k < 300:  # let the launch transient pass before comparing point velocities
+            continue
+        hx = np.array([math.cos(theta), math.sin(theta), 0.0])
+        hy = np.array([-math.sin(theta), math.cos(theta), 0.0])
+        for i in range(d.ncon):
+            g1, g2 = d.contact.geom[i]
+            w = np.flatnonzero((ids.wheel_geoms == g1) | (ids.wheel_geoms == g2))
+            if w.size == 0:
+                continue
+            w = int(w[0])
+            # chassis-fixed point at the contact: lateral velocity v_y + omega x_i
+            mujoco.mj_jac(m, d, jacp, jacr, d.contact.pos[i], ids.chassis)
+            assert jacp @ d.qvel @ hy == pytest.approx(me.v_yi[w], abs=1e-3)
+            # wheel material point at the contact: longitudinal velocity v_xi - r w = -slip
+            # (MuJoCo's contact point sits mid-penetration, below r by < 1 mm: tolerance w * 1 mm)
+            mujoco.mj_jac(m, d, jacp, jacr, d.contact.pos[i], ids.wheel_bodies[w])
+            tol = 1e-3 * abs(me.wheel_speed[w]) + 1e-4
+            assert -(jacp @ d.qvel @ hx) == pytest.approx(me.slip[w], abs=tol)
+            n_checked += 1
+    assert n_checked >= 4 * 1600
+    assert me.eta[0] > 0.5 and me.eta[1] > 0.2  # it was really turning while driving
+    assert abs(me.eta[2]) > 1e-3  # and skidding sideways
+
+
+@pytest.mark.parametrize(
+    ("mu", "w_left", "w_right"),
+    [(0.7, -12.0, 12.0), (0.4, -12.0, 12.0), (0.7, 4.0, 12.0), (0.4, 8.0, 14.0), (1.0, 4.0, 12.0)],
+)
+def test_wheels_stay_load_bearing_while_turning(mu: float, w_left: float, w_right: float) -> None:
+    plant = MujocoPlant()
+    plant.set_friction(mu)
+    normals, eta = [], []
+    for me in _hold_wheel_speeds(plant, w_left, w_right, 2500):
+        normals.append(me.normal_force)
+        eta.append(me.eta)
+    normals, eta = np.array(normals), np.array(eta)
+    fraction = (normals > 1.0).mean(axis=0)
+    assert np.all(fraction >= 0.95), fraction
+    # it really turned: on the spot (v_x ~ 0) or on a circle within |v_x omega| <= 1 m/s^2
+    assert np.all(eta[-1000:, 0] > 0.3)
+    assert np.max(np.abs(eta[:, 0] * eta[:, 1])) <= 1.0
+    if w_left == -w_right:
+        assert np.max(np.abs(eta[-1000:, 1])) < 1e-3
+    else:
+        assert np.all(eta[-1000:, 1] > 0.2)
+
+
+def test_friction_change_acts_on_next_step() -> None:
+    a, b = MujocoPlant(), MujocoPlant()
+    for p in (a, b):
+        p.set_torques(-3.0, 3.0)
+        p.step(200)
+    assert np.array_equal(a.data.qvel, b.data.qvel)
+    b.set_friction(0.1)
+    a.step()
+    b.step()
+    wa, wb = a.measure().wheel_speed, b.measure().wheel_speed
+    # lower mu: the same torque spins every wheel faster, in its own direction
+    assert np.all(np.abs(wb) > np.abs(wa))
+    np.testing.assert_array_equal(b.friction(), 0.1)
+    np.testing.assert_array_equal(b.measure().mu, 0.1)
+
+
+def test_same_inputs_bit_identical() -> None:
+    rng = np.random.default_rng(3)
+    torques = rng.uniform(-4.0, 4.0, (20, 4))
+    runs = []
+    for _ in range(2):
+        p = MujocoPlant()
+        p.reset([0.2, 1.0, -1.0], [0.3, 0.2, 0.0])
+        for tau in torques:
+            p.set_wheel_torques(tau)
+            p.step(25)
+        runs.append((p.data.qpos.copy(), p.data.qvel.copy(), p.measure()))
+    assert np.array_equal(runs[0][0], runs[1][0])
+    assert np.array_equal(runs[0][1], runs[1][1])
+    m0, m1 = runs[0][2], runs[1][2]
+    for f in ("q", "eta", "wheel_speed", "slip", "v_yi", "normal_force"):
+        assert np.array_equal(getattr(m0, f), getattr(m1, f)), f
+
+
+def test_reset_places_pose_and_velocity(plant: MujocoPlant, geometry) -> None:
+    q, eta = np.array([7.0, 1.5, -2.0]), np.array([0.8, 0.4, -0.05])
+    plant.reset(q, eta)
+    me = plant.measure()
+    assert plant.time == 0.0
+    np.testing.assert_allclose(me.q, q, atol=1e-12)  # theta is not wrapped
+    np.testing.assert_allclose(me.eta, eta, atol=1e-12)
+    c, r = geometry.c, geometry.r
+    expected = np.array([eta[1] - c * eta[0]] * 2 + [eta[1] + c * eta[0]] * 2) / r
+    np.testing.assert_allclose(me.wheel_speed, expected, atol=1e-12)
+    np.testing.assert_allclose(me.slip, 0.0, atol=1e-12)  # wheels roll with the body
+    assert me.p_ix == pytest.approx(-eta[2] / eta[0])
+    np.testing.assert_allclose(me.v_yi, eta[2] + eta[0] * geometry.wheel_x, atol=1e-12)
+
+
+def test_torque_split_and_contact_xy(plant: MujocoPlant, geometry) -> None:
+    plant.set_torques(-3.0, 5.0)
+    np.testing.assert_array_equal(plant.data.ctrl[plant.ids.ctrl], [-1.5, -1.5, 2.5, 2.5])
+    plant.reset([math.pi / 2, 1.0, 2.0])
+    xy = plant.wheel_contact_xy()
+    # heading +Y: body x -> world +Y, body y -> world -X
+    expected = np.column_stack([1.0 - geometry.wheel_y, 2.0 + geometry.wheel_x])
+    np.testing.assert_allclose(xy, expected, atol=1e-9)
+    names, pos, quat = plant.body_poses()
+    assert names[0] == "chassis" and len(names) == pos.shape[0] == quat.shape[0] == 5
+    np.testing.assert_allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(pos[1:, :2], xy, atol=1e-12)
+
+
+# ---------------------------------------------------------------- bad input
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        ((math.nan, 0.0), "finite"),
+        ((0.0, math.inf), "finite"),
+        ((8.5, 0.0), "tau_L"),
+        ((0.0, -8.5), "tau_R"),
+    ],
+)
+def test_bad_side_torques(plant: MujocoPlant, args, match: str) -> None:
+    with pytest.raises(InputError, match=match):
+        plant.set_torques(*args)
+    assert np.all(plant.data.ctrl == 0.0)  # nothing applied, nothing clamped
+
+
+@pytest.mark.parametrize(
+    ("tau", "match"),
+    [
+        ([0, 0, math.nan, 0], "finite"),
+        ([0, 4.01, 0, 0], "wheel torque 2"),
+        ([1, 2, 3], "shape"),
+        ("abc", "numbers"),
+    ],
+)
+def test_bad_wheel_torques(plant: MujocoPlant, tau, match: str) -> None:
+    with pytest.raises(InputError, match=match):
+        plant.set_wheel_torques(tau)
+    assert np.all(plant.data.ctrl == 0.0)
+
+
+@pytest.mark.parametrize(
+    ("mu", "match"),
+    [(0.0, "> 0"), ([0.7, 0.7, -0.1, 0.7], "> 0"), (math.nan, "finite"), ([0.5, 0.5], "shape")],
+)
+def test_bad_friction(plant: MujocoPlant, mu, match: str) -> None:
+    before = plant.friction()
+    with pytest.raises(InputError, match=match):
+        plant.set_friction(mu)
+    np.testing.assert_array_equal(plant.friction(), before)
+
+
+def test_bad_reset_and_step(plant: MujocoPlant) -> None:
+    with pytest.raises(InputError, match="q must be finite"):
+        plant.reset([0.0, math.nan, 0.0])
+    with pytest.raises(InputError, match="eta"):
+        plant.reset([0.0, 0.0, 0.0], [1.0, 2.0])
+    for n in (0, -1, 1.5, True):
+        with pytest.raises(InputError, match="positive integer"):
+            plant.step(n)
+
+
+def test_mujoco_warning_is_simulation_error(plant: MujocoPlant) -> None:
+    plant.data.qvel[plant.ids.root_dof] = math.nan  # MuJoCo detects and warns (bad qvel)
+    with pytest.raises(SimulationError, match="MuJoCo warning"):
+        plant.step()
