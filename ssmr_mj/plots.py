@@ -49,9 +49,12 @@ CAPTIONS: dict[str, str] = {
 }
 
 
-def _new_figure(nrows: int = 1, ncols: int = 1, size: tuple[float, float] = _SIZE) -> Figure:
-    fig = Figure(figsize=size, dpi=_DPI, layout="constrained")
+def _new_figure(size: tuple[float, float] = _SIZE, **adjust: float) -> Figure:
+    """A figure on the Agg canvas; fixed margins (a layout engine would double the drawing time)."""
+    fig = Figure(figsize=size, dpi=_DPI)
     FigureCanvasAgg(fig)
+    margins = {"left": 0.11, "right": 0.97, "bottom": 0.13, "top": 0.9, **adjust}
+    fig.subplots_adjust(**margins)
     return fig
 
 
@@ -65,7 +68,7 @@ def _finish(ax: Axes, ylabel: str) -> None:
     ax.set_xlabel("t [s]")
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
+    ax.legend(loc="upper right", fontsize="small")
 
 
 def _styled(ax: Axes, t: np.ndarray, cols: Sequence[np.ndarray], labels: Sequence[str]) -> None:
@@ -134,7 +137,7 @@ def _icr_zs(log: RunLog, name: str) -> Figure:
 
 
 def _torques_and_wheels(log: RunLog, name: str) -> Figure:
-    fig = _new_figure(size=(7.0, 8.0))
+    fig = _new_figure(size=(7.0, 8.0), bottom=0.06, top=0.95, hspace=0.12)
     axs = fig.subplots(4, 1, sharex=True)
     t = log["t"]
     sig = log.signals
@@ -155,7 +158,7 @@ def _torques_and_wheels(log: RunLog, name: str) -> Figure:
     for ax in axs:
         ax.grid(True, alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="best", fontsize="x-small", ncol=2)
+            ax.legend(loc="upper right", fontsize="x-small", ncol=2)
     axs[-1].set_xlabel("t [s]")
     axs[0].set_title(_title(log, name), fontsize="medium")
     return fig
@@ -246,23 +249,22 @@ def _label(log: RunLog, i: int) -> str:
     return lb
 
 
-def compare_plants(logs: Sequence[RunLog], out_path: str | Path) -> Path:
-    """Overlay several runs of one scenario (e.g. MuJoCo, ideal, unicycle) in one figure.
+#: Panels of the comparison: (signal, column or None, y label).
+COMPARE_PANELS: tuple[tuple[str, int | None, str], ...] = (
+    ("err", 0, r"$\theta-\theta_r$ [rad]"),
+    ("err", 1, r"$X-X_r$ [m]"),
+    ("err", 2, r"$Y-Y_r$ [m]"),
+    ("eta", 0, r"$\omega$ [rad/s]"),
+    ("eta", 1, r"$v_x$ [m/s]"),
+    ("eta", 2, r"$v_y$ [m/s]"),
+    ("p_ix", None, r"$p_{Ix}$ [m]"),
+    ("z_s", None, r"$z_s$ [m]"),
+    ("s", None, "s [-]"),
+)
 
-    A 3 x 3 grid: tracking errors (theta - theta_r [rad], X - X_r [m], Y - Y_r [m]); velocities
-    (omega [rad/s], v_x [m/s], v_y [m/s]), body frame; p_Ix [m] with the bounds -a, b, z_s [m] and
-    the scaling factor s [-]; one colour per run, labelled by ``meta["plant"]``.
 
-    Args:
-        logs: one or more run logs of the same scenario (``meta["scenario"]`` equal where given).
-        out_path: a ``.png`` file, or a folder (the file is ``compare_plants.png`` in it).
-
-    Returns:
-        The written path.
-
-    Raises:
-        InputError: no logs, logs of different scenarios, a missing signal.
-    """
+def compare_figure(logs: Sequence[RunLog]) -> Figure:
+    """Build the figure of ``compare_plants`` (not saved); see there."""
     logs = list(logs)
     if not logs:
         raise InputError("compare_plants: no run logs given")
@@ -271,28 +273,12 @@ def compare_plants(logs: Sequence[RunLog], out_path: str | Path) -> Path:
     scen = {str(lg.meta["scenario"]) for lg in logs if "scenario" in lg.meta}
     if len(scen) > 1:
         raise InputError(f"compare_plants: the runs are of different scenarios {sorted(scen)}")
-    out = Path(out_path)
-    if out.suffix.lower() not in (".png", ".pdf", ".svg"):
-        out = out / "compare_plants.png"
-    out.parent.mkdir(parents=True, exist_ok=True)
-
-    fig = _new_figure(size=(12.0, 8.0))
+    fig = _new_figure(size=(12.0, 8.0), left=0.07, bottom=0.07, top=0.93, wspace=0.3)
     axs = fig.subplots(3, 3, sharex=True)
-    panels = [
-        ("err", 0, r"$\theta-\theta_r$ [rad]"),
-        ("err", 1, r"$X-X_r$ [m]"),
-        ("err", 2, r"$Y-Y_r$ [m]"),
-        ("eta", 0, r"$\omega$ [rad/s]"),
-        ("eta", 1, r"$v_x$ [m/s]"),
-        ("eta", 2, r"$v_y$ [m/s]"),
-        ("p_ix", None, r"$p_{Ix}$ [m]"),
-        ("z_s", None, r"$z_s$ [m]"),
-        ("s", None, "s [-]"),
-    ]
     colors = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b")
     for i, lg in enumerate(logs):
         c = colors[i % len(colors)]
-        for ax, (key, col, _) in zip(axs.flat, panels, strict=True):
+        for ax, (key, col, _) in zip(axs.flat, COMPARE_PANELS, strict=True):
             y = lg[key] if col is None else lg[key][:, col]
             ax.plot(
                 lg["t"], y, color=c, linewidth=1.1, linestyle=STYLES[i % 3], label=_label(lg, i)
@@ -300,13 +286,40 @@ def compare_plants(logs: Sequence[RunLog], out_path: str | Path) -> Path:
     lo, hi = _icr_bounds(logs[0])
     for v in (lo, hi):
         if math.isfinite(v):
-            axs[2, 0].axhline(v, color="0.5", linewidth=0.8, linestyle=(0, (1, 2)))
-    for ax, (_, _, ylabel) in zip(axs.flat, panels, strict=True):
+            axs[2, 0].axhline(v, color="0.5", linewidth=0.8, linestyle=(0, (1, 2)), label="_bound")
+    for ax, (_, _, ylabel) in zip(axs.flat, COMPARE_PANELS, strict=True):
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
     for ax in axs[-1]:
         ax.set_xlabel("t [s]")
-    axs[0, 0].legend(loc="best", fontsize="small")
+    axs[0, 0].legend(loc="upper right", fontsize="small")
     fig.suptitle(f"Plants compared: {next(iter(scen)) if scen else 'run'}")
+    return fig
+
+
+def compare_plants(logs: Sequence[RunLog], out_path: str | Path) -> Path:
+    """Overlay several runs of one scenario (e.g. MuJoCo, ideal, unicycle) in one figure.
+
+    A 3 x 3 grid (``COMPARE_PANELS``): tracking errors (theta - theta_r [rad], X - X_r [m],
+    Y - Y_r [m]); velocities (omega [rad/s], v_x [m/s], v_y [m/s]), body frame; p_Ix [m] with the
+    bounds -a, b, z_s [m] and the scaling factor s [-]; one colour and line style per run,
+    labelled by ``meta["plant"]``.
+
+    Args:
+        logs: one or more run logs of the same scenario (``meta["scenario"]`` equal where given).
+        out_path: a ``.png``/``.pdf``/``.svg`` file, or a folder (the file is
+            ``compare_plants.png`` in it).
+
+    Returns:
+        The written path.
+
+    Raises:
+        InputError: no logs, logs of different scenarios, a missing signal.
+    """
+    fig = compare_figure(logs)
+    out = Path(out_path)
+    if out.suffix.lower() not in (".png", ".pdf", ".svg"):
+        out = out / "compare_plants.png"
+    out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=_DPI, metadata={"Software": None} if out.suffix == ".png" else None)
     return out
