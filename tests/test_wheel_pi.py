@@ -1,0 +1,135 @@
+"""The wheel-speed PI baseline on the reduced model (11)-(12) (no longitudinal slip there)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from controllers.errors import ControllerError
+from controllers.reduced_dynamics import ReducedDynamics, ReducedParams
+from controllers.wheel_pi import WheelPIParams, WheelSpeedPI
+
+GEO = {"a": 0.075, "b": 0.075, "c": 0.125, "r": 0.0625, "m": 14.0, "I": 0.1, "g": 9.81}
+DT = 1e-3
+
+
+def run(pi: WheelSpeedPI, plant: ReducedDynamics, command, duration: float):
+    eta = np.zeros(3)
+    log = {k: [] for k in ("t", "w", "target", "tau", "req", "sat")}
+    for k in range(round(duration / DT)):
+        t = k * DT
+        eta_d = np.asarray(command(t), dtype=float)
+        w = plant.wheel_speeds(eta)
+        out = pi.torques(eta, eta_d, DT, w)
+        log["t"].append(t)
+        log["w"].append([0.5 * (w[0] + w[1]), 0.5 * (w[2] + w[3])])
+        log["target"].append(pi.targets(eta_d))
+        log["tau"].append((out.tau_L, out.tau_R))
+        log["req"].append((out.tau_L_request, out.tau_R_request))
+        log["sat"].append(out.saturated)
+        eta = plant.step(eta, out.tau_L, out.tau_R, DT, substeps=1)
+    return {k: np.array(v) for k, v in log.items()}
+
+
+def test_targets_are_the_no_skid_wheel_speeds():
+    pi = WheelSpeedPI(WheelPIParams(), GEO["c"], GEO["r"], 8.0)
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        eta_d = rng.uniform(-1, 1, 2)
+        w_l, w_r = pi.targets(eta_d)
+        # inverse: v = r (w_L + w_R) / 2, omega = r (w_R - w_L) / (2 c)
+        assert GEO["r"] * (w_l + w_r) / 2 == pytest.approx(eta_d[1])
+        assert GEO["r"] * (w_r - w_l) / (2 * GEO["c"]) == pytest.approx(eta_d[0])
+
+
+def steps(t: float) -> np.ndarray:
+    if t < 0.8:
+        return np.array([0.0, 0.4])
+    return np.array([0.8, 0.2])  # a skid turn: the Coulomb moment must be overcome
+
+
+def test_pi_tracks_wheel_speed_steps_and_integral_removes_the_offset():
+    plant = ReducedDynamics(ReducedParams(**GEO, mu=(0.6, 0.8, 0.7, 0.65), f_roll=(0.02,) * 4))
+    log = run(WheelSpeedPI(WheelPIParams(), GEO["c"], GEO["r"], 8.0), plant, steps, 1.6)
+    t, w, target = log["t"], log["w"], log["target"]
+    for t_end in (0.8, 1.6):  # settled at the end of each step
+        window = (t > t_end - 0.1) & (t < t_end)
+        err = np.abs(w[window] - target[window])
+        assert np.all(err < 0.01 * np.max(np.abs(target[window]))), err.max()
+    assert not np.any(log["sat"])
+    # proportional only: a clear steady offset against the same resistance (the test can tell)
+    p_only = WheelSpeedPI(WheelPIParams(ki=0.0), GEO["c"], GEO["r"], 8.0)
+    log_p = run(p_only, plant, steps, 1.6)
+    last = log_p["t"] > 1.5
+    assert np.max(np.abs(log_p["w"][last] - log_p["target"][last])) > 0.5
+
+
+def test_saturation_bounds_and_anti_windup_overshoot():
+    tmax = 0.6
+    plant = ReducedDynamics(ReducedParams(**GEO, f_roll=(0.03,) * 4))
+
+    def overshoot(anti_windup: bool) -> float:
+        pi = WheelSpeedPI(WheelPIParams(anti_windup=anti_windup), GEO["c"], GEO["r"], tmax)
+        log = run(pi, plant, lambda t: np.array([0.0, 1.0]), 2.0)
+        tau, req, sat = log["tau"], log["req"], log["sat"]
+        assert np.all(np.abs(tau) <= tmax + 1e-12)
+        np.testing.assert_array_equal(sat, np.max(np.abs(req), axis=1) > tmax)
+        np.testing.assert_array_equal(tau[~sat], req[~sat])
+        assert sat[:200].all()  # long saturation at the start
+        target = log["target"][-1]
+        if anti_windup:  # it gets there (the wound-up variant is still swinging at 2 s)
+            assert np.all(np.abs(log["w"][-1] - target) < 0.01 * np.abs(target))
+        return float(np.max(log["w"][:, 0]) / target[0] - 1.0)
+
+    ov = overshoot(True)
+    ov_windup = overshoot(False)
+    assert ov < 0.025, ov  # measured 1.7 %
+    assert ov_windup > 3.0 * max(ov, 0.01), (ov, ov_windup)
+
+
+def test_same_inputs_give_bit_identical_results():
+    plant = ReducedDynamics(ReducedParams(**GEO))
+    a, b = (
+        run(WheelSpeedPI(WheelPIParams(), GEO["c"], GEO["r"], 8.0), plant, steps, 0.2) for _ in "ab"
+    )
+    assert np.array_equal(a["tau"], b["tau"])
+
+
+@pytest.mark.parametrize(
+    ("field", "value"), [("kp", 0.0), ("kp", np.nan), ("ki", -1.0), ("ki", np.inf)]
+)
+def test_bad_params_name_the_field(field, value):
+    with pytest.raises(ControllerError, match=field):
+        WheelPIParams(**{field: value})
+
+
+def test_bad_anti_windup_flag_is_refused():
+    with pytest.raises(ControllerError, match="anti_windup"):
+        dataclasses.replace(WheelPIParams(), anti_windup="yes")
+
+
+@pytest.mark.parametrize("name", ["c", "r", "tau_side_max"])
+@pytest.mark.parametrize("value", [0.0, -1.0, np.nan])
+def test_bad_constructor_values_name_the_argument(name, value):
+    kw = {"c": 0.125, "r": 0.0625, "tau_side_max": 8.0, name: value}
+    with pytest.raises(ControllerError, match=rf"^{name}\b"):
+        WheelSpeedPI(WheelPIParams(), **kw)
+
+
+@pytest.mark.parametrize(
+    ("kw", "name"),
+    [
+        ({"wheel_speed": np.zeros(2)}, "wheel_speed"),
+        ({"wheel_speed": [0, 0, np.nan, 0]}, "wheel_speed"),
+        ({"eta_d": [np.nan, 0]}, "eta_d"),
+        ({"eta": [0, 0, np.inf]}, "eta"),
+        ({"dt": -1e-3}, "dt"),
+    ],
+)
+def test_bad_call_arguments_name_the_argument(kw, name):
+    pi = WheelSpeedPI(WheelPIParams(), 0.125, 0.0625, 8.0)
+    args = {"eta": np.zeros(3), "eta_d": np.zeros(2), "dt": DT, "wheel_speed": np.zeros(4), **kw}
+    with pytest.raises(ControllerError, match=rf"^{name}\b"):
+        pi.torques(**args)
