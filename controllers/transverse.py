@@ -45,6 +45,8 @@ __all__ = [
     "TransverseParams",
     "Tuning",
     "check_phi",
+    "check_tuning",
+    "det_h_on_circle",
 ]
 
 _HALF_PI = 0.5 * math.pi
@@ -293,6 +295,45 @@ def check_phi(ev: PhiEval, z_s: float) -> None:
         raise ControllerError(f"tuning (33): 2phi22 = {q22} must be >= 0 {where}")
 
 
+def det_h_on_circle(ev: PhiEval, n: int = 720) -> np.ndarray:
+    """det H (30) for xi = (cos a, sin a) at n angles a in [0, 2 pi), shape (n,).
+
+    det H = n_2 sin(x_d1) - n_3 cos(x_d1) with (n_1, n_2) = Phi1 J xi, n_3 = xi^T Phi2 J xi.
+    """
+    a = np.linspace(0.0, 2.0 * math.pi, n, endpoint=False)
+    x1, x2 = np.cos(a), np.sin(a)
+    p11, p12, p21, p22 = ev.phi1
+    q11, q12, q21, q22 = ev.phi2
+    xd1 = p11 * x1 + p12 * x2
+    n2 = -p21 * x2 + p22 * x1
+    n3 = x1 * (-q11 * x2 + q12 * x1) + x2 * (-q21 * x2 + q22 * x1)
+    return n2 * np.sin(xd1) - n3 * np.cos(xd1)
+
+
+def check_tuning(tuning: Tuning, z_lo: float, z_hi: float, n: int = 400) -> None:
+    """Check (32), (33) and that det H keeps one sign (|det H| >= DET_H_MIN) for every xi on the
+    unit circle, at n log-spaced z_s in [z_lo, z_hi] [m].
+
+    The printed (32)-(33) are not sufficient for an invertible H: e.g. 1phi12, 1phi21 or 2phi22
+    non-zero, or 2phi12 <= 0, admit xi where det H = 0 (see docs/derivation.md). det H > 0 is
+    proven for Phi1 = diag(1phi11, 1phi22), 0 < 1phi11 < pi/2, 1phi22 > 0,
+    Phi2 = [[0, 2phi12], [2phi12, 0]], 0 < 2phi12 < 1phi11 1phi22, which contains (47)-(48).
+
+    Raises:
+        ControllerError: naming the condition and the z_s where it fails.
+    """
+    for zs in np.geomspace(z_lo, z_hi, n).tolist():
+        ev = tuning.evaluate(zs)
+        check_phi(ev, zs)
+        d = det_h_on_circle(ev)
+        lo, hi = float(d.min()), float(d.max())
+        if not (lo >= DET_H_MIN or hi <= -DET_H_MIN):
+            raise ControllerError(
+                f"tuning: H singular for some xi at z_s = {zs:.6g} m (det H ranges over "
+                f"[{lo:.3g}, {hi:.3g}] on |xi| = 1); (32)-(33) alone do not make H invertible"
+            )
+
+
 def phi_diag(ev: PhiEval) -> tuple[float, float, float, float]:
     """The logged scaling functions (1phi11, 1phi22, 2phi12, 2phi22)."""
     return (ev.phi1[0], ev.phi1[3], ev.phi2[1], ev.phi2[3])
@@ -439,7 +480,8 @@ class TransverseController:
             params' c11a, c11b, c22 (the paper's (47), (48)).
 
     Raises:
-        ControllerError: if the tuning violates (32), (33) on z_s in [min(zs0, eps), 100 m]
+        ControllerError: if the tuning violates (32), (33) or leaves H singular for some xi
+            (:func:`check_tuning`) on z_s in [min(zs0, eps), 100 m]
             (z_s stays >= min(zs0, eps) from z_s'(0) = 0: the filter's impulse response is
             non-negative and its input is >= eps).
     """
@@ -452,9 +494,7 @@ class TransverseController:
         self.tuning: Tuning = AdaptiveTuning(p.c11a, p.c11b, p.c22) if tuning is None else tuning
         if not isinstance(self.tuning, Tuning):
             raise ControllerError(f"tuning must have evaluate(z_s), got {type(tuning).__name__}")
-        lo = min(p.zs0, p.eps)
-        for zs in np.geomspace(lo, max(ZS_CHECK_MAX, 2.0 * p.zs0), 400).tolist():
-            check_phi(self.tuning.evaluate(zs), zs)
+        check_tuning(self.tuning, min(p.zs0, p.eps), max(ZS_CHECK_MAX, 2.0 * p.zs0))
         self._k = tuple(float(x) for x in p.K_matrix.ravel())
         self._inv_T = 1.0 / p.T
         self.reset()

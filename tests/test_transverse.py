@@ -1,0 +1,472 @@
+"""Proposition 2 (corrected): the closed-loop identity, the (28) decomposition, Sigma and H,
+the tuning, the steady-state bounds, and bad parameters.
+
+``law_reference`` below is the law written equation by equation with numpy matrices (the paper's
+(18), (22), (25), (29)-(31), (34) with the corrections of docs/derivation.md); the fast float
+implementation in controllers.transverse must agree with it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers.errors import ControllerError
+from controllers.references import Circle, FigureEight, FixedPoint, RefSample
+from controllers.se2 import J, R, Theta, dTheta, wrap_angle
+from controllers.transverse import (
+    AdaptiveTuning,
+    ConstantTuning,
+    TransverseController,
+    TransverseParams,
+    check_tuning,
+    det_h_on_circle,
+)
+
+# ------------------------------------------------------------------------------------------------
+# Reference implementation (numpy, one equation per line)
+# ------------------------------------------------------------------------------------------------
+
+
+def mats(ev):
+    P1 = np.array(ev.phi1).reshape(2, 2)
+    P2 = np.array(ev.phi2).reshape(2, 2)
+    D1 = np.array(ev.dphi1).reshape(2, 2)
+    D2 = np.array(ev.dphi2).reshape(2, 2)
+    return P1, P2, D1, D2
+
+
+def x_d_of(P1, P2, xi):
+    """(25)."""
+    return np.r_[P1 @ xi, 0.5 * xi @ P2 @ xi]
+
+
+def parts(params, tuning, xi, zs, zsd, q, ref):
+    """q~, x_d, z, Sigma, H, f_Phi, f_r, dbar of (18)-(31) (corrected)."""
+    P1, P2, D1, D2 = mats(tuning.evaluate(zs))
+    q_r = ref.q
+    qt = Theta(q_r[0]).T @ (q - q_r)  # corrected (18)
+    qt[0] = wrap_angle(qt[0])
+    xd = x_d_of(P1, P2, xi)
+    z = qt - Theta(qt[0] - xd[0]) @ xd  # (22)
+    z1 = z[0]
+    xd23 = xd[1:]
+    Sig = np.zeros((3, 3))  # (29)
+    Sig[0, 0] = 1.0
+    Sig[1:, 0] = -R(z1) @ J @ xd23
+    Sig[1:, 1:] = R(z1)
+    S_xd = np.array([[1.0, 0.0], [0.0, math.cos(xd[0])], [0.0, math.sin(xd[0])]])
+    H = np.c_[S_xd, -np.r_[P1, (xi @ P2)[None, :]] @ J @ xi]  # (30)
+    P1d, P2d = D1 * zsd, D2 * zsd  # Phi-dot = dPhi/dz_s z_s-dot
+    f_phi = np.r_[  # corrected (31)
+        -(np.array([1.0, 0.0]) @ P1d @ xi),
+        R(z1)
+        @ (
+            J @ xd23 * (np.array([1.0, 0.0]) @ P1d @ xi)
+            - np.r_[np.array([0.0, 1.0]) @ P1d @ xi, 0.5 * xi @ P2d @ xi]
+        ),
+    ]
+    w_r = ref.dq[0]
+    f_d = np.r_[-w_r, -J @ qt[1:] * w_r - R(q_r[0]).T @ ref.dq[1:]]  # (20)
+    f_r = f_d + dTheta(z1) @ xd * w_r  # (23)
+    dbar = np.array([0.0, -math.sin(qt[0]), math.cos(qt[0])])
+    return qt, xd, z, Sig, H, f_phi, f_r, dbar
+
+
+def law_reference(params, tuning, xi, zs, zsd, q, ref):
+    """Corrected (34): (eta*, Omega) = (Sigma H)^-1 (-K z - f_Phi - f_r - rho dbar f_s(dbar^T z))"""
+    qt, xd, z, Sig, H, f_phi, f_r, dbar = parts(params, tuning, xi, zs, zsd, q, ref)
+    y = dbar @ z
+    fs = params.rho * y / (params.rho * abs(y) + params.eps_s)  # (36)
+    rhs = -params.K_matrix @ z - f_phi - f_r - params.rho * dbar * fs
+    u = np.linalg.solve(Sig @ H, rhs)
+    cross = (Sig @ H)[:, :2].T @ z
+    return u, qt, xd, z, cross
+
+
+def robust(params, z, qt):
+    dbar = np.array([0.0, -math.sin(qt[0]), math.cos(qt[0])])
+    y = dbar @ z
+    return params.rho * dbar * params.rho * y / (params.rho * abs(y) + params.eps_s), dbar
+
+
+# ------------------------------------------------------------------------------------------------
+# Closed loop on the unicycle (inline plant), RK4 on (q, xi, z_s, z_s') with the law at each stage
+# ------------------------------------------------------------------------------------------------
+
+
+def closed_loop(ctrl, ref, q0, t_end, dt, vy=None):
+    """RK4 of q' = Theta(q) (omega, v_x, v_y(t)), xi' = J xi Omega, (45); returns log arrays."""
+    xi0, zs0, zsd0 = ctrl.state
+    x = np.r_[q0, xi0, zs0, zsd0]
+    T = ctrl.params.T
+    eps = ctrl.params.eps
+
+    def f(t, x):
+        xi = x[3:5] / np.linalg.norm(x[3:5])
+        ctrl.set_state(xi, x[5], x[6])
+        cmd = ctrl.compute(x[:3], ref.sample(t))
+        v_y = 0.0 if vy is None else vy(t)
+        c, s = math.cos(x[0]), math.sin(x[0])
+        z = cmd.z
+        u = math.sqrt(z[1] ** 2 + z[2] ** 2 + eps**2)
+        return np.r_[
+            cmd.omega,
+            cmd.v_x * c - v_y * s,
+            cmd.v_x * s + v_y * c,
+            -xi[1] * cmd.Omega,
+            xi[0] * cmd.Omega,
+            x[6],
+            (u - x[5] - 2.0 * T * x[6]) / T**2,
+        ], cmd
+
+    n = round(t_end / dt)
+    log = {k: [] for k in ("t", "q", "z", "qt", "zs", "phi", "cmd", "vy")}
+    for k in range(n + 1):
+        t = k * dt
+        k1, cmd = f(t, x)
+        log["t"].append(t)
+        log["q"].append(x[:3].copy())
+        log["z"].append(cmd.z)
+        log["qt"].append(cmd.q_tilde)
+        log["zs"].append(x[5])
+        log["phi"].append(cmd.phi)
+        log["cmd"].append((cmd.omega, cmd.v_x, cmd.Omega))
+        log["vy"].append(0.0 if vy is None else vy(t))
+        if k == n:
+            break
+        k2, _ = f(t + dt / 2, x + dt / 2 * k1)
+        k3, _ = f(t + dt / 2, x + dt / 2 * k2)
+        k4, _ = f(t + dt, x + dt * k3)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return {k: np.array(v) for k, v in log.items()}
+
+
+@pytest.fixture(scope="module")
+def paper_run():
+    """The paper's Sec. IV set-up on the unicycle: figure-eight, q(0) = (0, 1, -1), 20 s."""
+    ctrl = TransverseController(TransverseParams())
+    return ctrl, closed_loop(ctrl, FigureEight(), np.array([0.0, 1.0, -1.0]), 20.0, 0.005)
+
+
+def _zdot_residual(ctrl, log, with_vy):
+    dt = log["t"][1] - log["t"][0]
+    z = log["z"]
+    zdot = (z[2:] - z[:-2]) / (2 * dt)
+    K = ctrl.params.K_matrix
+    res = []
+    for k in range(1, len(z) - 1):
+        rb, dbar = robust(ctrl.params, z[k], log["qt"][k])
+        pred = -K @ z[k] - rb + (dbar * log["vy"][k] if with_vy else 0.0)
+        res.append(zdot[k - 1] - pred)
+    return np.array(res), zdot
+
+
+def test_closed_loop_identity_unicycle(paper_run):
+    """z' = -K z - rho dbar f_s(dbar^T z) along the whole run (catches any sign slip)."""
+    ctrl, log = paper_run
+    res, zdot = _zdot_residual(ctrl, log, with_vy=False)
+    scale = np.abs(zdot).max()
+    assert scale > 0.5  # the run has a real transient
+    assert np.abs(res).max() < 1e-4 * scale
+    # and the run is not trivial: the law acted, the oscillator turned
+    assert np.ptp(log["cmd"][:, 2]) > 0.1
+
+
+def test_closed_loop_identity_with_lateral_velocity():
+    """With v_y injected (kinematics (3)): z' = -K z + dbar v_y - rho dbar f_s(dbar^T z)."""
+    ctrl = TransverseController(TransverseParams())
+    log = closed_loop(
+        ctrl,
+        FigureEight(),
+        np.array([0.3, 0.2, 0.5]),
+        8.0,
+        0.005,
+        vy=lambda t: 0.1 * math.sin(1.3 * t) + 0.05,
+    )
+    res, zdot = _zdot_residual(ctrl, log, with_vy=True)
+    assert np.abs(res).max() < 1e-4 * np.abs(zdot).max()
+    # without the d term the identity must fail: the disturbance is visible in z'
+    res0, _ = _zdot_residual(ctrl, log, with_vy=False)
+    assert np.abs(res0).max() > 100 * np.abs(res).max()
+
+
+def test_fast_law_matches_reference_implementation():
+    rng = np.random.default_rng(1)
+    params = TransverseParams(K=(1.0, 0.2, 0.0, -0.1, 2.0, 0.3, 0.0, 0.1, 1.5), rho=0.3)
+    ctrl = TransverseController(params)
+    refs = [FigureEight(), Circle(0.8, -0.3, (0.1, 0.2), 0.4), FixedPoint((0.3, 0.1, -0.2))]
+    for i in range(300):
+        ref = refs[i % 3].sample(rng.uniform(0, 40))
+        a = rng.uniform(0, 2 * math.pi)
+        xi = np.array([math.cos(a), math.sin(a)])
+        zs = float(np.exp(rng.uniform(math.log(0.05), math.log(3.0))))
+        zsd = rng.normal(0, 0.5)
+        q = ref.q + rng.normal(0, 0.5, 3)
+        ctrl.set_state(xi, zs, zsd)
+        cmd = ctrl.compute(q, ref)
+        u, qt, xd, z, cross = law_reference(params, ctrl.tuning, xi, zs, zsd, q, ref)
+        got = np.array([cmd.omega, cmd.v_x, cmd.Omega])
+        assert np.allclose(got, u, rtol=1e-9, atol=1e-9 * (1 + np.abs(u).max()))
+        assert np.allclose(cmd.q_tilde, qt, atol=1e-12)
+        assert np.allclose(cmd.x_d, xd, atol=1e-12)
+        assert np.allclose(cmd.z, z, atol=1e-12)
+        assert np.allclose(cmd.cross, cross, atol=1e-9 * (1 + np.abs(cross).max()))
+
+
+def test_compute_is_pure_and_deterministic():
+    ctrl = TransverseController()
+    ref = FigureEight().sample(3.0)
+    q = np.array([0.1, 0.5, 0.2])
+    a = ctrl.compute(q, ref)
+    b = ctrl.compute(q, ref)
+    assert ctrl.state[1] == 1.0 and ctrl.state[2] == 0.0
+    assert (a.omega, a.v_x, a.Omega) == (b.omega, b.v_x, b.Omega)
+    assert np.array_equal(a.z, b.z)
+
+
+def test_det_sigma_is_one_and_H_invertible():
+    rng = np.random.default_rng(2)
+    params = TransverseParams()
+    tuning = AdaptiveTuning()
+    for _ in range(200):
+        ref = FigureEight().sample(rng.uniform(0, 30))
+        a = rng.uniform(0, 2 * math.pi)
+        xi = np.array([math.cos(a), math.sin(a)])
+        zs = float(np.exp(rng.uniform(math.log(0.08), math.log(5.0))))
+        q = ref.q + rng.normal(0, 1.0, 3)
+        _, _, _, Sig, H, _, _, _ = parts(params, tuning, xi, zs, 0.0, q, ref)
+        assert abs(np.linalg.det(Sig) - 1.0) < 1e-12
+    # H over the whole admissible z_s range and the whole circle |xi| = 1: det H > 0, bounded away
+    for zs in np.geomspace(0.01, 100.0, 200):
+        d = det_h_on_circle(tuning.evaluate(float(zs)), 1440)
+        assert d.min() > 0.0
+    # the closed form det H = n2 sin(x_d1) - n3 cos(x_d1) equals the 3x3 determinant of (30)
+    ev = tuning.evaluate(0.7)
+    P1, P2, _, _ = mats(ev)
+    closed = det_h_on_circle(ev, 12)
+    for k, a in enumerate(np.arange(12) * math.pi / 6):
+        xi = np.array([math.cos(a), math.sin(a)])
+        xd = x_d_of(P1, P2, xi)
+        S_xd = np.array([[1.0, 0.0], [0.0, math.cos(xd[0])], [0.0, math.sin(xd[0])]])
+        H = np.c_[S_xd, -np.r_[P1, (xi @ P2)[None, :]] @ J @ xi]
+        assert abs(np.linalg.det(H) - closed[k]) < 1e-12
+
+
+def test_printed_conditions_are_not_sufficient_and_are_caught():
+    """(32)-(33) hold, but 1phi21 > 0 lets det H vanish on the circle: refused at construction."""
+    tun = ConstantTuning((1.0, 0.0, 1.5, 0.3), (0.0, 0.1, 0.1, 0.0))
+    d = det_h_on_circle(tun.evaluate(1.0))
+    assert d.min() < 0.0 < d.max()
+    with pytest.raises(ControllerError, match="H singular"):
+        TransverseController(tuning=tun)
+    with pytest.raises(ControllerError, match="H singular"):
+        check_tuning(tun, 0.1, 1.0)
+
+
+def test_phi_dot_analytic_vs_finite_differences():
+    tun = AdaptiveTuning(0.75, 6.0, 1.0)
+    h = 1e-6
+    for zs in np.geomspace(0.02, 3.0, 60):
+        ev = tun.evaluate(float(zs))
+        lo, hi = tun.evaluate(float(zs) - h), tun.evaluate(float(zs) + h)
+        for name in ("phi1", "phi2"):
+            fd = (np.array(getattr(hi, name)) - np.array(getattr(lo, name))) / (2 * h)
+            an = np.array(getattr(ev, "d" + name))
+            assert np.allclose(an, fd, rtol=1e-6, atol=1e-7), (zs, name)
+
+
+def test_z_dot_decomposition_28_vs_finite_differences():
+    """z' = Sigma H (eta*, Omega) + f_Phi + f_r + d along random motions of (q, xi, z_s, t)."""
+    rng = np.random.default_rng(3)
+    params = TransverseParams()
+    tuning = AdaptiveTuning()
+    ref_tr = FigureEight()
+    h = 1e-5
+    for _ in range(100):
+        t = rng.uniform(0, 30)
+        a = rng.uniform(0, 2 * math.pi)
+        xi = np.array([math.cos(a), math.sin(a)])
+        zs = float(np.exp(rng.uniform(math.log(0.1), math.log(2.0))))
+        zsd = rng.normal(0, 0.3)
+        q = ref_tr.sample(t).q + rng.normal(0, 0.4, 3)
+        w, vx, vy, Om = rng.normal(0, 1.0, 4)
+        qdot = Theta(q[0]) @ np.array([w, vx, vy])  # SSMR kinematics (1)
+        xidot = J @ xi * Om
+
+        def z_at(s, q=q, qdot=qdot, xi=xi, xidot=xidot, zs=zs, zsd=zsd, t=t):
+            out = parts(
+                params,
+                tuning,
+                xi + s * xidot,
+                zs + s * zsd,
+                0.0,
+                q + s * qdot,
+                ref_tr.sample(t + s),
+            )
+            return out[2]
+
+        fd = (z_at(h) - z_at(-h)) / (2 * h)
+        ref = ref_tr.sample(t)
+        _, _, _, Sig, H, f_phi, f_r, dbar = parts(params, tuning, xi, zs, zsd, q, ref)
+        pred = Sig @ H @ np.array([w, vx, Om]) + f_phi + f_r + dbar * vy
+        assert np.allclose(fd, pred, atol=1e-6 * (1 + np.abs(pred).max())), (fd, pred)
+
+
+def test_steady_state_bounds_43_44_46():
+    """Runner-style loop (compute, exact unicycle arc, advance) for 60 s of the paper's run."""
+    params = TransverseParams()
+    ctrl = TransverseController(params)
+    ref = FigureEight()
+    q = np.array([0.0, 1.0, -1.0])
+    dt = 0.01
+    n = 6000
+    qt_norm, z_norm, eps1, zs = [], [], [], []
+    for k in range(n):
+        cmd = ctrl.compute(q, ref.sample(k * dt))
+        w, v = cmd.omega, cmd.v_x
+        th = q[0]
+        if abs(w) > 1e-9:  # exact arc of the unicycle for a held (omega, v)
+            q = q + np.array(
+                [w * dt, v / w * (math.sin(th + w * dt) - math.sin(th)),
+                 -v / w * (math.cos(th + w * dt) - math.cos(th))]
+            )  # fmt: skip
+        else:
+            q = q + np.array([0.0, v * dt * math.cos(th), v * dt * math.sin(th)])
+        ctrl.advance(dt)
+        p11, p22, q12, q22 = cmd.phi
+        eps1.append(math.sqrt(p11**2 + p22**2 + q12**2 + 0.25 * q22**2 + q22 * q12))  # (44)
+        qt_norm.append(np.linalg.norm(cmd.q_tilde))
+        z_norm.append(np.linalg.norm(cmd.z))
+        zs.append(cmd.z_s)
+    qt_norm, z_norm, eps1, zs = map(np.array, (qt_norm, z_norm, eps1, zs))
+    # ||q~|| <= ||z|| + ||x_d|| <= ||z|| + eps1 at every sample (q~ = z o x_d)
+    assert np.all(qt_norm <= z_norm + eps1 + 1e-12)
+    steady = slice(n // 2, n)
+    # (42) with the corrected eps2 = sqrt(eps_s / lambda), and (43)
+    assert z_norm[steady].max() <= params.eps2
+    assert np.all(qt_norm[steady] <= eps1[steady] + params.eps2)
+    # (46): z_s -> <= eps2 + eps; on the unicycle z -> 0 so z_s -> eps itself
+    assert zs[steady].max() <= params.eps2 + params.eps
+    assert abs(zs[-1] - params.eps) < 1e-3
+    # the transient was real: the error started large and the oscillator shrank with z_s
+    assert qt_norm[0] > 1.5 and eps1[0] > 5 * eps1[-1]
+
+
+def test_advance_keeps_unit_xi_and_filter_is_exact():
+    ctrl = TransverseController()
+    ref = FixedPoint((0.0, 0.0, 0.0)).sample(0.0)
+    q = np.array([0.2, 0.3, -0.1])
+    cmd = ctrl.compute(q, ref)
+    for _ in range(10000):
+        ctrl.advance(0.01)
+    xi, zs, zsd = ctrl.state
+    assert abs(np.linalg.norm(xi) - 1.0) < 1e-14
+    # xi turned by Omega * 100 s
+    ang = math.atan2(xi[1], xi[0]) - math.atan2(0.0, -1.0)
+    assert abs(wrap_angle(ang - cmd.Omega * 100.0)) < 1e-9
+    # filter with a held input u: the exact solution in one step equals many small steps
+    u = math.sqrt(cmd.z[1] ** 2 + cmd.z[2] ** 2 + ctrl.params.eps**2)
+    assert abs(zs - u) < 1e-12 and abs(zsd) < 1e-12
+    a = TransverseController()
+    b = TransverseController()
+    a.compute(q, ref)
+    b.compute(q, ref)
+    a.advance(0.8)
+    for _ in range(800):
+        b.advance(0.001)
+    assert np.allclose(a.state[0], b.state[0], atol=1e-12)
+    assert abs(a.state[1] - b.state[1]) < 1e-12 and abs(a.state[2] - b.state[2]) < 1e-12
+    # and it solves (45): compare with a fine RK4 of T^2 z'' + 2T z' + z = u
+    T = ctrl.params.T
+    y = np.array([1.0, 0.0])
+    hh = 1e-3
+    for _ in range(800):
+
+        def fy(y):
+            return np.array([y[1], (u - y[0] - 2 * T * y[1]) / T**2])
+
+        k1 = fy(y)
+        k2 = fy(y + hh / 2 * k1)
+        k3 = fy(y + hh / 2 * k2)
+        k4 = fy(y + hh * k3)
+        y = y + hh / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    assert abs(a.state[1] - y[0]) < 1e-10 and abs(a.state[2] - y[1]) < 1e-10
+
+
+def test_reset_and_errors_of_the_interface():
+    ctrl = TransverseController()
+    ref = FigureEight().sample(0.0)
+    with pytest.raises(ControllerError, match="advance"):
+        ctrl.advance(0.01)
+    ctrl.compute(np.array([0.0, 1.0, -1.0]), ref)
+    ctrl.advance(0.5)
+    ctrl.reset()
+    xi, zs, zsd = ctrl.state
+    assert xi.tolist() == [-1.0, 0.0] and zs == 1.0 and zsd == 0.0
+    with pytest.raises(ControllerError, match="q must be finite"):
+        ctrl.compute(np.array([0.0, math.nan, 0.0]), ref)
+    with pytest.raises(ControllerError, match="q must"):
+        ctrl.compute(np.array([0.0, 1.0]), ref)
+    with pytest.raises(ControllerError, match="dtau"):
+        ctrl.compute(np.array([0.0, 1.0, -1.0]), ref)
+        ctrl.advance(-0.1)
+    with pytest.raises(ControllerError, match="dtau"):
+        ctrl.advance(math.nan)
+    with pytest.raises(ControllerError, match="unit norm"):
+        ctrl.set_state([1.0, 1.0], 1.0, 0.0)
+    with pytest.raises(ControllerError, match="z_s"):
+        ctrl.set_state([1.0, 0.0], -1.0, 0.0)
+    bad = RefSample(0.0, np.array([0.0, 0.0, math.inf]), np.zeros(3), np.zeros(3), 0, 0, 0, 0)
+    with pytest.raises(ControllerError, match=r"ref\.q"):
+        ctrl.compute(np.zeros(3), bad)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"eps_s": 0.0}, "eps_s"),
+        ({"eps_s": -1.0}, "eps_s"),
+        ({"T": 0.0}, "T"),
+        ({"rho": -0.1}, "rho"),
+        ({"eps": 0.0}, "eps"),
+        ({"c11a": 0.0}, "c11a"),
+        ({"c11b": -2.0}, "c11b"),
+        ({"c22": 0.0}, "c22"),
+        ({"zs0": 0.0}, "zs0"),
+        ({"xi0": (1.0, 1.0)}, "xi0"),
+        ({"xi0": (math.nan, 0.0)}, "xi0"),
+        ({"K": (1.0, -1.0, 1.0)}, "K"),
+        ({"K": (1.0, 1.0)}, "K"),
+        ({"K": (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, math.nan)}, "K"),
+        ({"K": (0.1, 3.0, 0.0, 0.0, 0.1, 0.0, 0.0, 0.0, 1.0)}, "K"),  # Hurwitz, K + K^T indefinite
+        ({"rho": math.inf}, "rho"),
+        ({"T": "fast"}, "T"),
+    ],
+)
+def test_bad_parameters_name_the_parameter(kwargs, name):
+    with pytest.raises(ControllerError, match=rf"^{name}\b"):
+        TransverseParams(**kwargs)
+
+
+def test_tuning_conditions_checked_at_construction_and_running():
+    with pytest.raises(ControllerError, match=r"\(33\).*2phi12"):
+        TransverseController(tuning=ConstantTuning((1.0, 0.0, 0.0, 0.2), (0.0, 0.3, 0.3, 0.0)))
+    with pytest.raises(ControllerError, match=r"\(32\).*1phi22"):
+        TransverseController(tuning=ConstantTuning((1.0, 0.0, 0.0, -0.2), (0.0, 0.1, 0.1, 0.0)))
+    with pytest.raises(ControllerError, match=r"\(32\)"):
+        TransverseController(tuning=ConstantTuning((1.6, 0.0, 0.0, 0.2), (0.0, 0.1, 0.1, 0.0)))
+
+    class Shrinking(AdaptiveTuning):
+        """Admissible on the checked range, not below it (1phi22 <= 0 for z_s < 0.001)."""
+
+        def evaluate(self, z_s):
+            ev = super().evaluate(z_s)
+            return ev._replace(phi1=(ev.phi1[0], 0.0, 0.0, z_s - 0.001))
+
+    ctrl = TransverseController(TransverseParams(zs0=0.5, eps=0.01), tuning=Shrinking())
+    ctrl.set_state([1.0, 0.0], 0.0005, 0.0)  # outside the admissible range: caught while running
+    with pytest.raises(ControllerError, match=r"\(32\).*1phi22"):
+        ctrl.compute(np.zeros(3), FixedPoint().sample(0.0))
