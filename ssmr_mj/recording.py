@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -499,19 +500,30 @@ def _log_trail(rec: rr.RecordingStream, t3: np.ndarray, xy3: np.ndarray) -> None
     k = len(t3)
     if k == 0:
         return
-    strips, lengths = [], []
-    pts = np.column_stack([xy3, np.full(k, 0.004)])
+    pts = np.column_stack([xy3, np.full(k, 0.004)]).astype(np.float32)
+    parts, offsets = [], [0]
     for i in range(k):
         last_kept = (i // TRAIL_DECIMATE) * TRAIL_DECIMATE
-        s = np.concatenate([pts[0 : last_kept + 1 : TRAIL_DECIMATE], pts[last_kept + 1 : i + 1]])
-        strips.append(s)
-        lengths.append(1)
-    rec.log(ENTITIES["trail"], rr.LineStrips3D.from_fields(colors=[(255, 200, 0)], radii=[0.005]),
-            static=True)  # fmt: skip
+        parts.append(pts[0 : last_kept + 1 : TRAIL_DECIMATE])
+        parts.append(pts[last_kept + 1 : i + 1])
+        offsets.append(offsets[-1] + len(parts[-2]) + len(parts[-1]))
+    flat = np.concatenate(parts).reshape(-1)
+    # built as Arrow directly: the SDK's per-strip conversion was 60 % of the recording's time
+    dtype = rr.components.LineStrip3DBatch._ARROW_DATATYPE
+    strips = pa.ListArray.from_arrays(
+        pa.array(np.asarray(offsets, dtype=np.int32)),
+        pa.FixedSizeListArray.from_arrays(pa.array(flat, type=pa.float32()), type=dtype.value_type),
+        type=dtype,
+    )
+    rec.log(
+        ENTITIES["trail"],
+        rr.LineStrips3D.from_fields(colors=[(255, 200, 0)], radii=[0.005]),
+        static=True,
+    )
     rec.send_columns(
         ENTITIES["trail"],
         indexes=[rr.TimeColumn(TIMELINE, duration=t3)],
-        columns=rr.LineStrips3D.columns(strips=strips).partition(lengths),
+        columns=rr.LineStrips3D.columns(strips=strips).partition(np.ones(k, dtype=np.int64)),
     )
 
 
