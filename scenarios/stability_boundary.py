@@ -281,8 +281,8 @@ def find_boundary(
             "crossed": False,
             "boundary": None,
             "lower_bound": max_ach,
-            "note": f"p_Ix stayed in [-a, b] up to the highest achieved |v_x omega| "
-            f"= {max_ach:.3f}",
+            "note": f"p_Ix stayed in [-a, b] up to the highest achieved v_x omega "
+            f"= {max_ach:.3f} m/s^2 (motor limit)",
         }
     inside = [r for r in reached if r.level_cmd < first_out.level_cmd and not r.left]
     lo = inside[-1].level_cmd if inside else 0.0
@@ -375,7 +375,8 @@ def markdown(res: dict[str, Any]) -> str:
     for pm in res["results"]:
         b = pm["boundary"]
         meas = _f(b["boundary"]) if b["crossed"] else f"> {_f(b['lower_bound'])} (not reached)"
-        lines.append(f"| {pm['mu']} | {meas} | {pm['friction_bound_mu_g']:.3f} | {b['note']} |")
+        note = b["note"].replace("|", "\\|")  # a pipe would split the markdown cell
+        lines.append(f"| {pm['mu']} | {meas} | {pm['friction_bound_mu_g']:.3f} | {note} |")
     return "\n".join(lines) + "\n"
 
 
