@@ -315,9 +315,13 @@ def _log_model_geoms(
     rec: rr.RecordingStream, model: Any, attach: dict[int, str]
 ) -> tuple[bool, float]:
     """Log every visible geom static: under the entity of its nearest attached ancestor body, in
-    that body's frame at qpos0, else in the world at its qpos0 pose. Returns (floor_logged, z0),
-    z0 the height [m] of the first attached body at qpos0."""
+    that body's frame at the rest pose (keyframe ``home`` if the model has it, else qpos0), else
+    in the world at its rest pose. Returns (floor_logged, z0), z0 the height [m] of the first
+    attached body at the rest pose."""
     data = mujoco.MjData(model)
+    home = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_KEY, "home")
+    if home >= 0:  # the rest pose, when the model has one; else qpos0
+        mujoco.mj_resetDataKeyframe(model, data, home)
     mujoco.mj_kinematics(model, data)
     floor = False
     for g in range(model.ngeom):
@@ -545,7 +549,11 @@ def _log_motion(rec: rr.RecordingStream, log: RunLog, model: Any | None, rate_3d
                 if bid < 0:
                     raise InputError(f"recording: logged body {name!r} is not in the model")
                 attach[bid] = f"{robot}/{_entity_part(name)}"
-        floor, _ = _log_model_geoms(rec, model, attach) if model is not None else (False, 0.0)
+        if model is not None:
+            floor, _ = _log_model_geoms(rec, model, attach)
+        else:  # no geoms without a model: a box over the wheels rides on the first body
+            floor = False
+            _log_box_chassis(rec, log, f"{robot}/{_entity_part(names[0])}", z_offset=-0.03)
         for j, name in enumerate(names):
             p, qu = pos_all[idx, j], quat_all[idx, j]
             ok = np.all(np.isfinite(p), axis=1) & np.all(np.isfinite(qu), axis=1)
@@ -634,9 +642,12 @@ def _log_motion(rec: rr.RecordingStream, log: RunLog, model: Any | None, rate_3d
             )
 
 
-def _log_box_chassis(rec: rr.RecordingStream, log: RunLog, entity: str) -> None:
-    """Without a model: a flat box over the wheel contact points, found in the body frame from the
-    first finite sample of ``wheel_xy`` and ``q`` (so nothing is retyped), else nothing."""
+def _log_box_chassis(
+    rec: rr.RecordingStream, log: RunLog, entity: str, z_offset: float = 0.0
+) -> None:
+    """Without a model: a flat box (display height 0.04 m, ``z_offset`` [m] below or above the
+    entity's origin) over the wheel contact points, found in the body frame from the first finite
+    sample of ``wheel_xy`` and ``q`` (so nothing is retyped); nothing without ``wheel_xy``."""
     if "wheel_xy" not in log.signals:
         return
     q, wxy = log["q"], log["wheel_xy"]
@@ -653,7 +664,7 @@ def _log_box_chassis(rec: rr.RecordingStream, log: RunLog, entity: str) -> None:
         entity,
         rr.Boxes3D(
             half_sizes=[[(hi[0] - lo[0]) / 2, (hi[1] - lo[1]) / 2, 0.02]],
-            centers=[[(hi[0] + lo[0]) / 2, (hi[1] + lo[1]) / 2, 0.03]],
+            centers=[[(hi[0] + lo[0]) / 2, (hi[1] + lo[1]) / 2, 0.03 + z_offset]],
             colors=[(204, 102, 26)],
             fill_mode=rr.components.FillMode.Solid,
         ),
@@ -682,7 +693,8 @@ def write_recording(
         path: a run folder (the file is ``path/recording.rrd``, the folder is created) or a file
             path ending in ``.rrd``.
         model: the compiled ``mujoco.MjModel`` of the run's scene, for the floor and the robot's
-            geoms; None draws a box over the wheel contacts from the log instead.
+            geoms; None draws a box over the wheel contacts from the log instead, on the first
+            body of ``meta["bodies"]`` (the chassis) or on the pose from q.
         rate_3d: sampling rate of the 3D data (poses, trail, ICR, contacts) [Hz], > 0; the time
             series are logged at every sample.
 

@@ -412,3 +412,18 @@ def test_view_resolves_files_and_refuses_missing(tmp_path, rec_bodies):
         resolve_recording(tmp_path)
     with pytest.raises(InputError, match="no such file"):
         viewer_command(tmp_path / "missing.rrd")
+
+
+def test_without_model_a_box_over_the_logged_wheels(tmp_path):
+    log = circle_log(duration=0.5, dt=0.05, a=0.1, b=0.06, c=0.12)
+    data = read_rrd(write_recording(log, tmp_path, None))
+    box = data["world/robot/chassis"]["static"]
+    half, centre = box["Boxes3D:half_sizes"][1][0], box["Boxes3D:centers"][1][0]
+    # the wheelbase a + b and track 2c come back from wheel_xy and q, not from any constant
+    np.testing.assert_allclose(half[:2], [(0.1 + 0.06) / 2, 0.12], atol=1e-6)
+    np.testing.assert_allclose(centre[:2], [(0.1 - 0.06) / 2, 0.0], atol=1e-6)
+    # the floor spans the whole run with a margin
+    fl = data[ENTITIES["floor"]]["static"]
+    fc, fh = fl["Boxes3D:centers"][1][0], fl["Boxes3D:half_sizes"][1][0]
+    xy = np.concatenate([log["q"][:, 1:3], log["q_r"][:, 1:3]])
+    assert np.all(xy >= fc[:2] - fh[:2] + 0.99) and np.all(xy <= fc[:2] + fh[:2] - 0.99)
