@@ -104,4 +104,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    rc = main()
+    if rc:  # exit only on failure, so `ssmr-mj bench` (runpy) goes on to the next script
+        sys.exit(rc)
