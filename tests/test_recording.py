@@ -123,6 +123,17 @@ def test_file_name_and_rerun_verify(rec_bodies, rec_q):
         assert r.returncode == 0, r.stderr.decode()[-2000:]
 
 
+def test_default_blueprint_is_stored(rec_bodies):
+    p, _ = rec_bodies
+    reader = RrdReader(str(p))
+    assert len(reader.recordings()) == 1
+    assert len(reader.blueprints()) == 1
+    bp = [ch.entity_path for ch in reader.store(store=reader.blueprints()[0]).stream()]
+    # one 3D view and nine time-series views (the torques included: the log has them)
+    assert sum(1 for e in bp if e.startswith("/view/") and e.count("/") == 2) == 10
+    assert "/viewport" in bp
+
+
 def test_contract_entity_paths_present(rec_bodies):
     _, data = rec_bodies
     for key, ent in ENTITIES.items():
