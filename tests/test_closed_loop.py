@@ -1,0 +1,120 @@
+"""Both layers inside MuJoCo: the CI checks on the ICR bounds that the users asked for (issue 4).
+
+Each scenario runs once per session (module fixtures) for its full duration; every assertion below
+is checked at every logged sample (10 ms) of that run, not on a summary the code could fake:
+
+- p_Ix stays in [-a, b] wherever |omega| >= 0.1 rad/s (a, b read from the compiled model);
+- |v_y| <= rho in the steady window (the last third);
+- tracking stays bounded: err_pos_rms_steady <= 0.10 m, err_theta_max_steady <= 0.5 rad;
+- the torque layer tracks its commands (omega_track_rms <= 0.1 rad/s, vx_track_rms <= 0.02 m/s);
+- with scaling on, no velocity limit is exceeded by any command;
+- and a negative control: with scaling off and an aggressive start the ICR does leave [-a, b], so
+  the bound is not vacuous.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from controllers.scaling import VelocityLimits
+from ssmr_mj.metrics import ICR_OMEGA_MIN
+from ssmr_mj.runner import RunResult, build, run
+from ssmr_mj.scenario import InitialSection, load_scenario, with_overrides
+
+ICR_SCENARIOS = ["figure-eight", "split-mu", "friction-patch"]
+
+
+@pytest.fixture(scope="module", params=ICR_SCENARIOS)
+def icr_run(request: pytest.FixtureRequest) -> RunResult:
+    sc = with_overrides(load_scenario(request.param), record=False)
+    assert sc.plant.kind == "mujoco"
+    return run(sc)
+
+
+def _bounds(result: RunResult) -> tuple[float, float]:
+    return result.log.meta["icr_low"], result.log.meta["icr_high"]
+
+
+def test_run_completes(icr_run: RunResult) -> None:
+    assert not icr_run.diverged, icr_run.reason
+    assert icr_run.metrics["duration_s"] == pytest.approx(icr_run.scenario.duration)
+
+
+def test_icr_inside_wheelbase_at_every_turning_sample(icr_run: RunResult) -> None:
+    log = icr_run.log
+    lo, hi = _bounds(icr_run)
+    a, b = -lo, hi
+    assert a > 0 and b > 0
+    omega = log["eta"][:, 0]
+    turning = np.abs(omega) >= ICR_OMEGA_MIN
+    assert turning.mean() > 0.5, "the run hardly turns: the ICR check would be vacuous"
+    p = log["p_ix"][turning]
+    worst = np.max(np.maximum(p - hi, lo - p))
+    assert np.all((p >= lo) & (p <= hi)), f"p_Ix leaves [-a, b] by up to {worst:.4f} m"
+    assert icr_run.metrics["icr_violation_fraction"] == 0.0
+
+
+def test_lateral_skid_below_rho_in_steady_window(icr_run: RunResult) -> None:
+    log = icr_run.log
+    rho = icr_run.scenario.controller.transverse.rho
+    steady = log["t"] >= icr_run.scenario.steady_from_s
+    v_y = log["eta"][steady, 2]
+    assert np.max(np.abs(v_y)) <= rho
+
+
+def test_tracking_bounded(icr_run: RunResult) -> None:
+    m = icr_run.metrics
+    assert m["err_pos_rms_steady"] <= 0.10
+    assert m["err_theta_max_steady"] <= 0.5
+
+
+def test_torque_layer_tracks_commands(icr_run: RunResult) -> None:
+    m = icr_run.metrics
+    assert m["omega_track_rms"] <= 0.1
+    assert m["vx_track_rms"] <= 0.02
+
+
+def test_commands_within_limits_at_every_sample(icr_run: RunResult) -> None:
+    sc = icr_run.scenario
+    assert sc.limits.scaling
+    lim: VelocityLimits = build(sc).limits
+    omega, v_x = icr_run.log["eta_cmd"].T
+    tol = 1e-9
+    assert np.all(np.abs(v_x) <= lim.v_max * (1 + tol))
+    assert np.all(np.abs(omega) <= lim.omega_max * (1 + tol))
+    wheel = np.maximum(np.abs(v_x - lim.c * omega), np.abs(v_x + lim.c * omega)) / lim.r
+    assert np.all(wheel <= lim.wheel_speed_max * (1 + tol))
+    assert np.all(np.abs(v_x * omega) <= lim.a_max * (1 + tol))
+    s = icr_run.log["s"]
+    assert np.all((s > 0) & (s <= 1))
+
+
+def test_negative_control_unscaled_aggressive_start_leaves_the_wheelbase() -> None:
+    """Without scaling, from far away, the same loop drives the ICR out of [-a, b].
+
+    This is what makes the ICR tests above meaningful: the bound can be violated by this
+    robot model, and it is the velocity limitation that keeps it.
+    """
+    sc = load_scenario("figure-eight")
+    sc = with_overrides(sc, scaling=False, record=False, duration=8.0)
+    sc = dataclasses.replace(sc, initial=InitialSection(q=(np.pi, 2.5, -2.5)))
+    result = run(sc)
+    lo, hi = _bounds(result)
+    omega = result.log["eta"][:, 0]
+    p = result.log["p_ix"][np.abs(omega) >= ICR_OMEGA_MIN]
+    assert np.any((p < lo) | (p > hi)), "the unscaled aggressive start kept the ICR inside"
+    assert result.metrics["icr_violation_fraction"] > 0.0
+
+
+def test_same_scenario_and_seed_give_identical_runs() -> None:
+    sc = with_overrides(load_scenario("figure-eight"), duration=2.0, record=False)
+    r1, r2 = run(sc), run(sc)
+    for name, arr in r1.log.signals.items():
+        np.testing.assert_array_equal(arr, r2.log.signals[name], err_msg=name)
+    timing = {"wall_s", "real_time_factor"}
+    assert {k: v for k, v in r1.metrics.items() if k not in timing} == {
+        k: v for k, v in r2.metrics.items() if k not in timing
+    }
