@@ -1,0 +1,100 @@
+"""Kanayama et al. (1990) on the unicycle: converges on a circle, its Lyapunov function never
+increases, and its ``cross`` term is the V-dot coupling of a velocity error."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from controllers.errors import ControllerError
+from controllers.kanayama import KanayamaController, KanayamaParams
+from controllers.references import Circle, FigureEight
+from controllers.transverse import KinematicLaw
+
+
+def lyapunov(q, ref, p):
+    th, X, Y = q
+    c, s = math.cos(th), math.sin(th)
+    dx, dy = ref.q[1] - X, ref.q[2] - Y
+    ex, ey = c * dx + s * dy, -s * dx + c * dy
+    et = ref.q[0] - th
+    return 0.5 * (ex**2 + ey**2) + (1 - math.cos(et)) / p.ky
+
+
+def rk4_unicycle(ctrl, ref, q, t_end, dt, err=lambda t: (0.0, 0.0)):
+    def f(t, q):
+        cmd = ctrl.compute(q, ref.sample(t))
+        ew, ev = err(t)
+        w, v = cmd.omega + ew, cmd.v_x + ev
+        return np.array([w, v * math.cos(q[0]), v * math.sin(q[0])]), cmd
+
+    ts, qs, cmds = [], [], []
+    n = round(t_end / dt)
+    for k in range(n + 1):
+        t = k * dt
+        k1, cmd = f(t, q)
+        ts.append(t)
+        qs.append(q.copy())
+        cmds.append(cmd)
+        if k == n:
+            break
+        k2, _ = f(t + dt / 2, q + dt / 2 * k1)
+        k3, _ = f(t + dt / 2, q + dt / 2 * k2)
+        k4, _ = f(t + dt, q + dt * k3)
+        q = q + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return np.array(ts), np.array(qs), cmds
+
+
+def test_converges_on_a_circle_with_monotone_lyapunov_function():
+    p = KanayamaParams()
+    ctrl = KanayamaController(p)
+    assert isinstance(ctrl, KinematicLaw)
+    ref = Circle(1.0, 0.3, (0.0, 0.0), 0.0)
+    ts, qs, cmds = rk4_unicycle(ctrl, ref, np.array([0.8, 1.4, -0.5]), 40.0, 0.01)
+    V = np.array([lyapunov(q, ref.sample(t), p) for t, q in zip(ts, qs, strict=True)])
+    assert V[0] > 0.1
+    assert np.all(np.diff(V) <= 1e-12)  # V' = -kx ex^2 - (ktheta/ky) v_r sin^2 e_theta <= 0
+    final = cmds[-1].q_tilde
+    assert np.abs(final).max() < 1e-3
+    assert np.array_equal(cmds[-1].z, final)
+    assert cmds[-1].Omega == 0.0 and math.isnan(cmds[-1].z_s)
+
+
+def test_cross_is_the_v_dot_coupling():
+    """With eta = eta_cmd + e, V' - V'(e = 0) = cross^T e (finite differences of V)."""
+    p = KanayamaParams(1.5, 3.0, 2.5)
+    ctrl = KanayamaController(p)
+    ref_tr = FigureEight()
+    rng = np.random.default_rng(5)
+    h = 1e-6
+    for _ in range(50):
+        t = rng.uniform(0, 30)
+        q = ref_tr.sample(t).q + rng.normal(0, 0.3, 3)
+        cmd = ctrl.compute(q, ref_tr.sample(t))
+        e = rng.normal(0, 0.5, 2)
+
+        def vdot(e, q=q, cmd=cmd, t=t):
+            w, v = cmd.omega + e[0], cmd.v_x + e[1]
+            qd = np.array([w, v * math.cos(q[0]), v * math.sin(q[0])])
+            return (
+                lyapunov(q + h * qd, ref_tr.sample(t + h), p)
+                - lyapunov(q - h * qd, ref_tr.sample(t - h), p)
+            ) / (2 * h)
+
+        assert abs(vdot(e) - vdot(np.zeros(2)) - cmd.cross @ e) < 1e-6
+        assert vdot(np.zeros(2)) <= 1e-8  # and without e, V never grows
+
+
+def test_advance_reset_and_bad_input():
+    ctrl = KanayamaController()
+    ctrl.reset()
+    ctrl.advance(0.01)
+    with pytest.raises(ControllerError, match="dtau"):
+        ctrl.advance(-1.0)
+    with pytest.raises(ControllerError, match=r"^q must be finite"):
+        ctrl.compute(np.array([0.0, math.nan, 0.0]), Circle().sample(0.0))
+    for name, kw in [("kx", {"kx": 0.0}), ("ky", {"ky": -1.0}), ("ktheta", {"ktheta": math.nan})]:
+        with pytest.raises(ControllerError, match=rf"^{name}\b"):
+            KanayamaParams(**kw)
