@@ -9,17 +9,19 @@ Command-filtered backstepping on the fully actuated subsystem (11) of the paper,
 Per physics step, with the filtered command eta_f, its derivative eta_f-dot (exact, from a
 critically damped second-order filter of the held kinematic command) and e = eta* - eta_f:
 
-    u = M (eta_f-dot - K e) - Q_nom(eta) - d_hat - cross - k_r * tanh(e / eps)
+    u = M (eta_f-dot - K e) - Q_hat(eta) - d_hat - cross - k_r * tanh(e / eps)
 
-so that, with Q = Q_nom + d, d~ = d_hat - d (d constant) and V the kinematic Lyapunov function,
+Q_hat is the Coulomb model of :mod:`controllers.reduced_dynamics` with one friction coefficient
+mu_hat on every wheel and the measured v_y: Q_hat = (mu_hat Y(eta) + M_roll, F_rx + m v_y omega),
+linear in mu with the regressor Y = dM_r/dmu. With the true Q = (mu Y + M_roll + d_1, ... + d_2),
+d constant, and V the kinematic Lyapunov function,
 
-    d/dt [V + 1/2 e^T M e + 1/2 d~^T Gamma^-1 d~]
+    d/dt [V + 1/2 e^T M e + 1/2 d~^T Gamma^-1 d~ + (mu_hat - mu)^2 / (2 gamma_mu)]
         = -z^T K_z z (kinematic part) - e^T M K e - e^T k_r tanh(e / eps) <= 0,
 
-because the kinematic layer's V-dot carries + cross^T e (cross = (Sigma H)[:, :2]^T z) and the
-adaptive law d_hat-dot = Gamma e (box projection |d_hat_i| <= d_max_i) cancels e^T(d - d_hat).
-Q_nom is the Coulomb model of :mod:`controllers.reduced_dynamics` with mu_nom on every wheel and
-the measured v_y; the robust term k_r tanh(e/eps) covers the time-varying part of d.
+because the kinematic layer's V-dot carries + cross^T e (cross = (Sigma H)[:, :2]^T z), and the
+adaptive laws d_hat-dot = Gamma e, mu_hat-dot = gamma_mu Y e_omega (box projections) cancel the
+estimation errors. The robust term k_r tanh(e/eps) covers what is neither constant nor Coulomb.
 
 Torques saturate at +-tau_side_max per side with yaw priority (the difference tau_R - tau_L is
 kept first, the sum gets what is left); the adaptive estimate is frozen while saturated
@@ -51,8 +53,9 @@ class BacksteppingParams:
         k_omega: yaw-rate error gain [1/s] (closed-loop pole of e_omega).
         k_v: forward-speed error gain [1/s] (closed-loop pole of e_v).
         filter_bandwidth: natural frequency of the critically damped command filter [rad/s].
-        mu_nom: nominal wheel-ground friction coefficient for Q_nom [-]; 0 disables the nominal
-            skid-turn moment (then a, b, g need not be given).
+        mu_nom: nominal wheel-ground friction coefficient, the initial mu_hat [-]; 0 with
+            gamma_mu = 0 and f_roll_nom = 0 disables the Coulomb model (then a, b, g need not be
+            given).
         f_roll_nom: nominal rolling-resistance coefficient for F_rx [-].
         v_eps: regularisation speed of the nominal Coulomb sign, tanh(v / v_eps) [m/s].
         k_r_omega: robust gain on the yaw channel [N m].
@@ -64,6 +67,11 @@ class BacksteppingParams:
             of the adaptive loop is about gamma / (M (k + k_r / (M eps))) [1/s], ~2 1/s here.
         d_max_omega: projection bound |d_hat_omega| <= d_max_omega [N m].
         d_max_v: projection bound |d_hat_v| <= d_max_v [N].
+        gamma_mu: adaptation gain of the friction coefficient mu_hat [1 / (N m rad)]; 0 keeps
+            mu_hat = mu_nom. It follows the skid-turn moment through sign changes of omega,
+            which a constant offset cannot.
+        mu_min, mu_max: projection box mu_min <= mu_hat <= mu_max [-] (must contain mu_nom when
+            gamma_mu > 0).
         anti_windup: freeze d_hat while the torques saturate (False only for comparisons).
     """
 
@@ -81,6 +89,9 @@ class BacksteppingParams:
     gamma_v: float = 400.0
     d_max_omega: float = 4.0
     d_max_v: float = 20.0
+    gamma_mu: float = 0.05
+    mu_min: float = 0.1
+    mu_max: float = 1.5
     anti_windup: bool = True
 
     def __post_init__(self) -> None:
@@ -95,8 +106,18 @@ class BacksteppingParams:
             "gamma_v",
             "d_max_omega",
             "d_max_v",
+            "gamma_mu",
+            "mu_min",
+            "mu_max",
         ):
             _nonnegative(name, getattr(self, name))
+        if self.mu_min > self.mu_max:
+            raise ControllerError(f"mu_min must be <= mu_max, got {self.mu_min} > {self.mu_max}")
+        if self.gamma_mu > 0.0 and not self.mu_min <= self.mu_nom <= self.mu_max:
+            raise ControllerError(
+                f"mu_nom must lie in [mu_min, mu_max] = [{self.mu_min}, {self.mu_max}], "
+                f"got {self.mu_nom}"
+            )
         if not isinstance(self.anti_windup, bool):
             raise ControllerError(f"anti_windup must be a bool, got {self.anti_windup!r}")
 
@@ -116,6 +137,7 @@ class TorqueOutput:
         eta_ref_dot: its time derivative [rad/s^2, m/s^2] (zeros for the PI).
         error: tracking error e = eta* - eta_ref [rad/s, m/s].
         estimate: adaptive offset d_hat (M [N m], F [N]) or the PI's integral torques (L, R) [N m].
+        mu_hat: the backstepping layer's friction estimate used this step [-] (NaN for the PI).
     """
 
     tau_L: float
@@ -127,6 +149,7 @@ class TorqueOutput:
     eta_ref_dot: np.ndarray
     error: np.ndarray
     estimate: np.ndarray
+    mu_hat: float = float("nan")
 
     @property
     def wheel_torques(self) -> np.ndarray:
@@ -223,13 +246,13 @@ class BacksteppingTorque:
         self.eps = np.array([params.eps_omega, params.eps_v])
         self.gamma = np.array([params.gamma_omega, params.gamma_v])
         self.d_max = np.array([params.d_max_omega, params.d_max_v])
-        self._nominal = params.mu_nom > 0.0 or params.f_roll_nom > 0.0
+        self._nominal = params.mu_nom > 0.0 or params.f_roll_nom > 0.0 or params.gamma_mu > 0.0
         if self._nominal:
             missing = [n for n, v in (("a", a), ("b", b), ("g", g)) if v is None]
             if missing:
                 raise ControllerError(
                     f"{', '.join(missing)} must be given (from the MJCF) for the nominal Coulomb "
-                    f"resistance, or set mu_nom = f_roll_nom = 0"
+                    f"resistance, or set mu_nom = f_roll_nom = gamma_mu = 0"
                 )
             a_ = _positive("a", a)
             b_ = _positive("b", b)
@@ -237,10 +260,10 @@ class BacksteppingTorque:
             self._x = np.array([a_, -b_, -b_, a_])
             self._y = np.array([self.c, self.c, -self.c, -self.c])
             self._normal = static_loads(a_, b_, self.m, g_)
-            self._mu = np.full(4, params.mu_nom)
             self._f = np.full(4, params.f_roll_nom)
         self.filter = CommandFilter(params.filter_bandwidth)
         self.d_hat = np.zeros(2)
+        self.mu_hat = params.mu_nom
         self._started = False
 
     @classmethod
@@ -266,31 +289,43 @@ class BacksteppingTorque:
             raise ControllerError(f"geometry lacks an attribute: {exc}") from exc
 
     def reset(self, eta_ref: np.ndarray | None = None) -> None:
-        """Zero the adaptive estimate and restart the command filter.
+        """Reset the adaptive estimates (d_hat = 0, mu_hat = mu_nom) and restart the filter.
 
         Args:
             eta_ref: filter start (omega [rad/s], v_x [m/s]), body frame, with zero derivative;
                 None starts it at the next call's measured (omega, v_x).
         """
         self.d_hat = np.zeros(2)
+        self.mu_hat = self.params.mu_nom
         if eta_ref is None:
             self._started = False
         else:
             self.filter.reset(_vector("eta_ref", eta_ref, 2))
             self._started = True
 
-    def nominal_resistance(self, eta: np.ndarray) -> np.ndarray:
+    def friction_regressor(self, eta: np.ndarray) -> float:
+        """Y(eta) = dM_r/dmu [N m]: the lateral Coulomb moment per unit friction coefficient."""
+        if not self._nominal:
+            return 0.0
+        m_r, _, _ = coulomb_wrench(
+            eta, self._x, self._y, self._normal, np.ones(4), np.zeros(4), self.params.v_eps
+        )
+        return m_r
+
+    def nominal_resistance(self, eta: np.ndarray, mu: float | None = None) -> np.ndarray:
         """Q_nom(eta) = (M_r,nom [N m], F_rx,nom + m v_y omega [N]), body frame.
 
-        eta = (omega, v_x, v_y) measured, body frame. With uniform mu_nom and the ICR between
+        eta = (omega, v_x, v_y) measured, body frame; mu: friction coefficient on every wheel
+        (default mu_nom; the law uses its estimate mu_hat). With uniform mu and the ICR between
         the axles (-b < p_Ix = -v_y/omega < a) the nominal moment is
-        -mu_nom (2ab/(a+b)) m g sgn(omega), independent of v_y (docs/torque_layer.md).
+        -mu (2ab/(a+b)) m g sgn(omega), independent of v_y (docs/torque_layer.md).
         """
         coriolis = self.m * eta[2] * eta[0]
         if not self._nominal:
             return np.array([0.0, coriolis])
+        mu_v = self.params.mu_nom if mu is None else float(mu)
         m_r, f_rx, _ = coulomb_wrench(
-            eta, self._x, self._y, self._normal, self._mu, self._f, self.params.v_eps
+            eta, self._x, self._y, self._normal, np.full(4, mu_v), self._f, self.params.v_eps
         )
         return np.array([m_r, f_rx + coriolis])
 
@@ -338,7 +373,7 @@ class BacksteppingTorque:
         e = eta[:2] - ref
         u = (
             self.M * (ff - self.K * e)
-            - self.nominal_resistance(eta)
+            - self.nominal_resistance(eta, self.mu_hat)
             - self.d_hat
             - cross_v
             - self.k_r * np.tanh(e / self.eps)
@@ -355,20 +390,25 @@ class BacksteppingTorque:
             eta_ref_dot=ref_dot,
             error=e,
             estimate=self.d_hat.copy(),
+            mu_hat=self.mu_hat,
         )
         if not (sat and self.params.anti_windup):
             self.d_hat = np.clip(self.d_hat + dt * self.gamma * e, -self.d_max, self.d_max)
+            if self.params.gamma_mu > 0.0:
+                y = self.friction_regressor(eta)
+                mu_new = self.mu_hat + dt * self.params.gamma_mu * y * e[0]
+                self.mu_hat = float(min(max(mu_new, self.params.mu_min), self.params.mu_max))
         return out
 
     def ultimate_bound(self, delta: np.ndarray) -> np.ndarray:
         """Per-channel ultimate bound on |e| [rad/s, m/s] under a disturbance |d_i| <= delta_i.
 
-        Each channel obeys M_i e_i' = -M_i k_i e_i - k_r,i tanh(e_i / eps_i) + d_i (adaptation
-        off, no saturation, cross = 0); |e_i| settles below, and once below stays below, the root
-        e* of M_i k_i e + k_r,i tanh(e / eps_i) = delta_i. The same holds for the sampled loop
-        (step dt) when 1 - dt (k_i + k_r,i / (M_i eps_i)) > 0, with d_i the step's mean
-        resistance minus the nominal at the sample. delta = (bound on |M_r - M_r,nom| [N m],
-        bound on |F_rx + m v_y omega - its nominal| [N]).
+        Each channel obeys M_i e_i' = -M_i k_i e_i - k_r,i tanh(e_i / eps_i) + d_i
+        (adaptation off: gamma = gamma_mu = 0; no saturation; cross = 0). |e_i| settles below,
+        and once below stays below, the root e* of M_i k_i e + k_r,i tanh(e / eps_i) = delta_i.
+        The same holds for the sampled loop (step dt) when 1 - dt (k_i + k_r,i / (M_i eps_i)) > 0,
+        with d_i the step's mean resistance minus the nominal at the sample.
+        delta = (bound on |M_r - M_r,nom| [N m], bound on |F_rx + m v_y omega - nominal| [N]).
         """
         delta = _vector("delta", delta, 2)
         out = np.zeros(2)

@@ -24,6 +24,7 @@ from controllers.reduced_dynamics import ReducedDynamics, ReducedParams
 GEO = {"a": 0.09, "b": 0.06, "c": 0.125, "r": 0.0625, "m": 14.0, "I": 0.12, "g": 9.81}
 DT = 1e-3  # physics step [s]
 CONTROL_DT = 0.01  # kinematic update period [s] (zero-order hold)
+NO_ADAPTATION = {"gamma_omega": 0.0, "gamma_v": 0.0, "gamma_mu": 0.0}
 
 
 def make_layer(params: BacksteppingParams, tau_side_max: float = 1000.0) -> BacksteppingTorque:
@@ -41,7 +42,8 @@ def run(layer, plant, command, duration, eta0=None, cross=None, substeps=2):
     """Close the loop; command(t) is sampled every CONTROL_DT and held. Returns a dict of arrays."""
     n = round(duration / DT)
     eta = np.zeros(3) if eta0 is None else np.array(eta0, dtype=float)
-    log = {k: [] for k in ("t", "eta", "e", "ref", "tau", "req", "sat", "dhat", "Q", "u")}
+    keys = ("t", "eta", "e", "ref", "tau", "req", "sat", "dhat", "mu", "Q", "u")
+    log = {k: [] for k in keys}
     eta_d = command(0.0)
     for k in range(n):
         t = k * DT
@@ -57,6 +59,7 @@ def run(layer, plant, command, duration, eta0=None, cross=None, substeps=2):
         log["req"].append((out.tau_L_request, out.tau_R_request))
         log["sat"].append(out.saturated)
         log["dhat"].append(out.estimate)
+        log["mu"].append(out.mu_hat)
         log["Q"].append(plant.generalized_resistance(eta))
         log["u"].append(layer.torques_to_force(out.tau_L, out.tau_R))
         eta = plant.step(eta, out.tau_L, out.tau_R, DT, substeps=substeps)
@@ -162,7 +165,7 @@ def test_coulomb_moment_is_the_cross_product_of_the_contact_forces():
 
 
 def test_error_energy_decreases_outside_boundary_layer_with_exact_nominal_model():
-    params = dataclasses.replace(BacksteppingParams(), gamma_omega=0.0, gamma_v=0.0)
+    params = dataclasses.replace(BacksteppingParams(), **NO_ADAPTATION)
     layer = make_layer(params)
     plant = make_plant(mu=(params.mu_nom,) * 4)  # nominal model exact
     layer.reset(eta_ref=np.array([0.0, 0.0]))
@@ -191,7 +194,7 @@ def test_cross_term_makes_the_composite_lyapunov_function_decrease():
 
     Derived: d/dt (V + 1/2 e^T M e) = -z^T Kz z - e^T M K e - e^T k_r tanh(e / eps).
     """
-    params = dataclasses.replace(BacksteppingParams(), gamma_omega=0.0, gamma_v=0.0)
+    params = dataclasses.replace(BacksteppingParams(), **NO_ADAPTATION)
     kz = np.array([2.0, 1.5, 3.0])
     gm = 8.0 * np.array([[2.0, 0.0], [0.0, 3.0], [1.0, -1.5]])
     M = np.array([GEO["I"], GEO["m"]])
@@ -236,26 +239,41 @@ def test_cross_term_makes_the_composite_lyapunov_function_decrease():
     assert resid_nc > 1.0
 
 
-def test_adaptive_lyapunov_function_decreases_and_estimate_converges_to_offset():
+def test_adaptive_lyapunov_function_decreases_and_estimates_converge():
+    """Friction mu = 0.5 (mu_nom 0.7) and a constant offset d: the regressor form is exact."""
     params = BacksteppingParams()
     layer = make_layer(params)
-    offset = np.array([0.8, -6.0])  # unmodelled constant generalized force [N m, N]
-    plant = make_plant(mu=(params.mu_nom,) * 4, extra=tuple(offset))
+    mu_true = 0.5
+    offset = np.array([0.3, -6.0])  # unmodelled constant generalized force [N m, N]
+    plant = make_plant(mu=(mu_true,) * 4, extra=tuple(offset))
     gamma = np.array([params.gamma_omega, params.gamma_v])
     M = np.array([GEO["I"], GEO["m"]])
-    log = run(layer, plant, lambda t: np.array([0.5, 0.4]), 3.0, substeps=1)
+
+    def command(t: float) -> np.ndarray:  # turning both ways: mu and d_omega are separable
+        return np.array([0.6 if (t % 1.6) < 0.8 else -0.6, 0.4])
+
+    log = run(layer, plant, command, 4.0, substeps=1)
     e, dhat = log["e"], log["dhat"]
-    w = 0.5 * np.sum(M * e * e, axis=1) + 0.5 * np.sum((dhat - offset) ** 2 / gamma, axis=1)
+    mu_hat = np.array(log["mu"])
+    w = (
+        0.5 * np.sum(M * e * e, axis=1)
+        + 0.5 * np.sum((dhat - offset) ** 2 / gamma, axis=1)
+        + 0.5 * (mu_hat - mu_true) ** 2 / params.gamma_mu
+    )
     dw = np.diff(w)
-    # decrease at every sample once e has left 0 (the first few steps start at e = 0, where the
-    # one-step lag of the sampled adaptation is all there is)
-    active = np.any(np.abs(e) > 0.1 * np.array([params.eps_omega, params.eps_v]), axis=1)[:-1]
-    active[:10] = False
-    assert active.sum() > 100
+    # decrease at every sample away from e = 0 (there the one-step lag of the sampled
+    # adaptation is all there is) and away from the friction's sign change at omega = 0 (where
+    # |omega x_i| < v_eps the held torque cannot follow the steep Coulomb law within a step)
+    active = np.any(np.abs(e) > 0.1 * np.array([params.eps_omega, params.eps_v]), axis=1)
+    active &= np.abs(log["eta"][:, 0]) * min(GEO["a"], GEO["b"]) > params.v_eps
+    active = active[:-1]
+    assert active.sum() > 500
     assert np.all(dw[active] < 0.0)
-    assert w[-1] < 0.02 * w[np.argmax(w)]
-    np.testing.assert_allclose(dhat[-1], offset, rtol=0.02)
+    assert w[-1] < 0.05 * w[0]
+    assert mu_hat[-1] == pytest.approx(mu_true, abs=0.02)
+    np.testing.assert_allclose(dhat[-1], offset, rtol=0.1)
     assert np.all(np.abs(dhat) <= np.array([params.d_max_omega, params.d_max_v]))
+    assert np.all((mu_hat >= params.mu_min) & (mu_hat <= params.mu_max))
 
 
 # --- tracking ------------------------------------------------------------------------------
@@ -263,7 +281,7 @@ def test_adaptive_lyapunov_function_decreases_and_estimate_converges_to_offset()
 
 @pytest.mark.parametrize("command", [smooth_command, step_command], ids=["smooth", "steps"])
 def test_tracking_error_stays_within_derived_bound_under_friction_mismatch(command):
-    params = dataclasses.replace(BacksteppingParams(), gamma_omega=0.0, gamma_v=0.0)
+    params = dataclasses.replace(BacksteppingParams(), **NO_ADAPTATION)
     layer = make_layer(params)
     plant = make_plant(mu=(0.55, 0.85, 0.8, 0.6), f_roll=(0.02,) * 4)
     log = run(layer, plant, command, 2.0)
@@ -281,7 +299,7 @@ def test_tracking_error_stays_within_derived_bound_under_friction_mismatch(comma
 
 
 def test_steady_error_equals_predicted_equilibrium_and_adaptation_removes_it():
-    off = dataclasses.replace(BacksteppingParams(), gamma_omega=0.0, gamma_v=0.0)
+    off = dataclasses.replace(BacksteppingParams(), **NO_ADAPTATION)
     mismatch = {"mu": (0.55, 0.85, 0.8, 0.6), "f_roll": (0.02,) * 4}
     cmd = np.array([0.7, 0.3])
     layer = make_layer(off)
@@ -394,8 +412,18 @@ def test_bad_constructor_values_name_the_argument(name, value):
 def test_missing_geometry_for_nominal_model_is_refused():
     with pytest.raises(ControllerError, match="a, b, g"):
         BacksteppingTorque(BacksteppingParams(), 14.0, 0.1, 0.125, 0.0625, 8.0)
-    p = dataclasses.replace(BacksteppingParams(), mu_nom=0.0)
-    BacksteppingTorque(p, 14.0, 0.1, 0.125, 0.0625, 8.0)  # no nominal model: no geometry needed
+    p = dataclasses.replace(BacksteppingParams(), mu_nom=0.0, gamma_mu=0.0)
+    BacksteppingTorque(p, 14.0, 0.1, 0.125, 0.0625, 8.0)  # no Coulomb model: no geometry needed
+    with pytest.raises(ControllerError, match="a, b, g"):  # rolling resistance needs the loads
+        BacksteppingTorque(dataclasses.replace(p, f_roll_nom=0.01), 14.0, 0.1, 0.125, 0.0625, 8.0)
+
+
+@pytest.mark.parametrize(
+    ("kw", "name"), [({"mu_nom": 2.0}, "mu_nom"), ({"mu_min": 0.8, "mu_max": 0.5}, "mu_min")]
+)
+def test_friction_box_is_checked(kw, name):
+    with pytest.raises(ControllerError, match=name):
+        BacksteppingParams(**kw)
 
 
 @pytest.mark.parametrize(
