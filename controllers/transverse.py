@@ -458,17 +458,12 @@ def pose3(q: object, name: str = "q") -> tuple[float, float, float]:
     """Three finite floats from a (3,) pose; ControllerError naming ``name`` otherwise."""
     try:
         a, b, c = q.tolist() if isinstance(q, np.ndarray) else q  # type: ignore[attr-defined]
-        s = a + b + c
+        ok = math.isfinite(a + b + c)
     except (TypeError, ValueError):
         raise ControllerError(f"{name} must be 3 numbers, got {q!r}") from None
-    if not math.isfinite(s):
+    if not ok:
         raise ControllerError(f"{name} must be finite, got {q!r}")
     return a, b, c
-
-
-def _wrap(a: float) -> float:
-    w = math.remainder(a, _TWO_PI)
-    return math.pi if w == -math.pi else w
 
 
 class TransverseController:
@@ -497,6 +492,12 @@ class TransverseController:
         check_tuning(self.tuning, min(p.zs0, p.eps), max(ZS_CHECK_MAX, 2.0 * p.zs0))
         self._k = tuple(float(x) for x in p.K_matrix.ravel())
         self._inv_T = 1.0 / p.T
+        self._rho, self._eps_s, self._eps2 = p.rho, p.eps_s, p.eps * p.eps
+        self._adaptive = (
+            (self.tuning.c11a, self.tuning.c11b, self.tuning.c22)
+            if type(self.tuning) is AdaptiveTuning
+            else None
+        )
         self.reset()
 
     # -- state ---------------------------------------------------------------------------------
@@ -545,32 +546,56 @@ class TransverseController:
         Raises:
             ControllerError: non-finite input, Phi(z_s) violating (32)-(33), or H singular.
         """
-        th, X, Y = pose3(q, "q")
-        thr, Xr, Yr = pose3(ref.q, "ref.q")
-        wr, Xrd, Yrd = pose3(ref.dq, "ref.dq")
-        p = self.params
+        try:
+            th, X, Y = q.tolist() if type(q) is np.ndarray else q  # type: ignore[attr-defined]
+            thr, Xr, Yr = ref.q.tolist()
+            wr, Xrd, Yrd = ref.dq.tolist()
+            ok = math.isfinite(th + X + Y + thr + Xr + Yr + wr + Xrd + Yrd)
+        except (TypeError, ValueError, AttributeError):
+            ok = False
+        if not ok:  # name the culprit
+            pose3(q, "q")
+            pose3(getattr(ref, "q", None), "ref.q")
+            pose3(getattr(ref, "dq", None), "ref.dq")
+            raise ControllerError("q, ref.q, ref.dq must be finite (3,) vectors")
         x1, x2 = self._xi1, self._xi2
         zs, zsd = self._zs, self._zsd
-        ev = self.tuning.evaluate(zs)
-        p11, p12, p21, p22 = ev.phi1
-        q11, q12, q21, q22 = ev.phi2
-        dp11, dp12, dp21, dp22 = ev.dphi1
-        dq11, dq12, dq21, dq22 = ev.dphi2
-        # (32), (33) fast; check_phi names the failure
-        if not (
-            p11 * p11 + p12 * p12 <= _QUARTER_PI2
-            and p21 >= 0.0
-            and p22 > 0.0
-            and q11 == 0.0
-            and q12 == q21
-            and q12 < p11 * p22
-            and q22 >= 0.0
-            and math.isfinite(dp11 + dp12 + dp21 + dp22 + dq11 + dq12 + dq21 + dq22)
-        ):
-            check_phi(ev, zs)
+        ad = self._adaptive
+        if ad is not None:  # (47), (48) inline (same values as AdaptiveTuning.evaluate)
+            c11a, c11b, c22 = ad
+            tz = math.tanh(c11a * zs + c11b * zs * zs)
+            p11 = _HALF_PI * tz
+            p22 = c22 * zs
+            dp11 = _HALF_PI * (1.0 - tz * tz) * (c11a + 2.0 * c11b * zs)
+            dp22 = c22
+            q12 = q21 = 0.5 * p11 * p22
+            dq12 = dq21 = 0.5 * (dp11 * p22 + p11 * dp22)
+            p12 = p21 = q11 = q22 = dp12 = dp21 = dq11 = dq22 = 0.0
+            if not zs > 0.0:  # (32)-(33) hold for (47)-(48) exactly when z_s > 0
+                check_phi(self.tuning.evaluate(zs), zs)
+        else:
+            ev = self.tuning.evaluate(zs)
+            p11, p12, p21, p22 = ev.phi1
+            q11, q12, q21, q22 = ev.phi2
+            dp11, dp12, dp21, dp22 = ev.dphi1
+            dq11, dq12, dq21, dq22 = ev.dphi2
+            # (32), (33) fast; check_phi names the failure
+            if not (
+                p11 * p11 + p12 * p12 <= _QUARTER_PI2
+                and p21 >= 0.0
+                and p22 > 0.0
+                and q11 == 0.0
+                and q12 == q21
+                and q12 < p11 * p22
+                and q22 >= 0.0
+                and math.isfinite(dp11 + dp12 + dp21 + dp22 + dq11 + dq12 + dq21 + dq22)
+            ):
+                check_phi(ev, zs)
 
         # q~ (corrected (18)), q~_1 wrapped
-        e1 = _wrap(th - thr)
+        e1 = math.remainder(th - thr, _TWO_PI)  # (-pi, pi] up to the sign at exactly +-pi
+        if e1 == -math.pi:
+            e1 = math.pi
         cr, sr = math.cos(thr), math.sin(thr)
         dx, dy = X - Xr, Y - Yr
         e2 = cr * dx + sr * dy
@@ -622,8 +647,8 @@ class TransverseController:
         # robust term rho dbar f_s(dbar^T z) (36), dbar = (0, -sin q~1, cos q~1)
         c1, s1 = math.cos(e1), math.sin(e1)
         y = -s1 * z2 + c1 * z3
-        rho = p.rho
-        fs = rho * y / (rho * abs(y) + p.eps_s)
+        rho = self._rho
+        fs = rho * y / (rho * abs(y) + self._eps_s)
         rb2 = -rho * s1 * fs
         rb3 = rho * c1 * fs
 
@@ -642,20 +667,20 @@ class TransverseController:
         Om = (ca * w3 - sa * w2) / det_h
         omega = r1 + n1 * Om
 
-        us = math.sqrt(z2 * z2 + z3 * z3 + p.eps * p.eps)
+        us = math.sqrt(z2 * z2 + z3 * z3 + self._eps2)
         self._last = (Om, us)
-        return KinematicCommand(
-            omega=omega,
-            v_x=v_x,
-            Omega=Om,
-            q_tilde=(e1, e2, e3),
-            z=(z1, z2, z3),
-            x_d=(xd1, xd2, xd3),
-            xi=(x1, x2),
-            z_s=zs,
-            z_s_dot=zsd,
-            phi=(p11, p22, q12, q22),
-            cross=(z1 - g2 * z2 - g3 * z3, c1 * z2 + s1 * z3),
+        return KinematicCommand(  # positional: omega, v_x, Omega, q_tilde, z, x_d, xi, ...
+            omega,
+            v_x,
+            Om,
+            (e1, e2, e3),
+            (z1, z2, z3),
+            (xd1, xd2, xd3),
+            (x1, x2),
+            zs,
+            zsd,
+            (p11, p22, q12, q22),
+            (z1 - g2 * z2 - g3 * z3, c1 * z2 + s1 * z3),
         )
 
     def state_rates(self, cmd: KinematicCommand) -> tuple[np.ndarray, float, float]:
