@@ -193,10 +193,25 @@ def test_closed_loop_identity_with_lateral_velocity():
     assert np.abs(res0).max() > 100 * np.abs(res).max()
 
 
-def test_fast_law_matches_reference_implementation():
+class GeneralAdaptive:
+    """(47)-(48) through the general Tuning path (not the controller's inlined AdaptiveTuning)."""
+
+    def __init__(self):
+        self._a = AdaptiveTuning()
+
+    def evaluate(self, z_s):
+        return self._a.evaluate(z_s)
+
+
+@pytest.mark.parametrize(
+    "tuning",
+    [None, GeneralAdaptive(), ConstantTuning((1.2, 0.0, 0.0, 0.3), (0.0, 0.2, 0.2, 0.0))],
+    ids=["adaptive-inline", "adaptive-general", "constant"],
+)
+def test_fast_law_matches_reference_implementation(tuning):
     rng = np.random.default_rng(1)
     params = TransverseParams(K=(1.0, 0.2, 0.0, -0.1, 2.0, 0.3, 0.0, 0.1, 1.5), rho=0.3)
-    ctrl = TransverseController(params)
+    ctrl = TransverseController(params, tuning)
     refs = [FigureEight(), Circle(0.8, -0.3, (0.1, 0.2), 0.4), FixedPoint((0.3, 0.1, -0.2))]
     for i in range(300):
         ref = refs[i % 3].sample(rng.uniform(0, 40))
