@@ -36,15 +36,24 @@ import numpy as np
 from controllers.errors import ControllerError
 
 
+def _number(name: str, value: float) -> float:
+    if isinstance(value, bool):
+        raise ControllerError(f"{name} must be a number, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError) as exc:
+        raise ControllerError(f"{name} must be a number, got {value!r}") from exc
+
+
 def _positive(name: str, value: float) -> float:
-    v = float(value)
+    v = _number(name, value)
     if not np.isfinite(v) or v <= 0.0:
         raise ControllerError(f"{name} must be finite and > 0, got {value!r}")
     return v
 
 
 def _nonnegative(name: str, value: float) -> float:
-    v = float(value)
+    v = _number(name, value)
     if not np.isfinite(v) or v < 0.0:
         raise ControllerError(f"{name} must be finite and >= 0, got {value!r}")
     return v

@@ -161,6 +161,36 @@ def test_coulomb_moment_is_the_cross_product_of_the_contact_forces():
     assert GEO["a"] * (n[0] + n[3]) == pytest.approx(GEO["b"] * (n[1] + n[2]))
 
 
+def test_reduced_model_power_balance_while_coasting():
+    """Zero torques: dT/dt = sum_i F_i . v_i <= 0 (Coriolis does no work), by finite differences."""
+    plant = make_plant(mu=(0.5, 0.9, 0.7, 0.6), f_roll=(0.02, 0.03, 0.01, 0.04))
+    M3 = np.array([GEO["I"], GEO["m"], GEO["m"]])
+    eta = np.array([1.5, 0.8, 0.2])
+    for _ in range(300):
+        nxt = plant.step(eta, 0.0, 0.0, DT, substeps=4)
+        d_t = 0.5 * np.sum(M3 * nxt**2) - 0.5 * np.sum(M3 * eta**2)
+        power = []
+        for x in (eta, nxt):
+            v_x = x[1] - x[0] * plant.y
+            v_y = x[2] + x[0] * plant.x
+            f_x = -plant.f_roll * plant.normal * np.tanh(v_x / 0.01)
+            f_y = -plant.mu * plant.normal * np.tanh(v_y / 0.01)
+            power.append(np.sum(f_x * v_x + f_y * v_y))
+        assert max(power) <= 0.0
+        assert d_t == pytest.approx(0.5 * DT * sum(power), rel=1e-2, abs=1e-9)  # trapezoid
+        eta = nxt
+    assert np.abs(eta[0]) < 1.5 and np.abs(eta[1]) < 0.8
+
+
+def test_reduced_params_are_validated():
+    with pytest.raises(ControllerError, match="mu"):
+        ReducedParams(**GEO, mu=(0.5, 0.0, 0.5, 0.5))
+    with pytest.raises(ControllerError, match="f_roll"):
+        ReducedParams(**GEO, f_roll=(0.0, 0.0, -0.1, 0.0))
+    with pytest.raises(ControllerError, match="v_eps"):
+        ReducedParams(**GEO, v_eps=0.0)
+
+
 # --- Lyapunov decrease ---------------------------------------------------------------------
 
 
@@ -379,7 +409,7 @@ def test_from_geometry_reads_attributes():
 @pytest.mark.parametrize(
     "field", [f.name for f in dataclasses.fields(BacksteppingParams) if f.name != "anti_windup"]
 )
-@pytest.mark.parametrize("value", [float("nan"), -1.0, float("inf")])
+@pytest.mark.parametrize("value", [float("nan"), -1.0, float("inf"), "fast", None])
 def test_bad_params_name_the_field(field, value):
     with pytest.raises(ControllerError, match=field):
         BacksteppingParams(**{field: value})
