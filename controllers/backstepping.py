@@ -6,8 +6,9 @@ Command-filtered backstepping on the fully actuated subsystem (11) of the paper,
     u = ((c/r)(tau_R - tau_L), (1/r)(tau_L + tau_R))   [N m, N]   (generalized input, body frame),
     Q = (M_r, F_rx + m v_y omega)                        [N m, N]   (resistive terms).
 
-Per physics step, with the filtered command eta_f, its derivative eta_f-dot (exact, from a
-critically damped second-order filter of the held kinematic command) and e = eta* - eta_f:
+Per physics step, with the filtered command eta_f (a critically damped second-order filter of
+the held kinematic command, advanced in closed form), eta_f-dot its exact mean derivative over the
+coming step, and e = eta* - eta_f:
 
     u = M (eta_f-dot - K e) - Q_hat(eta) - d_hat - cross - k_r * tanh(e / eps)
 
@@ -24,9 +25,8 @@ adaptive laws d_hat-dot = Gamma e, mu_hat-dot = gamma_mu Y e_omega (box projecti
 estimation errors. The robust term k_r tanh(e/eps) covers what is neither constant nor Coulomb.
 
 Torques saturate at +-tau_side_max per side with yaw priority (the difference tau_R - tau_L is
-kept first, the sum gets what is left); the adaptive estimate is frozen while saturated
-(no wind-up).
-See docs/torque_layer.md for the derivation and the choices.
+kept first, the sum gets what is left); the adaptive estimates are frozen while saturated
+(no wind-up). See docs/torque_layer.md for the derivation and the choices.
 """
 
 from __future__ import annotations
