@@ -19,6 +19,7 @@ from controllers.se2 import J, R, Theta, dTheta, wrap_angle
 from controllers.transverse import (
     AdaptiveTuning,
     ConstantTuning,
+    KinematicLaw,
     TransverseController,
     TransverseParams,
     check_tuning,
@@ -485,3 +486,46 @@ def test_tuning_conditions_checked_at_construction_and_running():
     ctrl.set_state([1.0, 0.0], 0.0005, 0.0)  # outside the admissible range: caught while running
     with pytest.raises(ControllerError, match=r"\(32\).*1phi22"):
         ctrl.compute(np.zeros(3), FixedPoint().sample(0.0))
+
+
+def _runner_loop(ctrl, ref, q, n, dt):
+    """compute, exact unicycle arc, advance (the runner's order); returns per-tick arrays."""
+    out = []
+    for k in range(n):
+        cmd = ctrl.compute(q, ref.sample(k * dt))
+        w, v, th = cmd.omega, cmd.v_x, q[0]
+        if abs(w) > 1e-9:
+            q = q + np.array(
+                [w * dt, v / w * (math.sin(th + w * dt) - math.sin(th)),
+                 -v / w * (math.cos(th + w * dt) - math.cos(th))]
+            )  # fmt: skip
+        else:
+            q = q + np.array([0.0, v * dt * math.cos(th), v * dt * math.sin(th)])
+        ctrl.advance(dt)
+        out.append(np.r_[q, cmd.omega, cmd.v_x, cmd.Omega, cmd.z, cmd.z_s, cmd.phi])
+    return np.array(out)
+
+
+def test_point_stabilisation_is_practical():
+    """A fixed pose (v_r = 0, where Kanayama's law cannot converge): |z| -> ~0 and the pose error
+    settles inside the transverse function's envelope eps1(z_s) of (44)."""
+    ctrl = TransverseController()
+    assert isinstance(ctrl, KinematicLaw)
+    log = _runner_loop(ctrl, FixedPoint((0.5, 0.3, -0.2)), np.array([0.0, 1.0, -1.0]), 4000, 0.01)
+    z = log[:, 6:9]
+    zs = log[:, 9]
+    p11, p22, q12 = log[:, 10], log[:, 11], log[:, 12]
+    eps1 = np.sqrt(p11**2 + p22**2 + q12**2)
+    qt_end = np.linalg.norm(
+        ctrl.compute(log[-1, :3], FixedPoint((0.5, 0.3, -0.2)).sample(0)).q_tilde
+    )
+    assert np.linalg.norm(z[-1]) < 1e-3
+    assert qt_end <= eps1[-1] + np.linalg.norm(z[-1]) + 1e-12
+    assert abs(zs[-1] - ctrl.params.eps) < 1e-2
+    assert np.linalg.norm(log[0, :3] - np.array([0.5, 0.3, -0.2])) > 1.0  # it did travel
+
+
+def test_runs_are_bit_identical():
+    a = _runner_loop(TransverseController(), FigureEight(), np.array([0.0, 1.0, -1.0]), 300, 0.01)
+    b = _runner_loop(TransverseController(), FigureEight(), np.array([0.0, 1.0, -1.0]), 300, 0.01)
+    assert np.array_equal(a, b)
