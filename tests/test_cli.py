@@ -1,0 +1,428 @@
+"""The ``ssmr-mj`` command line: run folders against the DESIGN.md contract, exit codes, seeds.
+
+Most calls go through ``ssmr_mj.cli.main`` in-process; a few go through the installed console
+script in a subprocess (end to end: exit status, stdout/stderr, no traceback). Runs are short
+(1-1.5 s) and use the paper's velocity plants wherever contact physics is not the point.
+
+What is asserted is physics and bookkeeping that can fail: every contract key is in metrics.json;
+metrics recomputed from trajectory.npz agree with metrics.json; identities of the log hold at every
+sample (err = q - q_r wrapped, p_Ix = -v_y / omega, v_y = 0 on the unicycle); bounds hold at every
+sample (|v_x omega| under the scaling's limit, p_Ix in [-a, b], torques within the motors' limit,
+mu_i inside the schedule's band); a run whose reference outruns the motors stops with exit 1 once
+the error passes the runner's threshold, at a rate bounded by the motors' speed limit.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from ssmr_mj.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
+from ssmr_mj.metrics import ICR_OMEGA_MIN
+from ssmr_mj.plant_base import Geometry
+from ssmr_mj.runner import DIVERGENCE
+from ssmr_mj.scenario import load_scenario
+
+#: Every key DESIGN.md ("Outputs of one run") promises in metrics.json.
+CONTRACT_KEYS = (
+    "scenario",
+    "plant",
+    "controller",
+    "scaling",
+    "duration_s",
+    "physics_dt_s",
+    "control_dt_s",
+    "steps",
+    "steady_from_s",
+    "err_theta_max_steady",
+    "err_x_max_steady",
+    "err_y_max_steady",
+    "err_pos_rms_steady",
+    "vy_max_abs",
+    "vy_max_abs_steady",
+    "p_ix_min",
+    "p_ix_max",
+    "icr_violation_fraction",
+    "icr_low",
+    "icr_high",
+    "vx_omega_max_abs",
+    "vx_omega_limit",
+    "zs_final",
+    "omega_track_rms",
+    "vx_track_rms",
+    "tau_max_abs",
+    "saturation_fraction",
+    "diverged",
+    "wall_s",
+    "real_time_factor",
+)
+
+#: Keys that measure the computer, not the run (they may differ between identical runs).
+TIMING_KEYS = ("wall_s", "real_time_factor")
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def _cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    """Run the installed console script (or ``python -m ssmr_mj.cli`` without it)."""
+    exe = shutil.which("ssmr-mj")
+    cmd = [exe] if exe else [sys.executable, "-m", "ssmr_mj.cli"]
+    env = {**os.environ, "CI": "1"}
+    return subprocess.run(
+        [*cmd, *args], capture_output=True, text=True, cwd=cwd, env=env, timeout=300
+    )
+
+
+def _metrics(run_dir: Path) -> dict[str, Any]:
+    return json.loads((run_dir / "metrics.json").read_text())
+
+
+def _npz(run_dir: Path) -> dict[str, np.ndarray]:
+    with np.load(run_dir / "trajectory.npz", allow_pickle=False) as f:
+        return {k: f[k] for k in f.files}
+
+
+def _max_abs(x: np.ndarray) -> float:
+    return float(np.max(np.abs(x)))
+
+
+# --------------------------------------------------------------------------------------------
+# Shared runs (module scope: each runs once)
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def ideal_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path]:
+    """figure-eight on the ideal plant, 1.5 s, with recording and figures (in-process)."""
+    out = tmp_path_factory.mktemp("cli") / "ideal"
+    rc = main(["run", "figure-eight", "--plant", "ideal", "--duration", "1.5", "--out", str(out)])
+    return rc, out
+
+
+@pytest.fixture(scope="module")
+def unicycle_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path]:
+    """figure-eight on the unicycle plant, scaling off, nothing optional written."""
+    out = tmp_path_factory.mktemp("cli") / "unicycle"
+    argv = ["run", "figure-eight", "--plant", "unicycle", "--no-scaling", "--duration", "1"]
+    rc = main([*argv, "--no-record", "--no-figures", "--out", str(out)])
+    return rc, out
+
+
+# --------------------------------------------------------------------------------------------
+# The run folder's contract
+# --------------------------------------------------------------------------------------------
+
+
+def test_run_folder_holds_every_contract_key_figures_and_recording(
+    ideal_run: tuple[int, Path],
+) -> None:
+    rc, out = ideal_run
+    assert rc == EXIT_OK
+    m = _metrics(out)
+    missing = [k for k in CONTRACT_KEYS if k not in m]
+    assert not missing, f"metrics.json lacks {missing}"
+    assert (m["scenario"], m["plant"], m["controller"]) == ("figure-eight", "ideal", "transverse")
+    assert m["scaling"] is True and m["diverged"] is False and m["output_problems"] == []
+    assert m["steps"] * m["physics_dt_s"] == pytest.approx(1.5, abs=1e-12)
+    assert m["duration_s"] == pytest.approx(m["steps"] * m["physics_dt_s"], abs=1e-12)
+    assert m["steady_from_s"] == pytest.approx(2.0 / 3.0 * 1.5)
+    assert m["real_time_factor"] == pytest.approx(m["duration_s"] / m["wall_s"])
+    # the paper's Figs. 3-6 as non-empty PNGs, and a Rerun recording
+    for n in (3, 4, 5, 6):
+        pngs = list((out / "figures").glob(f"fig{n}_*.png"))
+        assert len(pngs) == 1, f"figure {n}: {pngs}"
+        assert pngs[0].read_bytes()[:8] == PNG_MAGIC
+    rrd = out / "recording.rrd"
+    assert rrd.is_file() and rrd.stat().st_size > 1000
+    assert rrd.read_bytes()[:3] == b"RRF"
+
+
+def test_metrics_agree_with_the_trajectory_they_summarize(
+    ideal_run: tuple[int, Path], geometry: Geometry
+) -> None:
+    _, out = ideal_run
+    m, d = _metrics(out), _npz(out)
+    t = d["t"]
+    log_dt = m["control_dt_s"]  # the scenario logs at the control rate (10 ms)
+    assert len(t) == m["samples"] == round(m["duration_s"] / log_dt) + 1
+    assert t[0] == 0.0 and t[-1] == pytest.approx(m["duration_s"], abs=1e-12)
+    np.testing.assert_allclose(np.diff(t), log_dt, rtol=0, atol=1e-12)
+
+    # identities at every sample: err = (wrap(theta - theta_r), X - X_r, Y - Y_r)
+    q, qr, err = d["q"], d["q_r"], d["err"]
+    turns = (q[:, 0] - qr[:, 0] - err[:, 0]) / (2.0 * math.pi)  # a whole number of turns
+    np.testing.assert_allclose(turns, np.round(turns), rtol=0, atol=1e-9)
+    assert np.all(np.abs(err[:, 0]) <= math.pi)
+    np.testing.assert_allclose(err[:, 1:], q[:, 1:] - qr[:, 1:], atol=1e-12)
+
+    steady = t >= m["steady_from_s"]
+    assert m["err_theta_max_steady"] == pytest.approx(_max_abs(err[steady, 0]), rel=1e-12)
+    assert m["err_x_max_steady"] == pytest.approx(_max_abs(err[steady, 1]), rel=1e-12)
+    rms = math.sqrt(float(np.mean(err[steady, 1] ** 2 + err[steady, 2] ** 2)))
+    assert m["err_pos_rms_steady"] == pytest.approx(rms, rel=1e-12)
+
+    omega, v_x, v_y = d["eta"].T
+    assert m["vy_max_abs"] == pytest.approx(_max_abs(v_y), rel=1e-12)
+    assert m["vx_omega_max_abs"] == pytest.approx(_max_abs(v_x * omega), rel=1e-12)
+    assert m["omega_track_rms"] == pytest.approx(
+        math.sqrt(float(np.mean((d["eta_cmd"][:, 0] - omega) ** 2))), rel=1e-12
+    )
+    assert m["zs_final"] == pytest.approx(float(d["z_s"][-1]), rel=1e-12)
+
+    # the ICR: p_Ix = -v_y / omega while turning, and the band [-a, b] read from the model
+    turning = np.abs(omega) >= ICR_OMEGA_MIN
+    assert np.count_nonzero(turning) > len(t) // 2
+    np.testing.assert_allclose(d["p_ix"][turning], -v_y[turning] / omega[turning], rtol=1e-9)
+    assert m["p_ix_min"] == pytest.approx(float(np.min(d["p_ix"][turning])), rel=1e-12)
+    assert m["p_ix_max"] == pytest.approx(float(np.max(d["p_ix"][turning])), rel=1e-12)
+    assert (m["icr_low"], m["icr_high"]) == pytest.approx((-geometry.a, geometry.b), rel=1e-12)
+
+
+def test_scaled_ideal_run_keeps_vx_omega_and_the_icr_inside_their_bounds(
+    ideal_run: tuple[int, Path], geometry: Geometry
+) -> None:
+    """Sec. III.D on the paper's plant: the commands obey the limit at every sample, the plant
+    follows them, and below the (corrected) friction bound the ICR stays in [-a, b]."""
+    _, out = ideal_run
+    m, d = _metrics(out), _npz(out)
+    limit = m["vx_omega_limit"]
+    assert limit is not None and limit > 0
+    cmd = d["eta_cmd"]
+    assert np.all(np.abs(cmd[:, 0] * cmd[:, 1]) <= limit * (1 + 1e-9))
+    assert np.all((d["s"] > 0) & (d["s"] <= 1))
+    assert m["vx_omega_max_abs"] <= limit * (1 + 1e-6)
+    assert m["s_min"] < 1.0  # the scaling acted in this run, so the bound above is not vacuous
+    assert m["icr_violation_fraction"] == 0.0
+    turning = np.abs(d["eta"][:, 0]) >= ICR_OMEGA_MIN
+    p = d["p_ix"][turning]
+    assert np.all((p >= -geometry.a - 1e-9) & (p <= geometry.b + 1e-9))
+    # a velocity-input plant has no torques: null, never 0
+    assert m["tau_max_abs"] is None and m["saturation_fraction"] is None
+    assert np.all(np.isnan(d["torque"]))
+
+
+def test_no_record_no_figures_and_the_unicycle_plant(unicycle_run: tuple[int, Path]) -> None:
+    rc, out = unicycle_run
+    assert rc == EXIT_OK
+    assert (out / "metrics.json").is_file() and (out / "trajectory.npz").is_file()
+    assert not (out / "recording.rrd").exists()
+    assert not list(out.glob("figures/*.png"))
+    m, d = _metrics(out), _npz(out)
+    assert m["plant"] == "unicycle" and m["scaling"] is False and m["vx_omega_limit"] is None
+    assert m["steps"] * m["physics_dt_s"] == pytest.approx(1.0, abs=1e-12)
+    # v_y = 0 at every sample, so the ICR sits on the body's y axis
+    assert np.all(d["eta"][:, 2] == 0.0) and m["vy_max_abs"] == 0.0
+    turning = np.abs(d["eta"][:, 0]) >= ICR_OMEGA_MIN
+    assert np.all(d["p_ix"][turning] == 0.0)
+    # scaling off: s = 1, and the velocity plant holds each tick's command until the next tick,
+    # where it is measured before the new command (a sample is logged every control tick)
+    assert m["control_dt_s"] == pytest.approx(float(np.diff(d["t"])[0]))
+    assert np.all(d["s"] == 1.0)
+    np.testing.assert_allclose(d["eta"][1:, :2], d["eta_cmd"][:-1], rtol=0, atol=1e-12)
+
+
+def test_mujoco_run_end_to_end_default_folder_and_torque_bounds(
+    tmp_path: Path, geometry: Geometry
+) -> None:
+    args = ["run", "figure-eight", "--duration", "1", "--no-record", "--no-figures"]
+    res = _cli(*args, cwd=tmp_path)
+    assert res.returncode == EXIT_OK, res.stderr
+    assert "Traceback" not in res.stderr
+    assert "figure-eight on the mujoco plant" in res.stdout
+    out = tmp_path / "runs" / "figure-eight-mujoco"  # the default run folder
+    m, d = _metrics(out), _npz(out)
+    assert m["plant"] == "mujoco" and m["torque_layer"] == "backstepping"
+    assert m["steps"] * m["physics_dt_s"] == pytest.approx(1.0, abs=1e-12)
+    side_limit = 2.0 * geometry.tau_max  # two motors per side
+    assert np.all(np.isfinite(d["torque"]))
+    assert np.all(np.abs(d["torque"]) <= side_limit * (1 + 1e-9))
+    assert m["tau_max_abs"] == pytest.approx(_max_abs(d["torque"]), rel=1e-12)
+    assert 0.0 <= m["saturation_fraction"] <= 1.0
+    sched = load_scenario("figure-eight").friction.all
+    assert sched is not None
+    assert np.all((d["mu"] >= sched["lo"]) & (d["mu"] <= sched["hi"]))
+
+
+# --------------------------------------------------------------------------------------------
+# Bad input: exit 2, one line on stderr, no traceback, no run folder
+# --------------------------------------------------------------------------------------------
+
+
+def _bad_files(tmp: Path) -> dict[str, Path]:
+    files = {
+        "malformed": ('name = "x"\nduration = = 3.0\n', "malformed.toml"),
+        "unknown_key": ('name = "x"\nduratoin = 3.0\n', "unknown_key.toml"),
+        "no_scene": ('name = "x"\n[plant]\nscene = "nowhere/scene.xml"\n', "no_scene.toml"),
+        "broken_scene": (
+            'name = "x"\n[plant]\nkind = "ideal"\nscene = "broken.xml"\n',
+            "broken_scene.toml",
+        ),
+    }
+    (tmp / "broken.xml").write_text("<mujoco><worldbody><bad\n")
+    out = {}
+    for key, (text, name) in files.items():
+        (tmp / name).write_text(text)
+        out[key] = tmp / name
+    return out
+
+
+#: case -> (argv after "run", words the message must contain). "{f}" is a file of _bad_files.
+BAD_INPUT = {
+    "unknown name": (["nosuch-scenario"], ["nosuch-scenario", "figure-eight"]),
+    "malformed toml": (["{malformed}"], ["malformed.toml:2:", "malformed TOML"]),
+    "unknown key": (["{unknown_key}"], ["duratoin", "unknown key", "'duration'"]),
+    "bad plant": (["figure-eight", "--plant", "gazebo"], ["--plant", "gazebo"]),
+    "negative duration": (["figure-eight", "--duration", "-1"], ["duration", "> 0"]),
+    "nan duration": (["figure-eight", "--duration", "nan"], ["duration", "finite"]),
+    "negative seed": (["figure-eight", "--seed", "-3"], ["seed", ">= 0"]),
+    "missing scene": (["{no_scene}"], ["plant.scene", "nowhere/scene.xml"]),
+    "broken scene": (["{broken_scene}", "--duration", "1"], ["broken.xml", "XML"]),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_INPUT))
+def test_bad_input_exits_2_with_one_line(
+    case: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    files = _bad_files(tmp_path)
+    args, words = BAD_INPUT[case]
+    args = [str(files[a[1:-1]]) if a.startswith("{") else a for a in args]
+    out = tmp_path / "never"
+    try:
+        rc = main(["run", *args, "--out", str(out)])
+    except SystemExit as exc:  # argparse's own errors leave through SystemExit
+        rc = exc.code
+    err = capsys.readouterr().err
+    assert rc == EXIT_BAD_INPUT, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("ssmr-mj: error: ")
+    assert "Traceback" not in err
+    for w in words:
+        assert w in lines[0], f"{w!r} not in {lines[0]!r}"
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["run", "nosuch-scenario"], ["run", "figure-eight", "--plant", "gazebo"], ["fly"]],
+    ids=["unknown name", "bad plant", "unknown command"],
+)
+def test_bad_input_end_to_end_has_no_traceback(args: list[str], tmp_path: Path) -> None:
+    res = _cli(*args, cwd=tmp_path)
+    assert res.returncode == EXIT_BAD_INPUT
+    assert len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert res.stderr.startswith("ssmr-mj: error: ") and "Traceback" not in res.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+# --------------------------------------------------------------------------------------------
+# A run that diverges: exit 1, what was computed is written
+# --------------------------------------------------------------------------------------------
+
+#: A reference that outruns the motors: a line at 3 m/s (the wheels' no-load speed allows about
+#: 0.94 m/s), scaling off so the reference clock does not wait, the robot 49 m behind: the position
+#: error grows by at least 3 - r w_max per second and passes DIVERGENCE["position_error"] = 50 m
+#: within half a second of contact physics.
+DIVERGING = """\
+name = "outrun"
+duration = 3.0
+[reference]
+kind = "line"
+speed = 3.0
+[initial]
+q = [0.0, -49.0, 0.0]
+[plant]
+kind = "mujoco"
+[limits]
+scaling = false
+"""
+
+
+def test_diverging_run_exits_1_and_keeps_what_it_computed(
+    tmp_path: Path, geometry: Geometry, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sc = tmp_path / "outrun.toml"
+    sc.write_text(DIVERGING)
+    out = tmp_path / "run"
+    rc = main(["run", str(sc), "--no-record", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == EXIT_FAILED
+    assert "ssmr-mj: run diverged: unstable: position error" in err and "Traceback" not in err
+
+    m, d = _metrics(out), _npz(out)
+    assert m["diverged"] is True and "position error" in m["reason"]
+    missing = [k for k in CONTRACT_KEYS if k not in m]
+    assert not missing, f"metrics.json of a diverged run lacks {missing}"
+    assert 0.0 < m["duration_s"] < 3.0
+    assert m["duration_s"] == pytest.approx(m["steps"] * m["physics_dt_s"], abs=1e-12)
+    # the logged part: every sample up to the tick that stopped the run
+    t = d["t"]
+    assert len(t) == m["samples"] == round(m["duration_s"] / m["control_dt_s"]) > 10
+    assert t[-1] < m["duration_s"]
+    e = np.hypot(d["err"][:, 1], d["err"][:, 2])
+    limit = DIVERGENCE["position_error"]
+    assert e[0] == pytest.approx(49.0) and np.all(e < limit)
+    # the robot cannot outrun its motors: the error grows at least at v_r - r * w_max
+    v_max = geometry.r * geometry.wheel_speed_max
+    assert (e[-1] - e[0]) / t[-1] >= 3.0 - v_max
+    assert np.all(np.abs(d["torque"]) <= 2.0 * geometry.tau_max * (1 + 1e-9))
+    assert len(list((out / "figures").glob("*.png"))) >= 4  # figures of the computed part
+
+
+# --------------------------------------------------------------------------------------------
+# Seeds: --seed re-draws the random friction; the same seed repeats the run bit for bit
+# --------------------------------------------------------------------------------------------
+
+
+def _seeded(tmp: Path, seed: int, tag: str) -> Path:
+    out = tmp / f"seed{seed}{tag}"
+    argv = ["run", "figure-eight", "--plant", "ideal", "--duration", "1", "--seed", str(seed)]
+    assert main([*argv, "--no-record", "--no-figures", "--out", str(out)]) == EXIT_OK
+    return out
+
+
+def test_seed_redraws_friction_and_repeats_bit_for_bit(tmp_path: Path) -> None:
+    a, b, c = _seeded(tmp_path, 1, "a"), _seeded(tmp_path, 1, "b"), _seeded(tmp_path, 2, "")
+    ma, mb, mc = _metrics(a), _metrics(b), _metrics(c)
+    da, db, dc = _npz(a), _npz(b), _npz(c)
+    assert ma["seed"] == 1 and mc["seed"] == 2
+    # same seed: identical metrics (timings aside) and bit-identical arrays
+    strip = lambda m: {k: v for k, v in m.items() if k not in TIMING_KEYS}  # noqa: E731
+    assert strip(ma) == strip(mb)
+    assert set(da) == set(db)
+    for k in da:
+        assert da[k].dtype == db[k].dtype and da[k].tobytes() == db[k].tobytes(), k
+    # another seed: another friction signal, each wheel inside the schedule's band
+    sched = load_scenario("figure-eight").friction.all
+    assert sched is not None
+    for d in (da, dc):
+        assert np.all((d["mu"] >= sched["lo"]) & (d["mu"] <= sched["hi"]))
+        assert np.ptp(d["mu"], axis=0).min() > 0  # it varies in time on every wheel
+    assert np.max(np.abs(da["mu"] - dc["mu"])) > 0.01
+
+
+# --------------------------------------------------------------------------------------------
+# list
+# --------------------------------------------------------------------------------------------
+
+
+def test_list_names_the_paper_scenario_and_no_scripts() -> None:
+    res = _cli("list")
+    assert res.returncode == EXIT_OK, res.stderr
+    names = [line.split()[0] for line in res.stdout.splitlines() if line.strip()]
+    assert "figure-eight" in names and "figure-eight-kanayama" in names
+    line = next(ln for ln in res.stdout.splitlines() if ln.split()[0] == "figure-eight")
+    assert load_scenario("figure-eight").description in line
+    # measurement scripts in scenarios/ are not scenarios
+    assert "reproduce" not in names and "stability-boundary" not in names
+    assert not any("does not load" in ln for ln in res.stdout.splitlines())
