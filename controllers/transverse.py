@@ -683,13 +683,6 @@ class TransverseController:
             (z1 - g2 * z2 - g3 * z3, c1 * z2 + s1 * z3),
         )
 
-    def state_rates(self, cmd: KinematicCommand) -> tuple[np.ndarray, float, float]:
-        """(xi', z_s', z_s'') in tau time for the state the command was computed at: (26), (45)."""
-        xi = cmd._xi
-        u = math.sqrt(cmd._z[1] ** 2 + cmd._z[2] ** 2 + self.params.eps**2)
-        zs_dd = (u - cmd.z_s - 2.0 * self.params.T * cmd.z_s_dot) / self.params.T**2
-        return np.array([-xi[1], xi[0]]) * cmd.Omega, cmd.z_s_dot, zs_dd
-
     def advance(self, dtau: float) -> None:
         """Integrate (xi, z_s, z_s') over dtau [s] (tau time) with the last command held.
 
