@@ -179,9 +179,14 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     bench = Path(__file__).resolve().parent.parent / "benchmarks"
     if not bench.is_dir():
         raise SsmrError("bench: benchmarks/ is only in a source checkout of ssmr-mj")
+    argv = sys.argv
     for script in sorted(bench.glob("bench_*.py")):
         print(f"== {script.name}")
-        runpy.run_path(str(script), run_name="__main__")
+        sys.argv = [str(script)]  # each script parses its own (empty) command line, not ours
+        try:
+            runpy.run_path(str(script), run_name="__main__")
+        finally:
+            sys.argv = argv
     return EXIT_OK
 
 
