@@ -11,6 +11,7 @@ nothing is retyped in Python. The naming contract of a scene (see ``models/mms/m
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -283,3 +284,20 @@ def read_geometry(model: mujoco.MjModel) -> Geometry:
 def load_geometry(scene: str | Path | None = None) -> Geometry:
     """``read_geometry(load_model(scene))``: the robot's parameters from a scene file."""
     return read_geometry(load_model(scene))
+
+
+def measured_vx_omega_limit(model: mujoco.MjModel) -> float | None:
+    """The model's measured ICR limit on |v_x omega| [m/s^2], or None if the MJCF has none.
+
+    Read from ``<custom><numeric name="icr_vx_omega_limit"/>``: the level at which p_Ix leaves
+    [-a, b] on steady circles at the lowest friction of the paper (mu = 0.4), measured by
+    ``scenarios/stability_boundary.py``. MuJoCo's soft friction is not the ideal Coulomb law, so on
+    the MuJoCo plant this, not the friction bound (13), is what velocity scaling must respect.
+    """
+    try:
+        value = float(model.numeric("icr_vx_omega_limit").data[0])
+    except KeyError:
+        return None
+    if not (math.isfinite(value) and value > 0):
+        raise ModelError(f"custom numeric icr_vx_omega_limit must be finite and > 0, got {value}")
+    return value

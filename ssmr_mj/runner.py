@@ -21,6 +21,7 @@ the run at once: what was computed is kept, ``diverged`` is set and ``reason`` s
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 import time
@@ -43,7 +44,7 @@ from .errors import InputError, SimulationError, SsmrError
 from .friction import Terrain, wheel_points
 from .ideal import IdealPlant, UnicyclePlant
 from .metrics import compute_metrics
-from .model import RobotIds, load_model
+from .model import RobotIds, load_model, measured_vx_omega_limit
 from .plant import MujocoPlant
 from .plant_base import Geometry, Measurement
 from .runlog import RunLog
@@ -136,7 +137,13 @@ def build(scenario: Scenario) -> _Parts:
     mu_model = float(model.geom_friction[plant_wheel_geoms(plant, model)[0], 0])
     terrain = scenario.terrain_model(mu_model)
     mu_low = terrain.bounds[0] if terrain is not None else mu_model
-    lim = scenario.limits.resolved(geometry, mu_low)
+    limits_section = scenario.limits
+    measured = measured_vx_omega_limit(model) if kind == "mujoco" else None
+    if limits_section.a_max is None and measured is not None:
+        # on contact physics the ICR leaves the wheelbase far below the friction bound (13):
+        # scale to the model's measured boundary (models/mms/README.md, "Stability boundary")
+        limits_section = dataclasses.replace(limits_section, a_max=limits_section.safety * measured)
+    lim = limits_section.resolved(geometry, mu_low)
     limits = (
         VelocityLimits(
             v_max=lim["v_max"],

@@ -516,8 +516,11 @@ class LimitsSection:
         v_max: forward-speed limit [m/s], body x; None = r * wheel_speed_max (from the model).
         omega_max: yaw-rate limit [rad/s]; None = r * wheel_speed_max / c (from the model).
         wheel_speed_max: wheel spin limit [rad/s]; None = the model's motor no-load speed.
-        a_max: limit on |v_x omega| [m/s^2]; None = safety * (g/2) sum(gamma_i mu_i), the
-            corrected (13) at the lowest mu_i of the friction schedules.
+        a_max: limit on |v_x omega| [m/s^2]; None = on the MuJoCo plant, safety times the
+            model's measured ICR boundary (MJCF custom numeric ``icr_vx_omega_limit``, see
+            models/mms/README.md); on the paper's plants (or a scene without that numeric),
+            safety * (g/2) sum(gamma_i mu_i), the corrected (13) at the lowest mu_i of the
+            friction schedules.
         safety: factor in (0, 1] on the friction bound when a_max is None [-].
     """
 
