@@ -334,11 +334,6 @@ def check_tuning(tuning: Tuning, z_lo: float, z_hi: float, n: int = 400) -> None
             )
 
 
-def phi_diag(ev: PhiEval) -> tuple[float, float, float, float]:
-    """The logged scaling functions (1phi11, 1phi22, 2phi12, 2phi22)."""
-    return (ev.phi1[0], ev.phi1[3], ev.phi2[1], ev.phi2[3])
-
-
 # ------------------------------------------------------------------------------------------------
 # The command and the law
 # ------------------------------------------------------------------------------------------------
