@@ -1,6 +1,7 @@
 """The paper reproduction table: Sec. IV's figure-eight on every plant, scaling off and on.
 
-Run: ``python scenarios/reproduce.py [--duration S] [--out FILE] [--json FILE] [--no-mujoco]``.
+Run: ``python scenarios/reproduce.py [--duration S] [--out FILE] [--json FILE] [--no-mujoco]``;
+``--from-json FILE`` rewrites the markdown from the numbers of an earlier run without running.
 
 For the paper's controller (the ``figure-eight`` scenario: transverse law, Proposition 2) and the
 Kanayama baseline (``figure-eight-kanayama``) this runs the closed loop through the runner API
@@ -45,6 +46,7 @@ try:  # run as a script from a source checkout without installing the package
 except ModuleNotFoundError:  # pragma: no cover
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from controllers.errors import ControllerError
 from ssmr_mj.errors import InputError, SsmrError
 from ssmr_mj.runner import RunResult, run
 from ssmr_mj.scenario import Scenario, load_scenario, with_overrides
@@ -175,7 +177,12 @@ def commentary(rows: list[Row], sc: Scenario, icr: tuple[float, float]) -> str:
                 f"{_fmt(m.get('err_y_max_steady'), '{:.3f}')} m",
                 f"abs(v_y) <= rho = {rho} (Fig. 4) {_yes(vy is not None and vy <= rho)}: "
                 f"max {_fmt(vy, '{:.3f}')} m/s over the run, {_fmt(vy_s, '{:.3f}')} m/s in the "
-                "steady window",
+                "steady window"
+                + (
+                    " (the excess is in the transient only)"
+                    if vy is not None and vy_s is not None and vy > rho >= vy_s
+                    else ""
+                ),
                 f"p_Ix in [-a, b] = [{icr[0]:+.3f}, {icr[1]:+.3f}] m (Fig. 6) "
                 f"{_yes(frac == 0.0)}: range [{_fmt(m.get('p_ix_min'), '{:+.3f}')}, "
                 f"{_fmt(m.get('p_ix_max'), '{:+.3f}')}] m, outside in {frac:.1%} of the turning "
@@ -200,6 +207,22 @@ def commentary(rows: list[Row], sc: Scenario, icr: tuple[float, float]) -> str:
             f"SSMR), steady max abs(theta - theta_r) {t_u:.3f} vs {t_s:.3f} rad."
         )
 
+    for scaling in (True, False):
+        ide = _find(rows, paper, "ideal", scaling)
+        mj = _find(rows, paper, "mujoco", scaling)
+        if ide is None or mj is None or ide.diverged or mj.diverged:
+            continue
+        mi, mm = ide.metrics, mj.metrics
+        out.append(
+            f"- **contact physics vs the paper's model, scaling {'on' if scaling else 'off'}**: "
+            f"rms position error {mm['err_pos_rms_steady']:.3f} m (MuJoCo) vs "
+            f"{mi['err_pos_rms_steady']:.3f} m (ideal), steady max abs(theta - theta_r) "
+            f"{mm['err_theta_max_steady']:.3f} vs {mi['err_theta_max_steady']:.3f} rad, max "
+            f"abs(v_x omega) {mm['vx_omega_max_abs']:.2f} vs {mi['vx_omega_max_abs']:.2f} m/s^2, "
+            f"p_Ix in [{mm['p_ix_min']:+.3f}, {mm['p_ix_max']:+.3f}] vs "
+            f"[{mi['p_ix_min']:+.3f}, {mi['p_ix_max']:+.3f}] m."
+        )
+
     for plant in ("ideal", "unicycle", "mujoco"):
         tr = _find(rows, paper, plant, True)
         ka = _find(rows, LAWS[1][0], plant, True)
@@ -213,6 +236,21 @@ def commentary(rows: list[Row], sc: Scenario, icr: tuple[float, float]) -> str:
             f"vs {e_k:.3f} m (Kanayama); p_Ix outside [-a, b] in {f_t:.1%} vs {f_k:.1%} of the "
             "turning samples."
         )
+    ka_uni = _find(rows, LAWS[1][0], "unicycle", True)
+    tr_uni = _find(rows, paper, "unicycle", True)
+    if ka_uni and tr_uni and not (ka_uni.diverged or tr_uni.diverged):
+        e_k, e_t = ka_uni.metrics["err_pos_rms_steady"], tr_uni.metrics["err_pos_rms_steady"]
+        if e_k < e_t:
+            out.append(
+                "- Reading the baseline: the transverse law is *practical* stabilisation (the "
+                "paper's (41)-(44)): its steady error is set on purpose by eps_s and the scaling "
+                f"functions (here z_s -> {tr_uni.metrics['zs_final']:.3f}, near eps = {tp.eps}), "
+                "not driven to zero. Kanayama's law tracks the reference of the unicycle model "
+                f"(16) asymptotically, so on the unicycle plant its error falls to {e_k:.4f} m; "
+                "on the skidding plants v_y acts as a disturbance that neither law cancels. The "
+                "paper makes no claim against Kanayama's law; it argues for the transverse law's "
+                "robustness to v_y, which these runs do not stress beyond the figure-eight."
+            )
     return "\n".join(out)
 
 
@@ -253,6 +291,18 @@ z_s); min s is the smallest velocity scaling factor (1 = never scaled).
 """
 
 
+def load_rows(path: Path) -> tuple[list[Row], float, float]:
+    """Rows, run duration [s] and total wall time [s] from a ``--json`` file of an earlier run."""
+    try:
+        raw = json.loads(path.read_text())
+        rows = [Row(**r) for r in raw["rows"]]
+        return rows, float(raw["duration_s"]), float(raw["wall_s"])
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise InputError(f"{path}: not a reproduce.py --json file ({exc})") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the table's scenarios and write the markdown (and the raw numbers as JSON)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -260,14 +310,25 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=ROOT / "docs" / "reproduction.md")
     p.add_argument("--json", type=Path, default=ROOT / "runs" / "reproduction.json")
     p.add_argument("--no-mujoco", action="store_true", help="skip the MuJoCo plant rows")
+    p.add_argument(
+        "--from-json",
+        type=Path,
+        metavar="FILE",
+        help="rewrite the markdown from the numbers of an earlier --json file, without running",
+    )
     args = p.parse_args(argv)
     try:
         if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
             raise InputError(f"--duration: must be a finite number > 0, got {args.duration}")
+        base = load_scenario(LAWS[0][1])
+        if args.from_json is not None:
+            rows, duration, wall = load_rows(args.from_json)
+            args.out.write_text(document(rows, base, duration, wall))
+            print(f"wrote {args.out} from {args.from_json}")
+            return 0
         plants = ("ideal", "unicycle") + (() if args.no_mujoco else ("mujoco",))
         wall0 = time.perf_counter()
-        rows: list[Row] = []
-        base = load_scenario(LAWS[0][1])
+        rows = []
         for law, name in LAWS:
             sc = load_scenario(name)
             for plant in plants:
@@ -287,10 +348,10 @@ def main(argv: list[str] | None = None) -> int:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(document(rows, base, duration, wall))
         args.json.parent.mkdir(parents=True, exist_ok=True)
-        raw = [r.__dict__ for r in rows]
+        raw = {"duration_s": duration, "wall_s": wall, "rows": [r.__dict__ for r in rows]}
         args.json.write_text(json.dumps(raw, indent=2, default=str) + "\n")
         print(f"wrote {args.out} and {args.json}")
-    except SsmrError as exc:
+    except (SsmrError, ControllerError) as exc:
         sys.stderr.write(f"reproduce: error: {exc}\n")
         return 2
     return 0
