@@ -20,7 +20,13 @@ from dataclasses import dataclass
 
 from controllers.errors import ControllerError
 
-__all__ = ["VelocityLimits", "a_max_from_friction", "scale_factor"]
+__all__ = [
+    "RateLimits",
+    "VelocityLimits",
+    "a_max_from_friction",
+    "rate_limited_factor",
+    "scale_factor",
+]
 
 
 def _positive(name: str, value: object) -> float:
@@ -138,3 +144,74 @@ def scale_factor(omega: float, v_x: float, limits: VelocityLimits) -> float:
     if p * s * s > limits.a_max:
         s = math.sqrt(limits.a_max / p)
     return s
+
+
+@dataclass(frozen=True)
+class RateLimits:
+    """Limits on how fast the scaled command s (omega, v_x) may change between control ticks.
+
+    The kinematic law can demand a velocity step (at the start, from rest, it does): a robot with
+    torque-limited motors and friction-limited tyres cannot follow a step, and while it lags the
+    torque layer saturates and the ICR swings out of the wheelbase. The same time scaling that
+    keeps the velocities in bounds also keeps their rate: a smaller s slows the closed loop's
+    clock, so the path in tau is kept while the command ramps.
+
+    Attributes:
+        accel_max: limit on |d(s v_x)/dt| [m/s^2], body x.
+        alpha_max: limit on |d(s omega)/dt| [rad/s^2].
+    """
+
+    accel_max: float
+    alpha_max: float
+
+    def __post_init__(self) -> None:
+        for name in ("accel_max", "alpha_max"):
+            object.__setattr__(self, name, _positive(name, getattr(self, name)))
+
+
+def rate_limited_factor(
+    s: float,
+    omega: float,
+    v_x: float,
+    prev: tuple[float, float],
+    rates: RateLimits,
+    dt: float,
+) -> tuple[float, bool]:
+    """The largest s' in (0, s] whose command s' (omega, v_x) is within ``rates`` of ``prev``.
+
+    Each channel u in {v_x, omega} with previous scaled value p and step bound h = limit * dt
+    admits the s' with |s' u - p| <= h: an interval of s' (the map s' -> s' u is linear). The
+    answer is the top of the intersection of both intervals with (0, s].
+
+    When the intersection is empty the rate bound cannot be met by any s' > 0 (the law reverses a
+    command faster than the bound allows, or the velocity limits force a drop); then s itself is
+    returned with ``False``, so the velocity limits always hold and the caller can count the tick.
+
+    Args:
+        s: the velocity-limited factor in (0, 1] (from :func:`scale_factor`).
+        omega: the law's yaw-rate command [rad/s] (unscaled).
+        v_x: the law's forward-speed command [m/s] (unscaled), body x.
+        prev: the previous tick's scaled command (omega [rad/s], v_x [m/s]).
+        rates: the rate limits.
+        dt: time since the previous tick [s] (> 0).
+
+    Returns:
+        (s', met): s' in (0, s] [-] and whether the rate bound is met.
+    """
+    if not (0.0 < s <= 1.0):
+        raise ControllerError(f"rate_limited_factor: s must be in (0, 1], got {s!r}")
+    dt = _positive("dt", dt)
+    lo, hi = 0.0, s
+    for u, p, lim in ((v_x, prev[1], rates.accel_max), (omega, prev[0], rates.alpha_max)):
+        h = lim * dt
+        if u == 0.0:
+            if abs(p) > h:
+                return s, False
+            continue
+        a, b = (p - h) / u, (p + h) / u
+        if a > b:
+            a, b = b, a
+        lo, hi = max(lo, a), min(hi, b)
+    if hi <= 0.0 or hi < lo:
+        return s, False
+    return hi, True

@@ -35,7 +35,7 @@ from controllers.backstepping import BacksteppingTorque
 from controllers.errors import ControllerError
 from controllers.kanayama import KanayamaController
 from controllers.references import Circle, FigureEight, FixedPoint, Line
-from controllers.scaling import VelocityLimits, scale_factor
+from controllers.scaling import RateLimits, VelocityLimits, rate_limited_factor, scale_factor
 from controllers.se2 import wrap_angle
 from controllers.transverse import TransverseController
 from controllers.wheel_pi import WheelSpeedPI
@@ -82,6 +82,7 @@ class _Parts:
     law: Any
     layer: Any
     limits: VelocityLimits | None
+    rates: RateLimits | None
     a_max: float
     terrain: Terrain | None
     extra_meta: dict[str, Any] = field(default_factory=dict)
@@ -156,7 +157,15 @@ def build(scenario: Scenario) -> _Parts:
         if scenario.limits.scaling
         else None
     )
-    return _Parts(plant, geometry, model, reference, law, layer, limits, lim["a_max"], terrain)
+    ls = scenario.limits
+    rates = (
+        RateLimits(ls.accel_max, ls.alpha_max)
+        if ls.scaling and ls.accel_max is not None and ls.alpha_max is not None
+        else None
+    )
+    return _Parts(
+        plant, geometry, model, reference, law, layer, limits, rates, lim["a_max"], terrain
+    )
 
 
 def plant_wheel_geoms(plant: Any, model: Any) -> list[int]:
@@ -270,6 +279,8 @@ def run(
     cmd: Any = None
     out: Any = None
     sat_steps = torque_steps = 0
+    rate_misses = 0
+    ctrl_dt = k_ctrl * dt
     reason: str | None = None
     k = 0
     try:
@@ -286,6 +297,11 @@ def run(
                 if not np.all(np.isfinite(raw)):
                     raise SimulationError(f"the kinematic law gave {raw} at t = {t:.3f} s")
                 s = scale_factor(cmd.omega, cmd.v_x, parts.limits) if parts.limits else 1.0
+                if parts.rates is not None:
+                    s, met = rate_limited_factor(
+                        s, cmd.omega, cmd.v_x, (eta_d[0], eta_d[1]), parts.rates, ctrl_dt
+                    )
+                    rate_misses += not met
                 eta_d = s * raw
                 law.advance(s * scenario.rates.control_dt)
                 err_pos = math.hypot(m.q[1] - ref.q[1], m.q[2] - ref.q[2])
@@ -349,6 +365,7 @@ def run(
     meta = run_meta(scenario, parts, dt, bodies)
     rl = RunLog(log.trimmed(), meta)
     metrics = summarize(scenario, parts, rl, dt, k, wall, reason)
+    metrics["rate_limit_misses"] = rate_misses if parts.rates is not None else None
     return RunResult(scenario, rl, metrics, diverged=reason is not None, reason=reason)
 
 

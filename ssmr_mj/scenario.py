@@ -522,6 +522,11 @@ class LimitsSection:
             safety * (g/2) sum(gamma_i mu_i), the corrected (13) at the lowest mu_i of the
             friction schedules.
         safety: factor in (0, 1] on the friction bound when a_max is None [-].
+        accel_max: limit on the rate of the scaled forward-speed command [m/s^2]; with
+            alpha_max, the scaling also slows the clock so that the command ramps instead of
+            stepping (``controllers.scaling.rate_limited_factor``). None = no rate limit.
+        alpha_max: limit on the rate of the scaled yaw-rate command [rad/s^2]; given together
+            with accel_max.
     """
 
     scaling: bool = True
@@ -530,9 +535,22 @@ class LimitsSection:
     wheel_speed_max: float | None = None
     a_max: float | None = None
     safety: float = 0.8
+    accel_max: float | None = None
+    alpha_max: float | None = None
 
     def __post_init__(self) -> None:
-        _positive(self, "v_max", "omega_max", "wheel_speed_max", "a_max", "safety")
+        _positive(
+            self,
+            "v_max",
+            "omega_max",
+            "wheel_speed_max",
+            "a_max",
+            "safety",
+            "accel_max",
+            "alpha_max",
+        )
+        if (self.accel_max is None) != (self.alpha_max is None):
+            raise InputError("accel_max, alpha_max: give both or neither")
         if self.safety > 1.0:
             raise InputError(f"safety: must be in (0, 1], got {self.safety}")
 

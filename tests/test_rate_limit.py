@@ -1,0 +1,73 @@
+"""Rate limitation by time scaling: controllers.scaling.rate_limited_factor."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from controllers.errors import ControllerError
+from controllers.scaling import RateLimits, rate_limited_factor
+
+RATES = RateLimits(accel_max=1.0, alpha_max=4.0)
+DT = 0.01
+
+
+def test_bound_met_and_maximal_over_random_commands():
+    rng = np.random.default_rng(0)
+    met_count = 0
+    for _ in range(5000):
+        s = rng.uniform(0.05, 1.0)
+        omega, v_x = rng.normal(0, 1.5), rng.normal(0, 0.5)
+        # the previous command: near a scaled version of this one (the law is smooth), or not
+        sp = rng.uniform(0.0, 1.0)
+        prev = (sp * omega + rng.normal(0, 0.03), sp * v_x + rng.normal(0, 0.01))
+        s2, met = rate_limited_factor(s, omega, v_x, prev, RATES, DT)
+        assert 0.0 < s2 <= s
+        dv, dw = abs(s2 * v_x - prev[1]), abs(s2 * omega - prev[0])
+        if met:
+            met_count += 1
+            assert dv <= RATES.accel_max * DT * (1 + 1e-12) + 1e-15
+            assert dw <= RATES.alpha_max * DT * (1 + 1e-12) + 1e-15
+            # maximal: a slightly larger factor (if allowed by s) breaks one bound
+            s3 = s2 * (1 + 1e-6)
+            if s3 <= s:
+                assert (
+                    abs(s3 * v_x - prev[1]) > RATES.accel_max * DT
+                    or abs(s3 * omega - prev[0]) > RATES.alpha_max * DT
+                )
+        else:
+            # no s' in (0, s] meets it: check on a fine grid
+            grid = np.linspace(1e-9, s, 20001)
+            ok = (np.abs(grid * v_x - prev[1]) <= RATES.accel_max * DT) & (
+                np.abs(grid * omega - prev[0]) <= RATES.alpha_max * DT
+            )
+            assert not ok.any()
+            assert s2 == s  # the velocity-limited factor is kept
+    assert 1000 < met_count < 4900  # both branches are exercised
+
+
+def test_launch_from_rest_ramps_linearly():
+    """From rest toward a constant demand the scaled command grows by accel_max*dt per tick."""
+    omega, v_x = 0.5, 0.8
+    prev = (0.0, 0.0)
+    cmds = []
+    for _ in range(200):
+        s, met = rate_limited_factor(1.0, omega, v_x, prev, RATES, DT)
+        assert met
+        prev = (s * omega, s * v_x)
+        cmds.append(prev[1])
+    cmds = np.array(cmds)
+    k = int(v_x / (RATES.accel_max * DT))  # ticks the ramp takes
+    np.testing.assert_allclose(cmds[: k - 1], RATES.accel_max * DT * np.arange(1, k), rtol=1e-12)
+    assert cmds[-1] == pytest.approx(v_x)
+
+
+def test_bad_arguments():
+    with pytest.raises(ControllerError, match="accel_max"):
+        RateLimits(accel_max=0.0, alpha_max=1.0)
+    with pytest.raises(ControllerError, match="alpha_max"):
+        RateLimits(accel_max=1.0, alpha_max=float("nan"))
+    with pytest.raises(ControllerError, match="s must be"):
+        rate_limited_factor(0.0, 1.0, 1.0, (0.0, 0.0), RATES, DT)
+    with pytest.raises(ControllerError, match="dt"):
+        rate_limited_factor(1.0, 1.0, 1.0, (0.0, 0.0), RATES, -1.0)
