@@ -426,3 +426,64 @@ def test_list_names_the_paper_scenario_and_no_scripts() -> None:
     # measurement scripts in scenarios/ are not scenarios
     assert "reproduce" not in names and "stability-boundary" not in names
     assert not any("does not load" in ln for ln in res.stdout.splitlines())
+
+
+# --------------------------------------------------------------------------------------------
+# plot, view, bench
+# --------------------------------------------------------------------------------------------
+
+
+def test_plot_one_run_and_an_overlay(
+    ideal_run: tuple[int, Path],
+    unicycle_run: tuple[int, Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    (_, ideal), (_, uni) = ideal_run, unicycle_run
+    figs = tmp_path / "figs"
+    assert main(["plot", str(uni), "--out", str(figs)]) == EXIT_OK
+    printed = [Path(p) for p in capsys.readouterr().out.split()]
+    assert printed and all(p.parent == figs and p.suffix == ".png" for p in printed)
+    assert sorted(printed) == sorted(figs.glob("*.png"))
+    assert all(p.read_bytes()[:8] == PNG_MAGIC for p in printed)
+    cmp = tmp_path / "compare.png"
+    assert main(["plot", str(ideal), str(uni), "--out", str(cmp)]) == EXIT_OK
+    assert capsys.readouterr().out.strip() == str(cmp)
+    assert cmp.read_bytes()[:8] == PNG_MAGIC
+
+
+def test_view_and_plot_refuse_missing_input(
+    unicycle_run: tuple[int, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _, uni = unicycle_run  # written with --no-record: there is nothing to view
+    assert main(["view", str(uni)]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ssmr-mj: error: ") and "recording" in err[0]
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["plot", str(empty)]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "trajectory.npz" in err[0]
+
+
+def test_bench_runs_each_script_with_its_own_command_line(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The scripts parse sys.argv: they must not see ``ssmr-mj bench`` (they did, and refused
+    'bench' as an unrecognized argument). The scripts themselves are not run here."""
+    import runpy
+
+    seen: list[tuple[str, list[str], str | None]] = []
+
+    def fake_run_path(path: str, run_name: str | None = None) -> dict[str, Any]:
+        seen.append((path, list(sys.argv), run_name))
+        return {}
+
+    monkeypatch.setattr(runpy, "run_path", fake_run_path)
+    monkeypatch.setattr(sys, "argv", ["ssmr-mj", "bench"])
+    assert main(["bench"]) == EXIT_OK
+    names = [Path(p).name for p, _, _ in seen]
+    assert "bench_closed_loop.py" in names and names == sorted(names)
+    assert all(argv == [p] and run_name == "__main__" for p, argv, run_name in seen)
+    assert sys.argv == ["ssmr-mj", "bench"]  # restored
+    assert capsys.readouterr().out.count("== bench_") == len(seen)
