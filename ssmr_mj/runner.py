@@ -427,15 +427,15 @@ def summarize(
         "control_dt_s": scenario.rates.control_dt,
         "steps": steps,
     }
-    if log.n:
-        m.update(
-            compute_metrics(
-                log,
-                steady_from_s=scenario.steady_from_s,
-                icr_bounds=(-g.a, g.b),
-                vx_omega_limit=parts.a_max if scenario.limits.scaling else None,
-            )
+    # also for an empty log (a run stopped at its first tick): every contract key, null values
+    m.update(
+        compute_metrics(
+            log,
+            steady_from_s=scenario.steady_from_s,
+            icr_bounds=(-g.a, g.b),
+            vx_omega_limit=parts.a_max if scenario.limits.scaling else None,
         )
+    )
     m["diverged"] = reason is not None
     m["reason"] = reason
     m["wall_s"] = wall
