@@ -487,3 +487,26 @@ def test_bench_runs_each_script_with_its_own_command_line(
     assert all(argv == [p] and run_name == "__main__" for p, argv, run_name in seen)
     assert sys.argv == ["ssmr-mj", "bench"]  # restored
     assert capsys.readouterr().out.count("== bench_") == len(seen)
+
+
+def test_run_stopped_at_the_first_tick_still_writes_every_contract_key(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The robot starts farther from the reference than DIVERGENCE["position_error"]: the run
+    stops before its first sample, and metrics.json still holds every key (null where no sample
+    exists), so scripts reading the contract do not break on it."""
+    far = DIVERGENCE["position_error"] + 10.0
+    sc = tmp_path / "far.toml"
+    sc.write_text(
+        f'name = "far"\nduration = 2.0\n[initial]\nq = [0.0, {far}, 0.0]\n'
+        '[plant]\nkind = "unicycle"\n'
+    )
+    out = tmp_path / "run"
+    assert main(["run", str(sc), "--no-record", "--no-figures", "--out", str(out)]) == EXIT_FAILED
+    assert "position error" in capsys.readouterr().err
+    m = _metrics(out)
+    missing = [k for k in CONTRACT_KEYS if k not in m]
+    assert not missing, f"metrics.json lacks {missing}"
+    assert m["diverged"] is True and m["steps"] == 0 and m["samples"] == 0
+    assert m["err_theta_max_steady"] is None and m["vy_max_abs"] is None
+    assert len(_npz(out)["t"]) == 0
