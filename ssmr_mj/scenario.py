@@ -515,7 +515,11 @@ class LimitsSection:
             the law's commands through unscaled.
         v_max: forward-speed limit [m/s], body x; None = r * wheel_speed_max (from the model).
         omega_max: yaw-rate limit [rad/s]; None = r * wheel_speed_max / c (from the model).
-        wheel_speed_max: wheel spin limit [rad/s]; None = the model's motor no-load speed.
+        wheel_speed_max: wheel spin limit [rad/s]; None = (1 - motor_headroom) times the
+            model's motor no-load speed.
+        motor_headroom: fraction of the stall torque a DC motor keeps at the default wheel-speed
+            limit [-], in [0, 1): its torque falls linearly to zero at the no-load speed, so a
+            wheel at the no-load speed cannot accelerate, brake less hard, or turn the robot.
         a_max: limit on |v_x omega| [m/s^2]; None = on the MuJoCo plant, safety times the
             model's measured ICR boundary (MJCF custom numeric ``icr_vx_omega_limit``, see
             models/mms/README.md); on the paper's plants (or a scene without that numeric),
@@ -533,6 +537,7 @@ class LimitsSection:
     v_max: float | None = None
     omega_max: float | None = None
     wheel_speed_max: float | None = None
+    motor_headroom: float = 0.4
     a_max: float | None = None
     safety: float = 0.8
     accel_max: float | None = None
@@ -549,6 +554,8 @@ class LimitsSection:
             "accel_max",
             "alpha_max",
         )
+        if not (0.0 <= self.motor_headroom < 1.0):
+            raise InputError(f"motor_headroom: must be in [0, 1), got {self.motor_headroom}")
         if (self.accel_max is None) != (self.alpha_max is None):
             raise InputError("accel_max, alpha_max: give both or neither")
         if self.safety > 1.0:
@@ -568,7 +575,11 @@ class LimitsSection:
         mu = np.broadcast_to(np.asarray(mu_low, dtype=float), (4,))
         if not np.all(np.isfinite(mu)) or np.any(mu <= 0):
             raise InputError(f"limits: mu_low must be finite and > 0, got {mu_low}")
-        w = self.wheel_speed_max if self.wheel_speed_max is not None else geometry.wheel_speed_max
+        w = (
+            self.wheel_speed_max
+            if self.wheel_speed_max is not None
+            else (1.0 - self.motor_headroom) * geometry.wheel_speed_max
+        )
         v = self.v_max if self.v_max is not None else geometry.r * w
         om = self.omega_max if self.omega_max is not None else geometry.r * w / geometry.c
         if self.a_max is not None:

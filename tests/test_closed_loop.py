@@ -24,7 +24,7 @@ from ssmr_mj.metrics import ICR_OMEGA_MIN
 from ssmr_mj.runner import RunResult, build, run
 from ssmr_mj.scenario import InitialSection, load_scenario, with_overrides
 
-ICR_SCENARIOS = ["figure-eight", "split-mu", "friction-patch"]
+ICR_SCENARIOS = ["figure-eight", "split-mu", "varying-mu", "friction-patch"]
 
 
 @pytest.fixture(scope="module", params=ICR_SCENARIOS)

@@ -450,10 +450,17 @@ def test_limits_fill_in_from_model_and_corrected_friction_bound():
     lim = LimitsSection(safety=0.8)
     mu = np.array([0.4, 0.5, 0.9, 1.0])
     got = lim.resolved(geo, mu)
-    assert got["wheel_speed_max"] == 15.0
-    assert math.isclose(got["v_max"], geo.r * 15.0)
+    # the DC motor keeps motor_headroom of its stall torque at the default wheel-speed limit:
+    # tau_max (1 - w / w0) = headroom tau_max at w = (1 - headroom) w0
+    w = (1.0 - lim.motor_headroom) * geo.wheel_speed_max
+    assert lim.motor_headroom == 0.4 and math.isclose(got["wheel_speed_max"], 0.6 * 15.0)
+    assert math.isclose(got["v_max"], geo.r * w)
     # turning in place without slip: v_x = 0, wheel speed c omega / r at the limit
-    assert math.isclose(got["omega_max"] * geo.c / geo.r, 15.0)
+    assert math.isclose(got["omega_max"] * geo.c / geo.r, w)
+    no_headroom = LimitsSection(motor_headroom=0.0).resolved(geo, mu)
+    assert no_headroom["wheel_speed_max"] == geo.wheel_speed_max == 15.0
+    with pytest.raises(InputError, match="motor_headroom"):
+        LimitsSection(motor_headroom=1.0)
     # corrected (13): |v_x omega| <= sum(mu_i N_i) / m with the static loads N_i
     coulomb = float(np.sum(mu * geo.static_loads)) / geo.m
     assert math.isclose(got["a_max"], 0.8 * coulomb, rel_tol=1e-12)
