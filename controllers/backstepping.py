@@ -180,26 +180,63 @@ class CommandFilter:
     The input u is held constant over each step (the kinematic command is zero-order held), so the
     filter is advanced by its exact transition e^{A dt}: the output x and its derivative x' are
     exact for a held input, and x' is the true derivative of x (no differencing).
+
+    The state is kept as Python floats (the torque layer advances it every physics step, where
+    numpy's per-call overhead on 2-element arrays dominated); ``x`` and ``xd`` return copies as
+    arrays, and assigning them sets the state.
     """
 
     def __init__(self, bandwidth: float, n: int = 2) -> None:
         self.w = _positive("filter_bandwidth", bandwidth)
-        self.x = np.zeros(n)
-        self.xd = np.zeros(n)
+        self._x = [0.0] * n
+        self._xd = [0.0] * n
+        self._ex_dt = float("nan")  # dt of the cached transition factor e^{-w dt}
+        self._ex = float("nan")
+
+    @property
+    def x(self) -> np.ndarray:
+        """Filter output, one value per channel (a copy)."""
+        return np.array(self._x)
+
+    @x.setter
+    def x(self, value: np.ndarray) -> None:
+        self._x = np.array(value, dtype=float).tolist()
+
+    @property
+    def xd(self) -> np.ndarray:
+        """Time derivative of the output [unit of x / s], one value per channel (a copy)."""
+        return np.array(self._xd)
+
+    @xd.setter
+    def xd(self, value: np.ndarray) -> None:
+        self._xd = np.array(value, dtype=float).tolist()
 
     def reset(self, x: np.ndarray, xd: np.ndarray | None = None) -> None:
         """Set the output x and its derivative xd (default 0)."""
-        self.x = np.array(x, dtype=float)
-        self.xd = np.zeros_like(self.x) if xd is None else np.array(xd, dtype=float)
+        self._x = np.array(x, dtype=float).tolist()
+        self._xd = [0.0] * len(self._x) if xd is None else np.array(xd, dtype=float).tolist()
+
+    def _decay(self, dt: float) -> float:
+        """e^{-w dt} [-], cached for the last dt (the physics step does not change)."""
+        if dt != self._ex_dt:
+            self._ex = float(np.exp(-self.w * dt))
+            self._ex_dt = dt
+        return self._ex
 
     def advance(self, u: np.ndarray, dt: float) -> None:
         """Advance by dt [s] with input u held."""
+        uu = np.asarray(u, dtype=float).tolist()
+        if len(uu) != len(self._x):
+            raise ControllerError(f"u must have {len(self._x)} values, got {len(uu)}")
         w = self.w
-        ex = np.exp(-w * dt)
-        dx = self.x - u
-        x_new = u + ex * ((1.0 + w * dt) * dx + dt * self.xd)
-        xd_new = ex * (-(w * w) * dt * dx + (1.0 - w * dt) * self.xd)
-        self.x, self.xd = x_new, xd_new
+        ex = self._decay(dt)
+        a, b, c = 1.0 + w * dt, -(w * w) * dt, 1.0 - w * dt
+        xs, xds = self._x, self._xd
+        for i, ui in enumerate(uu):
+            dx = xs[i] - ui
+            xd = xds[i]
+            xs[i] = ui + ex * (a * dx + dt * xd)
+            xds[i] = ex * (b * dx + c * xd)
 
 
 class BacksteppingTorque:
@@ -261,10 +298,33 @@ class BacksteppingTorque:
             self._y = np.array([self.c, self.c, -self.c, -self.c])
             self._normal = static_loads(a_, b_, self.m, g_)
             self._f = np.full(4, params.f_roll_nom)
+            # the per-step law works on Python floats (see _step); same values as the arrays
+            self._xs = self._x.tolist()
+            self._ys = self._y.tolist()
+            self._ns = self._normal.tolist()
+            self._fs = self._f.tolist()
+        self._k = (float(params.k_omega), float(params.k_v))
+        self._kr = (float(params.k_r_omega), float(params.k_r_v))
+        self._eps = (float(params.eps_omega), float(params.eps_v))
+        self._gam = (float(params.gamma_omega), float(params.gamma_v))
+        self._dmax = (float(params.d_max_omega), float(params.d_max_v))
+        self._v_eps = float(params.v_eps)
+        self._gamma_mu = float(params.gamma_mu)
+        self._mu_box = (float(params.mu_min), float(params.mu_max))
+        self._freeze = bool(params.anti_windup)
         self.filter = CommandFilter(params.filter_bandwidth)
-        self.d_hat = np.zeros(2)
-        self.mu_hat = params.mu_nom
+        self._dh = [0.0, 0.0]
+        self.mu_hat = float(params.mu_nom)
         self._started = False
+
+    @property
+    def d_hat(self) -> np.ndarray:
+        """Adaptive offset estimate (M [N m], F [N]), body frame (a copy)."""
+        return np.array(self._dh)
+
+    @d_hat.setter
+    def d_hat(self, value: np.ndarray) -> None:
+        self._dh = _vector("d_hat", value, 2).tolist()
 
     @classmethod
     def from_geometry(cls, params: BacksteppingParams, geometry: object) -> BacksteppingTorque:
@@ -295,8 +355,8 @@ class BacksteppingTorque:
             eta_ref: filter start (omega [rad/s], v_x [m/s]), body frame, with zero derivative;
                 None starts it at the next call's measured (omega, v_x).
         """
-        self.d_hat = np.zeros(2)
-        self.mu_hat = self.params.mu_nom
+        self._dh = [0.0, 0.0]
+        self.mu_hat = float(self.params.mu_nom)
         if eta_ref is None:
             self._started = False
         else:
@@ -355,50 +415,160 @@ class BacksteppingTorque:
             dt: physics time step [s] (the filter and the adaptation advance by dt).
             cross: kinematic coupling (Sigma H)[:, :2]^T z in generalized-force units [N m, N];
                 the law subtracts it so that V + 1/2 e^T M e decreases. None means zero.
+
+        Raises:
+            ControllerError: an argument is not finite, has the wrong shape, or dt <= 0.
         """
-        eta = _vector("eta", eta, 3)
-        eta_d = _vector("eta_d", eta_d, 2)
+        omega, v_x, v_y = _vector("eta", eta, 3).tolist()
+        od, vd = _vector("eta_d", eta_d, 2).tolist()
         dt = _positive("dt", dt)
-        cross_v = np.zeros(2) if cross is None else _vector("cross", cross, 2)
-        if not self._started:
-            self.filter.reset(eta[:2])
-            self._started = True
-        ref = self.filter.x.copy()
-        ref_dot = self.filter.xd.copy()
-        self.filter.advance(eta_d, dt)
-        # Feed-forward: the filter's exact mean derivative over the coming step (its secant under
-        # the held command) = ref_dot + O(dt); it makes the sampled error recursion exact:
-        # M (e_k+1 - e_k) / dt = -M K e_k - k_r tanh(e_k / eps) - d_hat - cross + (Q_mean - Q_nom).
-        ff = (self.filter.x - ref) / dt
-        e = eta[:2] - ref
-        u = (
-            self.M * (ff - self.K * e)
-            - self.nominal_resistance(eta, self.mu_hat)
-            - self.d_hat
-            - cross_v
-            - self.k_r * np.tanh(e / self.eps)
+        c0, c1 = (0.0, 0.0) if cross is None else _vector("cross", cross, 2).tolist()
+        tl, tr, sat, tl_req, tr_req, ref, ref_dot, e, est, mu = self._step(
+            omega, v_x, v_y, od, vd, dt, c0, c1
         )
-        tl_req, tr_req = self.force_to_torques(u)
-        tl, tr, sat = saturate_sides(tl_req, tr_req, self.tau_side_max)
-        out = TorqueOutput(
-            tau_L=float(tl),
-            tau_R=float(tr),
+        return TorqueOutput(
+            tau_L=tl,
+            tau_R=tr,
             saturated=sat,
-            tau_L_request=float(tl_req),
-            tau_R_request=float(tr_req),
-            eta_ref=ref,
-            eta_ref_dot=ref_dot,
-            error=e,
-            estimate=self.d_hat.copy(),
-            mu_hat=self.mu_hat,
+            tau_L_request=tl_req,
+            tau_R_request=tr_req,
+            eta_ref=np.array(ref),
+            eta_ref_dot=np.array(ref_dot),
+            error=np.array(e),
+            estimate=np.array(est),
+            mu_hat=mu,
         )
-        if not (sat and self.params.anti_windup):
-            self.d_hat = np.clip(self.d_hat + dt * self.gamma * e, -self.d_max, self.d_max)
-            if self.params.gamma_mu > 0.0:
-                y = self.friction_regressor(eta)
-                mu_new = self.mu_hat + dt * self.params.gamma_mu * y * e[0]
-                self.mu_hat = float(min(max(mu_new, self.params.mu_min), self.params.mu_max))
-        return out
+
+    def torques_unchecked(
+        self,
+        omega: float,
+        v_x: float,
+        v_y: float,
+        omega_d: float,
+        v_xd: float,
+        dt: float,
+        cross_omega: float = 0.0,
+        cross_v: float = 0.0,
+    ) -> tuple[float, float, bool]:
+        """:meth:`torques` for trusted floats: (tau_L [N m], tau_R [N m], saturated) only.
+
+        The same law, state update and arithmetic as :meth:`torques` (bit-identical results),
+        without its input checks and without building a :class:`TorqueOutput`: for an internal
+        loop (``ssmr_mj.runner``) that passes finite Python floats it already holds: the measured
+        (omega [rad/s], v_x, v_y [m/s]) and the command (omega_d [rad/s], v_xd [m/s]), body frame,
+        dt > 0 [s], and the cross term (cross_omega [N m], cross_v [N]). Bad values here are not
+        caught; call :meth:`torques` for anything else.
+        """
+        out = self._step(omega, v_x, v_y, omega_d, v_xd, dt, cross_omega, cross_v)
+        return out[0], out[1], out[2]
+
+    def _step(
+        self,
+        omega: float,
+        v_x: float,
+        v_y: float,
+        od: float,
+        vd: float,
+        dt: float,
+        c0: float,
+        c1: float,
+    ) -> tuple:
+        """One step of the law on floats; returns every TorqueOutput field as floats/tuples.
+
+        Written channel by channel in plain float arithmetic, in the same operation order as the
+        array formulation (tests/test_backstepping.py keeps that reference and checks the two
+        agree bit for bit): numpy's per-call overhead on 2- and 4-element arrays was most of the
+        closed loop's cost. The one transcendental, tanh, is evaluated by numpy in one call, as
+        before, so that its values (numpy's, not libm's) are unchanged.
+        """
+        flt = self.filter
+        if not self._started:
+            flt._x = [omega, v_x]
+            flt._xd = [0.0, 0.0]
+            self._started = True
+        # filter: reference and its derivative now, then advance under the held command
+        (r0, r1), (rd0, rd1) = flt._x, flt._xd
+        w = flt.w
+        ex = flt._decay(dt)
+        fa, fb, fc = 1.0 + w * dt, -(w * w) * dt, 1.0 - w * dt
+        dx0, dx1 = r0 - od, r1 - vd
+        n0 = od + ex * (fa * dx0 + dt * rd0)
+        n1 = vd + ex * (fa * dx1 + dt * rd1)
+        flt._x = [n0, n1]
+        flt._xd = [ex * (fb * dx0 + fc * rd0), ex * (fb * dx1 + fc * rd1)]
+        # feed-forward: the filter's exact mean derivative over the coming step (its secant under
+        # the held command) = ref_dot + O(dt); it makes the sampled error recursion exact:
+        # M (e_k+1 - e_k) / dt = -M K e_k - k_r tanh(e_k / eps) - d_hat - cross + (Q_mean - Q_nom)
+        ff0, ff1 = (n0 - r0) / dt, (n1 - r1) / dt
+        e0, e1 = omega - r0, v_x - r1
+        eps0, eps1 = self._eps
+        coriolis = self.m * v_y * omega
+        if self._nominal:
+            xs, ys, ns, fs = self._xs, self._ys, self._ns, self._fs
+            ve = self._v_eps
+            th = np.tanh(
+                [
+                    (v_x - omega * ys[0]) / ve,
+                    (v_x - omega * ys[1]) / ve,
+                    (v_x - omega * ys[2]) / ve,
+                    (v_x - omega * ys[3]) / ve,
+                    (v_y + omega * xs[0]) / ve,
+                    (v_y + omega * xs[1]) / ve,
+                    (v_y + omega * xs[2]) / ve,
+                    (v_y + omega * xs[3]) / ve,
+                    e0 / eps0,
+                    e1 / eps1,
+                ]
+            ).tolist()
+            mu = self.mu_hat
+            m_r = 0.0
+            f_rx = 0.0
+            for i in range(4):  # coulomb_wrench with mu_i = mu_hat, f_i = f_roll_nom
+                f_x = -fs[i] * ns[i] * th[i]
+                f_y = -mu * ns[i] * th[4 + i]
+                m_r += xs[i] * f_y - ys[i] * f_x
+                f_rx += f_x
+            q0, q1 = m_r, f_rx + coriolis
+            t0, t1 = th[8], th[9]
+        else:
+            q0, q1 = 0.0, coriolis
+            t0, t1 = np.tanh([e0 / eps0, e1 / eps1]).tolist()
+        k0, k1 = self._k
+        kr0, kr1 = self._kr
+        dh0, dh1 = self._dh
+        u0 = self.I * (ff0 - k0 * e0) - q0 - dh0 - c0 - kr0 * t0
+        u1 = self.m * (ff1 - k1 * e1) - q1 - dh1 - c1 - kr1 * t1
+        diff = self.r * u0 / self.c  # tau_R - tau_L
+        total = self.r * u1  # tau_L + tau_R
+        tl_req, tr_req = 0.5 * (total - diff), 0.5 * (total + diff)
+        tl, tr, sat = saturate_sides(tl_req, tr_req, self.tau_side_max)
+        mu_used = self.mu_hat
+        if not (sat and self._freeze):
+            g0, g1 = self._gam
+            m0, m1 = self._dmax
+            self._dh = [
+                min(max(dh0 + dt * g0 * e0, -m0), m0),
+                min(max(dh1 + dt * g1 * e1, -m1), m1),
+            ]
+            if self._gamma_mu > 0.0:
+                y = 0.0  # friction_regressor: coulomb_wrench with mu_i = 1, f_i = 0
+                for i in range(4):
+                    y += xs[i] * (-1.0 * ns[i] * th[4 + i])
+                mu_new = self.mu_hat + dt * self._gamma_mu * y * e0
+                lo, hi = self._mu_box
+                self.mu_hat = float(min(max(mu_new, lo), hi))
+        return (
+            float(tl),
+            float(tr),
+            sat,
+            float(tl_req),
+            float(tr_req),
+            (r0, r1),
+            (rd0, rd1),
+            (e0, e1),
+            (dh0, dh1),
+            mu_used,
+        )
 
     def ultimate_bound(self, delta: np.ndarray) -> np.ndarray:
         """Per-channel ultimate bound on |e| [rad/s, m/s] under a disturbance |d_i| <= delta_i.
