@@ -148,13 +148,16 @@ def scale_factor(omega: float, v_x: float, limits: VelocityLimits) -> float:
 
 @dataclass(frozen=True)
 class RateLimits:
-    """Limits on how fast the scaled command s (omega, v_x) may change between control ticks.
+    """Limits on how fast the scaled command s (omega, v_x) may change.
 
-    The kinematic law can demand a velocity step (at the start, from rest, it does): a robot with
-    torque-limited motors and friction-limited tyres cannot follow a step, and while it lags the
-    torque layer saturates and the ICR swings out of the wheelbase. The same time scaling that
-    keeps the velocities in bounds also keeps their rate: a smaller s slows the closed loop's
-    clock, so the path in tau is kept while the command ramps.
+    The kinematic law can demand a velocity step (from rest, at the start, it does) and, with its
+    oscillator running at |Omega| up to ~10 rad/s, reversals faster than the tyres' traction can
+    follow: the front wheels spin up, the torque layer lags and the ICR swings out of the
+    wheelbase. The same time scaling that keeps the velocities in bounds also bounds their rate.
+    With the scaled command eta(t) = s u(tau), d eta/dt = s' u + s^2 du/dtau: the second term is
+    kept below the limits by s <= sqrt(limit / |du/dtau|) (as a_max bounds s^2 |v_x omega|), the
+    first by the step bound of :func:`rate_limited_factor`. A smaller s slows the closed loop's
+    clock, so the path in tau is kept.
 
     Attributes:
         accel_max: limit on |d(s v_x)/dt| [m/s^2], body x.
@@ -176,16 +179,21 @@ def rate_limited_factor(
     prev: tuple[float, float],
     rates: RateLimits,
     dt: float,
+    du_dtau: tuple[float, float] | None = None,
 ) -> tuple[float, bool]:
-    """The largest s' in (0, s] whose command s' (omega, v_x) is within ``rates`` of ``prev``.
+    """The largest s' in (0, s] whose command s' (omega, v_x) keeps ``rates``.
 
-    Each channel u in {v_x, omega} with previous scaled value p and step bound h = limit * dt
-    admits the s' with |s' u - p| <= h: an interval of s' (the map s' -> s' u is linear). The
-    answer is the top of the intersection of both intervals with (0, s].
+    First, with the law's rates in tau ``du_dtau`` = (d omega/d tau, d v_x/d tau) (e.g. a backward
+    difference over the last tick), s' <= sqrt(limit / |du/dtau|) per channel. Then the step from
+    ``prev``: each channel u with previous scaled value p and step bound h = limit * dt admits
+    the s' with |s' u - p| <= h, an interval (s' -> s' u is linear); s' is the top of the
+    intersection of both intervals with (0, s].
 
-    When the intersection is empty the rate bound cannot be met by any s' > 0 (the law reverses a
-    command faster than the bound allows, or the velocity limits force a drop); then s itself is
-    returned with ``False``, so the velocity limits always hold and the caller can count the tick.
+    When that intersection is empty (the law reverses a command faster than the bound, or the two
+    channels ask for different s'), no single s' meets both: s' then minimises the larger
+    normalised step max_i |s' u_i - p_i| / h_i over [s/100, s] (a convex piecewise-linear
+    function: the optimum is at a breakpoint), and ``False`` is returned so the caller can count
+    the tick. The velocity limits hold in every case (s' <= s).
 
     Args:
         s: the velocity-limited factor in (0, 1] (from :func:`scale_factor`).
@@ -194,24 +202,52 @@ def rate_limited_factor(
         prev: the previous tick's scaled command (omega [rad/s], v_x [m/s]).
         rates: the rate limits.
         dt: time since the previous tick [s] (> 0).
+        du_dtau: the law's (d omega/d tau [rad/s^2], d v_x/d tau [m/s^2]); None skips that part.
 
     Returns:
-        (s', met): s' in (0, s] [-] and whether the rate bound is met.
+        (s', met): s' in (0, s] [-] and whether both bounds are met.
     """
     if not (0.0 < s <= 1.0):
         raise ControllerError(f"rate_limited_factor: s must be in (0, 1], got {s!r}")
     dt = _positive("dt", dt)
+    limits = (rates.alpha_max, rates.accel_max)
+    u = (omega, v_x)
+    if du_dtau is not None:
+        for d, lim in zip(du_dtau, limits, strict=True):
+            if not math.isfinite(d):
+                raise ControllerError(f"rate_limited_factor: du_dtau = {du_dtau!r} not finite")
+            if abs(d) * s * s > lim:
+                s = math.sqrt(lim / abs(d))
+    h = (limits[0] * dt, limits[1] * dt)
     lo, hi = 0.0, s
-    for u, p, lim in ((v_x, prev[1], rates.accel_max), (omega, prev[0], rates.alpha_max)):
-        h = lim * dt
-        if u == 0.0:
-            if abs(p) > h:
-                return s, False
+    feasible = True
+    for ui, pi, hi_ in zip(u, prev, h, strict=True):
+        if ui == 0.0:
+            feasible &= abs(pi) <= hi_
             continue
-        a, b = (p - h) / u, (p + h) / u
+        a, b = (pi - hi_) / ui, (pi + hi_) / ui
         if a > b:
             a, b = b, a
         lo, hi = max(lo, a), min(hi, b)
-    if hi <= 0.0 or hi < lo:
-        return s, False
-    return hi, True
+    if feasible and hi > 0.0 and hi >= lo:
+        return hi, True
+
+    def worst(x: float) -> float:
+        return max(abs(x * ui - pi) / hi_ for ui, pi, hi_ in zip(u, prev, h, strict=True))
+
+    floor = 0.01 * s
+    cands = [floor, s]
+    terms = [(ui / hi_, pi / hi_) for ui, pi, hi_ in zip(u, prev, h, strict=True)]
+    for k, (ak, bk) in enumerate(terms):
+        if ak != 0.0:
+            cands.append(bk / ak)  # this channel's step is zero
+        for aj, bj in terms[k + 1 :]:
+            for sign in (1.0, -1.0):  # |ak x - bk| = |aj x - bj| at a crossing
+                den = ak - sign * aj
+                if den != 0.0:
+                    cands.append((bk - sign * bj) / den)
+    best = max(
+        (c for c in cands if floor <= c <= s),
+        key=lambda c: (-worst(c), c),
+    )
+    return best, False

@@ -280,6 +280,8 @@ def run(
     out: Any = None
     sat_steps = torque_steps = 0
     rate_misses = 0
+    raw_prev: np.ndarray | None = None
+    dtau_prev = 1.0
     ctrl_dt = k_ctrl * dt
     reason: str | None = None
     k = 0
@@ -298,10 +300,19 @@ def run(
                     raise SimulationError(f"the kinematic law gave {raw} at t = {t:.3f} s")
                 s = scale_factor(cmd.omega, cmd.v_x, parts.limits) if parts.limits else 1.0
                 if parts.rates is not None:
+                    # the law's rate in tau, by a backward difference over the last tick
+                    du = None if raw_prev is None else (raw - raw_prev) / dtau_prev
                     s, met = rate_limited_factor(
-                        s, cmd.omega, cmd.v_x, (eta_d[0], eta_d[1]), parts.rates, ctrl_dt
+                        s,
+                        cmd.omega,
+                        cmd.v_x,
+                        (eta_d[0], eta_d[1]),
+                        parts.rates,
+                        ctrl_dt,
+                        None if du is None else (float(du[0]), float(du[1])),
                     )
                     rate_misses += not met
+                    raw_prev, dtau_prev = raw, s * ctrl_dt
                 eta_d = s * raw
                 law.advance(s * scenario.rates.control_dt)
                 err_pos = math.hypot(m.q[1] - ref.q[1], m.q[2] - ref.q[2])

@@ -36,13 +36,20 @@ def test_bound_met_and_maximal_over_random_commands():
                     or abs(s3 * omega - prev[0]) > RATES.alpha_max * DT
                 )
         else:
-            # no s' in (0, s] meets it: check on a fine grid
+            # no s' in (0, s] meets it: check on a fine grid, and that s' minimises the larger
+            # normalised step over [s/100, s]
             grid = np.linspace(1e-9, s, 20001)
-            ok = (np.abs(grid * v_x - prev[1]) <= RATES.accel_max * DT) & (
-                np.abs(grid * omega - prev[0]) <= RATES.alpha_max * DT
+            step_v = np.abs(grid * v_x - prev[1]) / (RATES.accel_max * DT)
+            step_w = np.abs(grid * omega - prev[0]) / (RATES.alpha_max * DT)
+            assert not ((step_v <= 1.0) & (step_w <= 1.0)).any()
+            sub = grid >= 0.01 * s
+            best = np.min(np.maximum(step_v, step_w)[sub])
+            got = max(
+                abs(s2 * v_x - prev[1]) / (RATES.accel_max * DT),
+                abs(s2 * omega - prev[0]) / (RATES.alpha_max * DT),
             )
-            assert not ok.any()
-            assert s2 == s  # the velocity-limited factor is kept
+            assert got <= best * (1 + 1e-9) + 1e-9
+            assert 0.01 * s * (1 - 1e-12) <= s2 <= s
     assert 1000 < met_count < 4900  # both branches are exercised
 
 
@@ -60,6 +67,21 @@ def test_launch_from_rest_ramps_linearly():
     k = int(v_x / (RATES.accel_max * DT))  # ticks the ramp takes
     np.testing.assert_allclose(cmds[: k - 1], RATES.accel_max * DT * np.arange(1, k), rtol=1e-12)
     assert cmds[-1] == pytest.approx(v_x)
+
+
+def test_rate_in_tau_bounds_the_scaled_rate():
+    """With du/dtau given, s^2 |du/dtau| <= limit: the scaled command's rate d(s u)/dt at
+    constant s."""
+    rng = np.random.default_rng(1)
+    for _ in range(2000):
+        du = (rng.normal(0, 20.0), rng.normal(0, 5.0))
+        omega, v_x = rng.normal(0, 1.0), rng.normal(0, 0.3)
+        s2, _ = rate_limited_factor(1.0, omega, v_x, (omega, v_x), RATES, DT, du)
+        assert s2 * s2 * abs(du[0]) <= RATES.alpha_max * (1 + 1e-12)
+        assert s2 * s2 * abs(du[1]) <= RATES.accel_max * (1 + 1e-12)
+        if abs(du[0]) < RATES.alpha_max and abs(du[1]) < RATES.accel_max:
+            # slow law, command held at prev = s u with s = 1: nothing to limit
+            assert s2 == 1.0
 
 
 def test_bad_arguments():
