@@ -304,9 +304,10 @@ class SmoothRandom(_ScheduleBase):
     def unsquashed(self, t: ArrayLike) -> np.ndarray:
         """x(t) before squashing [-]: zero mean, unit variance; same shape as t [s]."""
         tt = _times(t)
-        acc = np.zeros(tt.shape)
-        for wk, pk in zip(self._w, self._phi, strict=True):  # fixed order: bit-reproducible
-            acc += np.cos(wk * tt + pk)
+        # all modes in one array op; the sum over modes runs sequentially in mode order
+        # (add.accumulate, not the pairwise sum of np.sum): bit-identical to a loop over modes
+        terms = np.cos(tt[..., None] * self._w + self._phi)
+        acc = np.add.accumulate(terms, axis=-1)[..., -1]
         return math.sqrt(2.0 / self.modes) * acc
 
     def evaluate(self, t: ArrayLike) -> np.ndarray:
@@ -348,6 +349,7 @@ class WheelFriction:
     """
 
     schedules: tuple[Schedule, Schedule, Schedule, Schedule]
+    _batch: Any = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
         s = tuple(self.schedules)
@@ -360,6 +362,17 @@ class WheelFriction:
                     f"got {type(sch).__name__}"
                 )
         object.__setattr__(self, "schedules", s)
+        # four SmoothRandom draws with one mode count: mu(t) evaluates them in one array op
+        batch = None
+        if all(isinstance(x, SmoothRandom) for x in s) and len({x.modes for x in s}) == 1:
+            batch = (
+                np.stack([x._w for x in s]),
+                np.stack([x._phi for x in s]),
+                math.sqrt(2.0 / s[0].modes),
+                np.array([0.5 * (x.lo + x.hi) for x in s]),
+                np.array([0.5 * (x.hi - x.lo) for x in s]),
+            )
+        object.__setattr__(self, "_batch", batch)
 
     @classmethod
     def uniform(cls, schedule: Schedule, independent: bool = True) -> WheelFriction:
@@ -381,6 +394,13 @@ class WheelFriction:
 
     def mu(self, t: float) -> np.ndarray:
         """Each wheel's mu at time t [s], shape (4,), paper order."""
+        b = self._batch
+        if b is not None and type(t) is float and math.isfinite(t):
+            # SmoothRandom.evaluate for the four wheels at once, same operations in the same
+            # order (so the same bits as the per-wheel calls): modes summed in mode order
+            w, phi, scale, mid, half = b
+            acc = np.add.accumulate(np.cos(t * w + phi), axis=-1)[:, -1]
+            return mid + half * np.tanh(scale * acc)
         return np.array([s(t) for s in self.schedules])
 
     def evaluate(self, t: ArrayLike) -> np.ndarray:
