@@ -75,6 +75,18 @@ class MujocoPlant:
         self._theta = 0.0
         self._yaw = 0.0
         self._warnings = np.zeros(len(self.data.warning), dtype=np.int64)
+        # views into MjData's fixed buffers, taken once (each attribute access builds a new view)
+        d = self.data
+        self._qpos = d.qpos
+        self._qvel = d.qvel
+        self._rot = d.xmat[self.ids.chassis]  # row-major 3x3, body -> world
+        self._warn_view = d.warning.number
+        self._warn_bytes = b""
+        # per-wheel motor ranges as floats, and the ctrl slots the side torques go to
+        self._lo4 = self._ctrl_lo.tolist()
+        self._hi4 = self._ctrl_hi.tolist()
+        self._ctrl_ids = [int(i) for i in self.ids.ctrl]
+        self._ctrl = d.ctrl
         self.reset(np.zeros(3))
 
     # ------------------------------------------------------------------ state
@@ -113,6 +125,7 @@ class MujocoPlant:
         self._theta = theta
         self._yaw = _wrap(theta)
         self._warnings[:] = d.warning.number
+        self._warn_bytes = self._warnings.tobytes()
 
     # ------------------------------------------------------------------ inputs
     def set_torques(self, tau_L: float, tau_R: float) -> None:
@@ -121,12 +134,26 @@ class MujocoPlant:
         Raises:
             InputError: a torque is not finite or |tau_side| / 2 exceeds a motor's ctrlrange.
         """
-        tl, tr = _finite_vector("(tau_L, tau_R)", (tau_L, tau_R), 2)
+        if type(tau_L) is float and type(tau_R) is float:  # the runner's path: one scalar check
+            tl, tr = tau_L, tau_R
+            if not (math.isfinite(tl) and math.isfinite(tr)):
+                raise InputError(f"(tau_L, tau_R) must be finite, got {[tl, tr]}")
+        else:
+            tl, tr = _finite_vector("(tau_L, tau_R)", (tau_L, tau_R), 2).tolist()
         lim = 2.0 * self.geometry.tau_max
         for name, v in (("tau_L", tl), ("tau_R", tr)):
             if abs(v) > lim:
                 raise InputError(f"{name} = {v} N m is beyond the side limit +-{lim} N m")
-        self.set_wheel_torques((0.5 * tl, 0.5 * tl, 0.5 * tr, 0.5 * tr))
+        tau = (0.5 * tl, 0.5 * tl, 0.5 * tr, 0.5 * tr)
+        lo, hi, ctrl = self._lo4, self._hi4, self._ctrl
+        for i, v in enumerate(tau):  # set_wheel_torques' range check, on floats
+            if v < lo[i] or v > hi[i]:
+                raise InputError(
+                    f"wheel torque {i + 1} = {v} N m is outside the motor range "
+                    f"[{lo[i]}, {hi[i]}] N m"
+                )
+        for i, v in zip(self._ctrl_ids, tau, strict=True):
+            ctrl[i] = v
 
     def set_wheel_torques(self, tau4: np.ndarray | tuple[float, ...]) -> None:
         """Torque command [N m] for each wheel's motor, paper order; held until changed.
@@ -176,7 +203,7 @@ class MujocoPlant:
         if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
             raise InputError(f"step count n must be a positive integer, got {n!r}")
         m, d = self.model, self.data
-        qpos = d.qpos
+        qpos = self._qpos
         qa = self._qa
         for _ in range(int(n)):
             mujoco.mj_step(m, d)
@@ -191,26 +218,34 @@ class MujocoPlant:
 
     def _check(self) -> None:
         d = self.data
-        counts = d.warning.number
-        new = counts > self._warnings
-        if new.any():
-            names = [mujoco.mjtWarning(i).name for i in np.flatnonzero(new)]
+        counts = self._warn_view
+        if counts.tobytes() != self._warn_bytes:  # cheap test first: any counter changed
+            new = counts > self._warnings
             self._warnings[:] = counts
-            raise SimulationError(f"MuJoCo warning at t = {d.time:.4f} s: {', '.join(names)}")
+            self._warn_bytes = self._warnings.tobytes()
+            if new.any():
+                names = [mujoco.mjtWarning(i).name for i in np.flatnonzero(new)]
+                raise SimulationError(f"MuJoCo warning at t = {d.time:.4f} s: {', '.join(names)}")
         # a NaN or inf anywhere makes the sum non-finite
-        if not math.isfinite(float(d.qpos.sum()) + float(d.qvel.sum())):
+        add = np.add.reduce
+        if not math.isfinite(float(add(self._qpos)) + float(add(self._qvel))):
             raise SimulationError(f"non-finite state at t = {d.time:.4f} s")
 
     # ------------------------------------------------------------------ outputs
-    def _planar_velocity(self) -> tuple[float, float, float]:
-        """(omega, v_x, v_y): yaw rate [rad/s] and COM velocity [m/s] in the heading frame."""
-        d, va = self.data, self._va
-        vw = d.qvel[va : va + 3]
-        rot = d.xmat[self.ids.chassis]  # row-major 3x3, body -> world
-        ang = d.qvel[va + 3 : va + 6]  # body frame
-        omega = float(rot[6] * ang[0] + rot[7] * ang[1] + rot[8] * ang[2])
+    def body_velocity(self) -> tuple[float, float, float]:
+        """(omega [rad/s], v_x [m/s], v_y [m/s]) at the COM, heading frame: ``measure().eta``.
+
+        The same floats as ``measure().eta`` without building the rest of the Measurement (the
+        runner's torque layer needs only these every physics step).
+        """
+        va = self._va
+        qv = self._qvel.tolist()  # one conversion instead of six numpy scalar reads
+        vw0, vw1 = qv[va], qv[va + 1]
+        a0, a1, a2 = qv[va + 3], qv[va + 4], qv[va + 5]  # angular velocity, body frame
+        rot = self._rot  # row-major 3x3, body -> world
+        omega = float(rot[6] * a0 + rot[7] * a1 + rot[8] * a2)
         c, s = math.cos(self._yaw), math.sin(self._yaw)
-        return omega, float(c * vw[0] + s * vw[1]), float(-s * vw[0] + c * vw[1])
+        return omega, c * vw0 + s * vw1, -s * vw0 + c * vw1
 
     def normal_forces(self) -> np.ndarray:
         """(4,) ground normal force on each wheel [N], summed over its geom's contacts.
@@ -244,7 +279,7 @@ class MujocoPlant:
     def measure(self) -> Measurement:
         """The current Measurement (see ssmr_mj.plant_base.Measurement for frames and units)."""
         d, g = self.data, self.geometry
-        omega, vx, vy = self._planar_velocity()
+        omega, vx, vy = self.body_velocity()
         qa = self._qa
         spin = d.qvel[self.ids.wheel_dofs].copy()
         v_xi = vx - omega * self._wheel_y
