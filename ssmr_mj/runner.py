@@ -258,6 +258,9 @@ def run(
     k_log = _steps_per(scenario.rates.log_dt, dt, "log_dt")
     torque_plant = plant.input_kind == "torque"
     wheel_pi = isinstance(layer, WheelSpeedPI)
+    # fast path: between ticks and samples only eta is read, and the law runs on floats
+    fast = isinstance(plant, MujocoPlant) and isinstance(layer, BacksteppingTorque)
+    measure_every_step = torque_plant and not fast  # the wheel PI reads wheel speeds each step
 
     q0 = np.asarray(scenario.initial.q, dtype=float)
     eta0 = None if scenario.initial.eta is None else np.asarray(scenario.initial.eta, float)
@@ -288,8 +291,13 @@ def run(
     try:
         for k in range(n_steps + 1):
             t = k * dt
-            m = plant.measure()
             tick = k % k_ctrl == 0
+            logged = k % k_log == 0
+            if tick or logged or measure_every_step:
+                m = plant.measure()  # no side effects: skipping it elsewhere changes nothing
+                eta_now = m.eta.tolist()
+            elif fast:
+                eta_now = plant.body_velocity()  # the same floats as measure().eta
             if tick:
                 if parts.terrain is not None:
                     plant.set_friction(parts.terrain.mu(t, plant.wheel_contact_xy()))
@@ -321,15 +329,27 @@ def run(
                     break
                 if not torque_plant:
                     plant.set_velocity(float(eta_d[0]), float(eta_d[1]))
-            if torque_plant:
+            if fast:
+                if tick:  # the held command and cross term as floats, checked once per tick
+                    cross = getattr(cmd, "cross", None)
+                    cross_f = [0.0, 0.0] if cross is None else np.asarray(cross, float).tolist()
+                    if len(cross_f) != 2 or not all(map(math.isfinite, cross_f)):
+                        raise ControllerError(f"cross must be 2 finite numbers, got {cross_f}")
+                    held = (*eta_d.tolist(), dt, *cross_f)
+                tl, tr, sat = layer.torques_unchecked(*eta_now, *held)
+                plant.set_torques(tl, tr)
+                sat_steps += sat
+                torque_steps += 1
+            elif torque_plant:
                 if wheel_pi:
                     out = layer.torques(m.eta, eta_d, dt, m.wheel_speed)
                 else:
                     out = layer.torques(m.eta, eta_d, dt, getattr(cmd, "cross", None))
                 plant.set_torques(out.tau_L, out.tau_R)
+                tl, tr = out.tau_L, out.tau_R
                 sat_steps += int(out.saturated)
                 torque_steps += 1
-            if k % k_log == 0:
+            if logged:
                 i = log.k
                 a["t"][i] = t
                 a["tau"][i] = tau
@@ -350,7 +370,7 @@ def run(
                 )
                 _log_law(a, i, cmd)
                 if torque_plant:
-                    a["torque"][i] = (out.tau_L, out.tau_R)
+                    a["torque"][i] = (tl, tr)
                     # fraction of the physics steps since the last sample that saturated
                     a["saturated"][i] = sat_steps / torque_steps
                     sat_steps = torque_steps = 0
