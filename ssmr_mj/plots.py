@@ -27,6 +27,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .errors import InputError
+from .metrics import ICR_OMEGA_MIN
 from .plant_base import WHEELS
 from .runlog import RunLog
 
@@ -126,7 +127,12 @@ def _icr_zs(log: RunLog, name: str) -> Figure:
     fig = _new_figure()
     ax = fig.add_subplot()
     t = log["t"]
-    _styled(ax, t, [log["p_ix"], log["z_s"]], [r"$p_{Ix}$ [m]", r"$z_s$ [m]"])
+    # p_Ix = -v_y/omega is shown where the metrics judge it (|omega| >= ICR_OMEGA_MIN): near
+    # omega = 0 it is a ratio of two small numbers, and its spikes are not an ICR excursion
+    omega = log["eta"][:, 0]
+    p_ix = np.where(np.abs(omega) >= ICR_OMEGA_MIN, log["p_ix"], np.nan)
+    label = rf"$p_{{Ix}}$ [m] ($|\omega| \geq {ICR_OMEGA_MIN:g}$ rad/s)"
+    _styled(ax, t, [p_ix, log["z_s"]], [label, r"$z_s$ [m]"])
     lo, hi = _icr_bounds(log)
     for v, lb in ((lo, r"$-a$"), (hi, r"$b$")):
         if math.isfinite(v):

@@ -8,6 +8,7 @@ import pytest
 from matplotlib.image import imread
 
 from ssmr_mj.errors import InputError
+from ssmr_mj.metrics import ICR_OMEGA_MIN
 from ssmr_mj.plots import (
     CAPTIONS,
     COMPARE_PANELS,
@@ -26,6 +27,7 @@ from ssmr_mj.runlog import RunLog
 def log() -> RunLog:
     lg = circle_log(duration=3.0, dt=0.02, with_bodies=False)
     lg.signals["p_ix"][:5] = np.nan  # as at rest: NaN must not break a figure
+    lg.signals["eta"][20:30, 0] = 0.05  # barely turning: fig. 6 must leave p_Ix out there
     return lg
 
 
@@ -82,7 +84,10 @@ def test_fig5_and_fig6(log):
         assert lines[i].get_linestyle() == STYLES[i]
     f6 = figure(log, "fig6_icr_zs")
     lines = _lines(f6)
-    np.testing.assert_array_equal(lines[0].get_ydata(), log["p_ix"])  # NaN kept (a gap)
+    # p_Ix where the metrics judge it, a gap (NaN) where |omega| < ICR_OMEGA_MIN or p_Ix is NaN
+    turning = np.abs(log["eta"][:, 0]) >= ICR_OMEGA_MIN
+    assert not turning.all()
+    np.testing.assert_array_equal(lines[0].get_ydata(), np.where(turning, log["p_ix"], np.nan))
     assert lines[0].get_linestyle() == "-" and lines[1].get_linestyle() == "--"
     np.testing.assert_array_equal(lines[1].get_ydata(), log["z_s"])
     bounds = sorted(float(ln.get_ydata()[0]) for ln in lines[2:])
