@@ -1,0 +1,55 @@
+"""Benchmark: what writing a run's outputs adds to the real 60 s paper run (issue 5 targets).
+
+One process, one run: the paper scenario (``figure-eight``) on the MuJoCo plant through the runner,
+then its Rerun recording (``recording.rrd`` at the scenario's rate_3d) and its figures, written
+from that run's own log. Prints the wall times, their ratios to the run, and the recording's size.
+Targets: the recording adds <= 10 % to the run's wall time; the 60 s recording is <= 20 MB.
+
+Usage: python benchmarks/bench_run_outputs.py [--scenario figure-eight] [--duration 60]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from ssmr_mj.model import load_model
+from ssmr_mj.plots import paper_figures
+from ssmr_mj.recording import write_recording
+from ssmr_mj.runner import run
+from ssmr_mj.scenario import load_scenario, with_overrides
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="figure-eight", help="built-in name or path")
+    ap.add_argument("--duration", type=float, default=None, help="override the duration [s]")
+    args = ap.parse_args()
+    sc = with_overrides(load_scenario(args.scenario), duration=args.duration, record=False)
+
+    t0 = time.perf_counter()
+    result = run(sc)
+    t_run = time.perf_counter() - t0
+    model = load_model(result.log.meta["scene"])
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        rrd = write_recording(result.log, Path(tmp) / "recording.rrd", model, sc.recording.rate_3d)
+        t_rec = time.perf_counter() - t0
+        size_mb = rrd.stat().st_size / 1e6
+        t0 = time.perf_counter()
+        figs = paper_figures(result.log, Path(tmp) / "figures")
+        t_fig = time.perf_counter() - t0
+
+    print(f"scenario {sc.name}, {sc.duration:g} s simulated, {result.log.n} samples")
+    print(f"  run (runner, no outputs)   {t_run:8.2f} s")
+    print(f"  recording.rrd              {t_rec:8.2f} s   {100 * t_rec / t_run:5.1f} % of the run")
+    print(f"  figures ({len(figs)})                {t_fig:8.2f} s   {100 * t_fig / t_run:5.1f} %")
+    print(f"  recording size             {size_mb:8.2f} MB  (target <= 20 MB)")
+    ok = t_rec <= 0.10 * t_run and size_mb <= 20.0
+    print(f"  targets (<= 10 % time, <= 20 MB): {'met' if ok else 'NOT met'}")
+
+
+if __name__ == "__main__":
+    main()
