@@ -125,7 +125,7 @@ class MujocoPlant:
         self._theta = theta
         self._yaw = _wrap(theta)
         self._warnings[:] = d.warning.number
-        self._warn_bytes = self._warnings.tobytes()
+        self._warn_bytes = self._warn_view.tobytes()
 
     # ------------------------------------------------------------------ inputs
     def set_torques(self, tau_L: float, tau_R: float) -> None:
@@ -222,7 +222,7 @@ class MujocoPlant:
         if counts.tobytes() != self._warn_bytes:  # cheap test first: any counter changed
             new = counts > self._warnings
             self._warnings[:] = counts
-            self._warn_bytes = self._warnings.tobytes()
+            self._warn_bytes = counts.tobytes()  # MuJoCo's own dtype (int32), not _warnings'
             if new.any():
                 names = [mujoco.mjtWarning(i).name for i in np.flatnonzero(new)]
                 raise SimulationError(f"MuJoCo warning at t = {d.time:.4f} s: {', '.join(names)}")

@@ -278,3 +278,26 @@ def test_mujoco_warning_is_simulation_error(plant: MujocoPlant) -> None:
     plant.data.qvel[plant.ids.root_dof] = math.nan  # MuJoCo detects and warns (bad qvel)
     with pytest.raises(SimulationError, match="MuJoCo warning"):
         plant.step()
+
+
+def test_body_velocity_is_measure_eta_along_a_turning_run(plant: MujocoPlant) -> None:
+    """The runner's per-step read: the same floats as measure().eta at every step of a skid turn."""
+    plant.reset(np.array([0.7, 0.2, -0.1]), np.array([0.3, 0.2, 0.0]))
+    moved = 0.0
+    for k in range(400):
+        plant.set_torques(-2.5 + 0.01 * k, 3.0)
+        plant.step()
+        fast = plant.body_velocity()
+        assert all(type(v) is float for v in fast)
+        assert np.array_equal(np.array(fast), plant.measure().eta), k
+        moved = max(moved, abs(fast[0]))
+    assert moved > 0.1  # it turned
+
+
+def test_side_torques_of_other_number_types_take_the_checked_path(plant: MujocoPlant) -> None:
+    plant.set_torques(np.float64(1.5), 2)  # numpy scalar and int: converted, then applied
+    assert plant.data.ctrl[plant.ids.ctrl].tolist() == [0.75, 0.75, 1.0, 1.0]
+    with pytest.raises(InputError, match=r"must be finite, got \[nan, 1.0\]"):
+        plant.set_torques(np.float64("nan"), 1.0)
+    with pytest.raises(InputError, match=r"must be finite, got \[1.0, nan\]"):
+        plant.set_torques(1.0, math.nan)
