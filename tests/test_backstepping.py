@@ -473,3 +473,111 @@ def test_bad_call_arguments_name_the_argument(kw, name):
     args = {"eta": np.zeros(3), "eta_d": np.zeros(2), "dt": DT, "cross": None, **kw}
     with pytest.raises(ControllerError, match=rf"^{name}\b"):
         layer.torques(**args)
+
+
+# --- the float implementation against the array formulation ---------------------------------
+
+
+class _ArrayLaw:
+    """The law written with numpy arrays, as derived (module docstring); the reference that the
+    per-step float implementation must reproduce bit for bit."""
+
+    def __init__(self, p: BacksteppingParams, tau_side_max: float) -> None:
+        g = GEO
+        self.p, self.tsm = p, tau_side_max
+        self.M = np.array([g["I"], g["m"]])
+        self.K = np.array([p.k_omega, p.k_v])
+        self.kr = np.array([p.k_r_omega, p.k_r_v])
+        self.eps = np.array([p.eps_omega, p.eps_v])
+        self.gamma = np.array([p.gamma_omega, p.gamma_v])
+        self.dmax = np.array([p.d_max_omega, p.d_max_v])
+        self.x = np.array([g["a"], -g["b"], -g["b"], g["a"]])
+        self.y = np.array([g["c"], g["c"], -g["c"], -g["c"]])
+        gamma = np.array([g["b"], g["a"], g["a"], g["b"]]) / (g["a"] + g["b"])
+        self.n = gamma * g["m"] * g["g"] / 2.0  # static loads N_i = gamma_i m g / 2
+        self.f = np.full(4, p.f_roll_nom)
+        self.ref = self.ref_dot = None
+        self.d_hat, self.mu_hat = np.zeros(2), p.mu_nom
+
+    def wrench(self, eta, mu, f):
+        v_xi, v_yi = eta[1] - eta[0] * self.y, eta[2] + eta[0] * self.x
+        f_x = -f * self.n * np.tanh(v_xi / self.p.v_eps)
+        f_y = -mu * self.n * np.tanh(v_yi / self.p.v_eps)
+        return float(np.sum(self.x * f_y - self.y * f_x)), float(np.sum(f_x))
+
+    def torques(self, eta, eta_d, dt, cross):
+        p, w = self.p, self.p.filter_bandwidth
+        if self.ref is None:
+            self.ref, self.ref_dot = eta[:2].copy(), np.zeros(2)
+        ref, ref_dot = self.ref, self.ref_dot
+        ex, dx = np.exp(-w * dt), ref - eta_d
+        self.ref = eta_d + ex * ((1.0 + w * dt) * dx + dt * ref_dot)
+        self.ref_dot = ex * (-(w * w) * dt * dx + (1.0 - w * dt) * ref_dot)
+        e = eta[:2] - ref
+        m_r, f_rx = self.wrench(eta, np.full(4, self.mu_hat), self.f)
+        q_nom = np.array([m_r, f_rx + GEO["m"] * eta[2] * eta[0]])
+        u = (
+            self.M * ((self.ref - ref) / dt - self.K * e)
+            - q_nom
+            - self.d_hat
+            - cross
+            - self.kr * np.tanh(e / self.eps)
+        )
+        diff, total = GEO["r"] * u[0] / GEO["c"], GEO["r"] * u[1]
+        req = (0.5 * (total - diff), 0.5 * (total + diff))
+        tl, tr, sat = saturate_sides(*req, self.tsm)
+        out = (tl, tr, sat, *req, *ref, *ref_dot, *e, *self.d_hat, self.mu_hat)
+        if not (sat and p.anti_windup):
+            self.d_hat = np.clip(self.d_hat + dt * self.gamma * e, -self.dmax, self.dmax)
+            if p.gamma_mu > 0.0:
+                y, _ = self.wrench(eta, np.ones(4), np.zeros(4))
+                mu_new = self.mu_hat + dt * p.gamma_mu * y * e[0]
+                self.mu_hat = min(max(mu_new, p.mu_min), p.mu_max)
+        return out
+
+
+@pytest.mark.parametrize(
+    ("kw", "tsm"),  # tsm [N m]: low enough to saturate on the step command's reversals
+    [
+        ({}, 2.5),
+        ({"gamma_mu": 2.0, "f_roll_nom": 0.03, "mu_min": 0.2}, 2.5),  # mu_hat adapts
+        ({"anti_windup": False}, 2.5),
+        ({"mu_nom": 0.0, "gamma_mu": 0.0, "f_roll_nom": 0.0}, 1.2),  # no Coulomb model
+    ],
+)
+def test_float_law_and_unchecked_path_equal_the_array_formulation_bit_for_bit(kw, tsm):
+    params = dataclasses.replace(BacksteppingParams(), **kw)
+    ref = _ArrayLaw(params, tsm)
+    checked, unchecked = make_layer(params, tsm), make_layer(params, tsm)
+    plant = make_plant(mu=(0.5, 0.9, 0.7, 0.6), f_roll=(0.02, 0.03, 0.01, 0.04))
+    rng = np.random.default_rng(5)
+    eta = np.array([0.1, 0.05, 0.0])
+    saturated = mu_moved = 0
+    for k in range(1500):
+        eta_d = step_command(k * DT) + 0.3 * np.sin(0.01 * k)
+        cross = rng.uniform(-0.5, 0.5, 2)
+        want = ref.torques(eta, eta_d, DT, cross)
+        out = checked.torques(eta, eta_d, DT, cross)
+        got = (
+            out.tau_L,
+            out.tau_R,
+            out.saturated,
+            out.tau_L_request,
+            out.tau_R_request,
+            *out.eta_ref,
+            *out.eta_ref_dot,
+            *out.error,
+            *out.estimate,
+            out.mu_hat,
+        )
+        fast = unchecked.torques_unchecked(*eta.tolist(), *eta_d.tolist(), DT, *cross.tolist())
+        assert got == want, k  # exact equality, every field
+        assert fast == want[:3], k
+        saturated += want[2]
+        mu_moved += want[-1] != params.mu_nom
+        eta = plant.step(eta, want[0], want[1], DT)
+    assert 0 < saturated < 1500  # both branches (saturated: adaptation frozen) were exercised
+    assert mu_moved > 0 or params.gamma_mu == 0.0
+    assert np.array_equal(checked.d_hat, ref.d_hat) and np.array_equal(unchecked.d_hat, ref.d_hat)
+    assert np.array_equal(unchecked.filter.x, ref.ref)
+    assert np.array_equal(checked.filter.xd, ref.ref_dot)

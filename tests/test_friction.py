@@ -302,3 +302,28 @@ def test_bad_input_raises_input_error(make, fragment: str) -> None:
     with pytest.raises(InputError) as e:
         make()
     assert fragment in str(e.value)
+
+
+def test_vectorised_modes_and_four_wheel_batch_equal_the_per_mode_sum_bit_for_bit() -> None:
+    """x(t) = sqrt(2/K) sum_k cos(w_k t + phi_k), summed mode by mode in order (the definition),
+    and WheelFriction.mu's one-call batch of four draws equal to four per-wheel calls."""
+    t = np.linspace(-3.0, 250.0, 2001)
+    for modes in (1, 5, 32):
+        s = SmoothRandom(LO, HI, seed=9, correlation_time=1.3, modes=modes)
+        acc = np.zeros_like(t)
+        for wk, pk in zip(s.frequencies, s._phi, strict=True):
+            acc += np.cos(wk * t + pk)
+        assert np.array_equal(s.unsquashed(t), math.sqrt(2.0 / modes) * acc)
+        wf = WheelFriction.uniform(s)
+        assert wf._batch is not None  # four random draws of one mode count: the batch path
+        for tk in t[::20].tolist():
+            batch = wf.mu(tk)
+            assert batch.shape == (4,)
+            assert np.array_equal(batch, [sch(tk) for sch in wf.schedules])
+            assert np.array_equal(batch, wf.evaluate(np.array([tk]))[0])
+    mixed = WheelFriction(
+        (SmoothRandom(LO, HI, 1, 2.0), Constant(0.5), Constant(0.6), Constant(0.7))
+    )
+    assert mixed._batch is None and mixed.mu(1.0)[1:].tolist() == [0.5, 0.6, 0.7]
+    with pytest.raises(InputError, match="finite"):
+        WheelFriction.uniform(SmoothRandom(LO, HI, 1, 2.0)).mu(math.nan)
