@@ -1,13 +1,12 @@
 """Where the package's data files are, in a source checkout and in an installed wheel.
 
-In the repository the MJCF lives in ``models/`` and the scenarios in ``scenarios/`` at the top level;
-an installed wheel carries them as the sub-packages ``ssmr_mj.models`` and ``ssmr_mj.scenarios``
-(see ``[tool.setuptools.package-dir]`` in pyproject.toml).
+In the repository the MJCF lives in ``models/`` and the scenarios in ``scenarios/`` at the top
+level; an installed wheel carries them as the folders ``ssmr_mj/models`` and ``ssmr_mj/scenarios``
+beside this module (see ``[tool.setuptools.package-dir]`` in pyproject.toml).
 """
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 
 _REPO = Path(__file__).resolve().parent.parent
@@ -17,7 +16,8 @@ def _data_dir(name: str) -> Path:
     repo_dir = _REPO / name
     if (_REPO / "pyproject.toml").is_file() and repo_dir.is_dir():  # a source checkout
         return repo_dir
-    return Path(str(resources.files(f"ssmr_mj.{name}")))
+    # an installed wheel: the data folders sit beside this module (ssmr_mj/models, .../scenarios)
+    return Path(__file__).resolve().parent / name
 
 
 def models_dir() -> Path:
