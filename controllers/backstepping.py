@@ -174,6 +174,13 @@ def saturate_sides(tau_l: float, tau_r: float, tau_side_max: float) -> tuple[flo
     return 0.5 * (s - d), 0.5 * (s + d), True
 
 
+def _frozen(values: list[float]) -> np.ndarray:
+    """A read-only float array of ``values``: in-place writes raise instead of being lost."""
+    arr = np.array(values, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
 class CommandFilter:
     """Critically damped second-order filter x'' = w^2 (u - x) - 2 w x', per channel.
 
@@ -182,8 +189,8 @@ class CommandFilter:
     exact for a held input, and x' is the true derivative of x (no differencing).
 
     The state is kept as Python floats (the torque layer advances it every physics step, where
-    numpy's per-call overhead on 2-element arrays dominated); ``x`` and ``xd`` return copies as
-    arrays, and assigning them sets the state.
+    numpy's per-call overhead on 2-element arrays dominated); ``x`` and ``xd`` return read-only
+    array copies (writing into one raises instead of being lost), and assigning them sets the state.
     """
 
     def __init__(self, bandwidth: float, n: int = 2) -> None:
@@ -195,8 +202,8 @@ class CommandFilter:
 
     @property
     def x(self) -> np.ndarray:
-        """Filter output, one value per channel (a copy)."""
-        return np.array(self._x)
+        """Filter output, one value per channel (a read-only copy)."""
+        return _frozen(self._x)
 
     @x.setter
     def x(self, value: np.ndarray) -> None:
@@ -204,8 +211,8 @@ class CommandFilter:
 
     @property
     def xd(self) -> np.ndarray:
-        """Time derivative of the output [unit of x / s], one value per channel (a copy)."""
-        return np.array(self._xd)
+        """Derivative of the output [unit of x / s], one value per channel (a read-only copy)."""
+        return _frozen(self._xd)
 
     @xd.setter
     def xd(self, value: np.ndarray) -> None:
@@ -319,8 +326,8 @@ class BacksteppingTorque:
 
     @property
     def d_hat(self) -> np.ndarray:
-        """Adaptive offset estimate (M [N m], F [N]), body frame (a copy)."""
-        return np.array(self._dh)
+        """Adaptive offset estimate (M [N m], F [N]), body frame (a read-only copy)."""
+        return _frozen(self._dh)
 
     @d_hat.setter
     def d_hat(self, value: np.ndarray) -> None:
