@@ -35,14 +35,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers._checks import nonnegative as _nonnegative
+from controllers._checks import positive as _positive
+from controllers._checks import vector as _vector
 from controllers.errors import ControllerError
-from controllers.reduced_dynamics import (
-    _nonnegative,
-    _positive,
-    _vector,
-    coulomb_wrench,
-    static_loads,
-)
+from controllers.reduced_dynamics import coulomb_wrench, static_loads
 
 
 @dataclass(frozen=True)

@@ -28,47 +28,13 @@ idealisation of (11). Wheel speeds are therefore the rolling speeds (v_x -+ c om
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from controllers._checks import positive as _positive
+from controllers._checks import vector as _vector
 from controllers.errors import ControllerError
-
-
-def _number(name: str, value: float) -> float:
-    if isinstance(value, bool):
-        raise ControllerError(f"{name} must be a number, got {value!r}")
-    try:
-        return float(value)
-    except (TypeError, ValueError) as exc:
-        raise ControllerError(f"{name} must be a number, got {value!r}") from exc
-
-
-def _positive(name: str, value: float) -> float:
-    v = _number(name, value)
-    if not np.isfinite(v) or v <= 0.0:
-        raise ControllerError(f"{name} must be finite and > 0, got {value!r}")
-    return v
-
-
-def _nonnegative(name: str, value: float) -> float:
-    v = _number(name, value)
-    if not np.isfinite(v) or v < 0.0:
-        raise ControllerError(f"{name} must be finite and >= 0, got {value!r}")
-    return v
-
-
-def _vector(name: str, value: Sequence[float] | np.ndarray, n: int) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ControllerError(f"{name} must be {n} numbers, got {value!r}") from exc
-    if arr.shape != (n,):
-        raise ControllerError(f"{name} must have shape ({n},), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ControllerError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
 
 
 def static_loads(a: float, b: float, m: float, g: float) -> np.ndarray:

@@ -17,6 +17,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from controllers._checks import finite as _finite
+from controllers._checks import positive as _positive
 from controllers.errors import ControllerError
 
 __all__ = ["Circle", "FigureEight", "FixedPoint", "Line", "RefSample", "Reference"]
@@ -54,23 +56,6 @@ class Reference(Protocol):
     def sample(self, t: float) -> RefSample:
         """The reference at time ``t`` [s]."""
         ...
-
-
-def _finite(name: str, value: float) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ControllerError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ControllerError(f"{name} must be finite, got {v!r}")
-    return v
-
-
-def _positive(name: str, value: float) -> float:
-    v = _finite(name, value)
-    if v <= 0.0:
-        raise ControllerError(f"{name} must be > 0, got {v!r}")
-    return v
 
 
 def _vec(name: str, value: Sequence[float], n: int) -> tuple[float, ...]:

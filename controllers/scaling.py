@@ -18,6 +18,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from controllers._checks import positive as _positive
 from controllers.errors import ControllerError
 
 __all__ = [
@@ -27,16 +28,6 @@ __all__ = [
     "rate_limited_factor",
     "scale_factor",
 ]
-
-
-def _positive(name: str, value: object) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ControllerError(f"{name} must be a number, got {value!r}") from None
-    if not (math.isfinite(v) and v > 0.0):
-        raise ControllerError(f"{name} must be finite and > 0, got {v!r}")
-    return v
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,8 @@ from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from controllers._checks import finite as _finite
+from controllers._checks import positive as _positive
 from controllers.errors import ControllerError
 from controllers.references import RefSample
 
@@ -61,23 +63,6 @@ ZS_CHECK_MAX = 100.0
 # ------------------------------------------------------------------------------------------------
 # Parameters
 # ------------------------------------------------------------------------------------------------
-
-
-def _finite(name: str, value: object) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ControllerError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ControllerError(f"{name} must be finite, got {v!r}")
-    return v
-
-
-def _positive(name: str, value: object) -> float:
-    v = _finite(name, value)
-    if v <= 0.0:
-        raise ControllerError(f"{name} must be > 0, got {v!r}")
-    return v
 
 
 def gain_matrix(K: Sequence[float] | np.ndarray) -> np.ndarray:

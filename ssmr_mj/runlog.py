@@ -35,7 +35,7 @@ SIGNALS: dict[str, tuple[tuple[int, ...], str, str]] = {
     "phi": ((4,), "-", "scaling functions (1phi11, 1phi22, 2phi12, 2phi22)"),
     "p_ix": ((), "m", "ICR x-coordinate -v_y/omega, body frame; NaN where |omega| ~ 0"),
     "torque": ((2,), "N m", "(tau_L, tau_R) per side; NaN on velocity-input plants"),
-    "saturated": ((), "-", "fraction of physics steps since the last sample with saturated torques"),
+    "saturated": ((), "-", "fraction of the physics steps since the last sample that saturated"),
     "wheel_speed": ((4,), "rad/s", "wheel spin rates, paper order 1 FL, 2 RL, 3 RR, 4 FR"),
     "wheel_slip": ((4,), "m/s", "longitudinal slip r*w_i - v_xi"),
     "wheel_vy": ((4,), "m/s", "lateral contact velocity v_y + omega x_i, body frame"),
