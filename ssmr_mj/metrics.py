@@ -67,7 +67,7 @@ def compute_metrics(
 
     return {
         "steady_from_s": float(steady_from_s),
-        "samples": int(len(t)),
+        "samples": len(t),
         "samples_steady": int(np.count_nonzero(steady)),
         "err_theta_max_steady": steady_max(err[:, 0]),
         "err_x_max_steady": steady_max(err[:, 1]),
