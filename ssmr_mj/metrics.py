@@ -40,7 +40,8 @@ def compute_metrics(
     Args:
         log: the run log (see ``ssmr_mj.runlog.SIGNALS``).
         steady_from_s: start of the steady window [s]; default the last third of the logged run.
-        icr_bounds: (-a, b) [m], read from the model: the band p_Ix must stay in (body frame).
+        icr_bounds: (-b, a) [m], read from the model: the wheelbase, rear to front axle, that
+            p_Ix must stay in (body frame; the paper's (15) prints [-a, b], equal for a = b).
         vx_omega_limit: the |v_x omega| limit [m/s^2] the scaling used (None if scaling was off).
 
     Returns:

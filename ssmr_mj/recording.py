@@ -835,8 +835,8 @@ def circle_log(
     meta: dict[str, Any] = {
         "scenario": "circle",
         "plant": "synthetic",
-        "icr_low": -a,
-        "icr_high": b,
+        "icr_low": -b,  # rear axle (body x = -b) .. front axle (x = +a)
+        "icr_high": a,
         "patches": [{"x_min": 0.5, "x_max": 1.5, "y_min": 1.0, "y_max": 2.5, "mu": 0.4}],
     }
     if with_bodies:

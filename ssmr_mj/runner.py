@@ -422,8 +422,10 @@ def run_meta(scenario: Scenario, parts: _Parts, dt: float, bodies: list[str]) ->
         "physics_dt_s": dt,
         "control_dt_s": scenario.rates.control_dt,
         "log_dt_s": scenario.rates.log_dt,
-        "icr_low": -g.a,
-        "icr_high": g.b,
+        # the wheelbase in the body frame: rear axle x = -b, front axle x = +a (the paper's (15)
+        # prints [-a, b]; the two agree for the MMS, a = b; see docs/derivation.md)
+        "icr_low": -g.b,
+        "icr_high": g.a,
         "a_max": parts.a_max,
         "rho": getattr(scenario.controller.params, "rho", None),
         "bodies": bodies,
@@ -463,7 +465,7 @@ def summarize(
         compute_metrics(
             log,
             steady_from_s=scenario.steady_from_s,
-            icr_bounds=(-g.a, g.b),
+            icr_bounds=(-g.b, g.a),
             vx_omega_limit=parts.a_max if scenario.limits.scaling else None,
         )
     )

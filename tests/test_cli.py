@@ -184,7 +184,8 @@ def test_metrics_agree_with_the_trajectory_they_summarize(
     np.testing.assert_allclose(d["p_ix"][turning], -v_y[turning] / omega[turning], rtol=1e-9)
     assert m["p_ix_min"] == pytest.approx(float(np.min(d["p_ix"][turning])), rel=1e-12)
     assert m["p_ix_max"] == pytest.approx(float(np.max(d["p_ix"][turning])), rel=1e-12)
-    assert (m["icr_low"], m["icr_high"]) == pytest.approx((-geometry.a, geometry.b), rel=1e-12)
+    # the wheelbase: rear axle at body x = -b, front axle at x = +a (the paper's [-a, b] for a = b)
+    assert (m["icr_low"], m["icr_high"]) == pytest.approx((-geometry.b, geometry.a), rel=1e-12)
 
 
 def test_scaled_ideal_run_keeps_vx_omega_and_the_icr_inside_their_bounds(
