@@ -142,7 +142,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_view(args: argparse.Namespace) -> int:
     from .recording import view
 
-    view(args.path)
+    rc = view(args.path)
+    if rc != 0:
+        sys.stderr.write(f"ssmr-mj: the Rerun viewer exited with code {rc}\n")
+        return EXIT_FAILED
     return EXIT_OK
 
 

@@ -287,6 +287,8 @@ def run(
     dtau_prev = 1.0
     ctrl_dt = k_ctrl * dt
     reason: str | None = None
+    break_after_log = False
+    tl = tr = math.nan
     k = 0
     try:
         for k in range(n_steps + 1):
@@ -325,11 +327,13 @@ def run(
                 law.advance(s * scenario.rates.control_dt)
                 err_pos = math.hypot(m.q[1] - ref.q[1], m.q[2] - ref.q[2])
                 reason = _check_state(m, err_pos)
-                if reason:
-                    break
-                if not torque_plant:
+                if reason:  # log this last sample, then stop
+                    break_after_log = logged = True
+                elif not torque_plant:
                     plant.set_velocity(float(eta_d[0]), float(eta_d[1]))
-            if fast:
+            if break_after_log:
+                pass
+            elif fast:
                 if tick:  # the held command and cross term as floats, checked once per tick
                     cross = getattr(cmd, "cross", None)
                     cross_f = [0.0, 0.0] if cross is None else np.asarray(cross, float).tolist()
@@ -372,7 +376,7 @@ def run(
                 if torque_plant:
                     a["torque"][i] = (tl, tr)
                     # fraction of the physics steps since the last sample that saturated
-                    a["saturated"][i] = sat_steps / torque_steps
+                    a["saturated"][i] = sat_steps / torque_steps if torque_steps else np.nan
                     sat_steps = torque_steps = 0
                     _, pos, quat = plant.body_poses()
                     a["body_pos"][i] = pos
@@ -381,7 +385,7 @@ def run(
                 if on_sample is not None:
                     on_sample(i)
                 bar.update(t)
-            if k == n_steps:
+            if break_after_log or k == n_steps:
                 break
             plant.step()
             tau += s * dt

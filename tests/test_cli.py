@@ -366,13 +366,13 @@ def test_diverging_run_exits_1_and_keeps_what_it_computed(
     assert not missing, f"metrics.json of a diverged run lacks {missing}"
     assert 0.0 < m["duration_s"] < 3.0
     assert m["duration_s"] == pytest.approx(m["steps"] * m["physics_dt_s"], abs=1e-12)
-    # the logged part: every sample up to the tick that stopped the run
+    # the logged part: every sample up to and including the tick that stopped the run
     t = d["t"]
-    assert len(t) == m["samples"] == round(m["duration_s"] / m["control_dt_s"]) > 10
-    assert t[-1] < m["duration_s"]
+    assert len(t) == m["samples"] == round(m["duration_s"] / m["control_dt_s"]) + 1 > 10
+    assert t[-1] == pytest.approx(m["duration_s"])
     e = np.hypot(d["err"][:, 1], d["err"][:, 2])
     limit = DIVERGENCE["position_error"]
-    assert e[0] == pytest.approx(49.0) and np.all(e < limit)
+    assert e[0] == pytest.approx(49.0) and np.all(e[:-1] < limit) and e[-1] > limit
     # the robot cannot outrun its motors: the error grows at least at v_r - r * w_max
     v_max = geometry.r * geometry.wheel_speed_max
     assert (e[-1] - e[0]) / t[-1] >= 3.0 - v_max
@@ -494,8 +494,9 @@ def test_run_stopped_at_the_first_tick_still_writes_every_contract_key(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     """The robot starts farther from the reference than DIVERGENCE["position_error"]: the run
-    stops before its first sample, and metrics.json still holds every key (null where no sample
-    exists), so scripts reading the contract do not break on it."""
+    stops at its first tick, having logged only the state that stopped it, and metrics.json
+    still holds every key (null where no sample exists), so scripts reading the contract do not
+    break on it."""
     far = DIVERGENCE["position_error"] + 10.0
     sc = tmp_path / "far.toml"
     sc.write_text(
@@ -508,6 +509,7 @@ def test_run_stopped_at_the_first_tick_still_writes_every_contract_key(
     m = _metrics(out)
     missing = [k for k in CONTRACT_KEYS if k not in m]
     assert not missing, f"metrics.json lacks {missing}"
-    assert m["diverged"] is True and m["steps"] == 0 and m["samples"] == 0
-    assert m["err_theta_max_steady"] is None and m["vy_max_abs"] is None
-    assert len(_npz(out)["t"]) == 0
+    assert m["diverged"] is True and m["steps"] == 0 and m["samples"] == 1
+    assert m["err_theta_max_steady"] is None and m["samples_steady"] == 0
+    d = _npz(out)
+    assert d["t"].tolist() == [0.0] and d["q"][0].tolist() == [0.0, far, 0.0]

@@ -3,7 +3,8 @@
 Each scenario runs once per session (module fixtures) for its full duration; every assertion below
 is checked at every logged sample (10 ms) of that run, not on a summary the code could fake:
 
-- p_Ix stays in [-a, b] wherever |omega| >= 0.1 rad/s (a, b read from the compiled model);
+- p_Ix stays in the wheelbase [-b, a] (= the paper's [-a, b], a = b) wherever |omega| >= 0.1 rad/s
+  (a, b read from the compiled model);
 - |v_y| <= rho in the steady window (the last third);
 - tracking stays bounded: err_pos_rms_steady <= 0.10 m, err_theta_max_steady <= 0.5 rad;
 - the torque layer tracks its commands (omega_track_rms <= 0.1 rad/s, vx_track_rms <= 0.02 m/s);
