@@ -31,6 +31,8 @@ from typing import Literal, Self
 
 import numpy as np
 
+from controllers._checks import finite, vector
+
 from .errors import InputError, ModelError, SimulationError
 from .plant_base import Geometry, Measurement, icr_x
 
@@ -147,25 +149,13 @@ def se2_step(q: np.ndarray, eta: np.ndarray, h: float) -> np.ndarray:
 
 
 def _finite_vector(name: str, value: object, n: int) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be {n} numbers, got {value!r}") from exc
-    if arr.shape != (n,):
-        raise InputError(f"{name} must have shape ({n},), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
+    """``value`` as n finite floats, else InputError naming ``name``."""
+    return vector(name, value, n, InputError)  # type: ignore[arg-type]
 
 
 def _finite_scalar(name: str, value: object) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name} must be a number, got {value!r}") from exc
-    if not math.isfinite(x):
-        raise InputError(f"{name} must be finite, got {x}")
-    return x
+    """``value`` as a finite float, else InputError naming ``name``."""
+    return finite(name, value, InputError)
 
 
 def _friction_vector(value: object) -> np.ndarray:

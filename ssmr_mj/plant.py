@@ -15,6 +15,8 @@ from typing import Literal
 import mujoco
 import numpy as np
 
+from controllers._checks import vector
+
 from .errors import InputError, SimulationError
 from .model import RobotIds, load_model, read_geometry
 from .plant_base import Geometry, Measurement, icr_x
@@ -28,15 +30,8 @@ def _wrap(angle: float) -> float:
 
 
 def _finite_vector(name: str, value: object, n: int) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be {n} numbers, got {value!r}") from None
-    if arr.shape != (n,):
-        raise InputError(f"{name} must have shape ({n},), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise InputError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
+    """``value`` as n finite floats, else InputError naming ``name``."""
+    return vector(name, value, n, InputError)  # type: ignore[arg-type]
 
 
 class MujocoPlant:
