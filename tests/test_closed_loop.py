@@ -93,6 +93,22 @@ def test_commands_within_limits_at_every_sample(icr_run: RunResult) -> None:
     assert np.all((s > 0) & (s <= 1))
 
 
+def test_command_rates_within_limits_except_the_counted_misses(icr_run: RunResult) -> None:
+    """The scaled command changes by at most (alpha_max, accel_max) * control_dt per tick, except
+    on the ticks the runner counted as rate-limit misses (reversals no s > 0 can smooth)."""
+    sc = icr_run.scenario
+    rates = build(sc).rates
+    assert rates is not None, "the ICR scenarios run with rate limits"
+    log = icr_run.log
+    assert sc.rates.log_dt == sc.rates.control_dt  # one logged sample per tick
+    step = np.abs(np.diff(log["eta_cmd"], axis=0))
+    h = np.array([rates.alpha_max, rates.accel_max]) * sc.rates.control_dt
+    over = np.any(step > h * (1 + 1e-9) + 1e-12, axis=1)
+    misses = icr_run.metrics["rate_limit_misses"]
+    assert over.sum() <= misses
+    assert misses <= 0.02 * len(step), f"{misses} misses in {len(step)} ticks"
+
+
 def test_negative_control_unscaled_aggressive_start_leaves_the_wheelbase() -> None:
     """Without scaling, from far away, the same loop drives the ICR out of [-a, b].
 
