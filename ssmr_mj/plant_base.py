@@ -20,6 +20,8 @@ from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 
+from controllers.reduced_dynamics import static_loads
+
 #: Wheel names in the paper's order (M_r): 1 FL, 2 RL, 3 RR, 4 FR.
 WHEELS: tuple[str, ...] = ("fl", "rl", "rr", "fr")
 
@@ -66,9 +68,7 @@ class Geometry:
     @property
     def static_loads(self) -> np.ndarray:
         """Static normal loads N_i = gamma_i m g / 2 [N] (corrected (13)-(14))."""
-        ab = self.a + self.b
-        gamma = np.array([self.b, self.a, self.a, self.b]) / ab
-        return gamma * self.m * self.g / 2.0
+        return static_loads(self.a, self.b, self.m, self.g)
 
 
 @dataclass(frozen=True)

@@ -45,6 +45,7 @@ from controllers.backstepping import BacksteppingParams
 from controllers.errors import ControllerError
 from controllers.kanayama import KanayamaParams
 from controllers.references import Circle, FigureEight, FixedPoint, Line
+from controllers.scaling import a_max_from_friction
 from controllers.transverse import TransverseParams
 from controllers.wheel_pi import WheelPIParams
 
@@ -585,10 +586,7 @@ class LimitsSection:
         if self.a_max is not None:
             a = self.a_max
         else:
-            gamma = np.array([geometry.b, geometry.a, geometry.a, geometry.b]) / (
-                geometry.a + geometry.b
-            )
-            a = self.safety * geometry.g / 2.0 * float(np.sum(gamma * mu))
+            a = a_max_from_friction(mu.tolist(), geometry.g, geometry.a, geometry.b, self.safety)
         return {"v_max": float(v), "omega_max": float(om), "wheel_speed_max": float(w), "a_max": a}
 
 
