@@ -413,9 +413,8 @@ def _log_law(a: dict[str, np.ndarray], i: int, cmd: Any) -> None:
             a[name][i] = v
 
 
-def run_meta(scenario: Scenario, parts: _Parts, dt: float, bodies: list[str]) -> dict[str, Any]:
-    """Metadata stored with the log: what ran, the bounds, patches and the bodies' names."""
-    g = parts.geometry
+def _identity(scenario: Scenario, parts: _Parts, dt: float) -> dict[str, Any]:
+    """What ran: shared by the log's metadata and metrics.json."""
     return {
         "scenario": scenario.name,
         "plant": scenario.plant.kind,
@@ -425,6 +424,14 @@ def run_meta(scenario: Scenario, parts: _Parts, dt: float, bodies: list[str]) ->
         "seed": scenario.seed,
         "physics_dt_s": dt,
         "control_dt_s": scenario.rates.control_dt,
+    }
+
+
+def run_meta(scenario: Scenario, parts: _Parts, dt: float, bodies: list[str]) -> dict[str, Any]:
+    """Metadata stored with the log: what ran, the bounds, patches and the bodies' names."""
+    g = parts.geometry
+    return {
+        **_identity(scenario, parts, dt),
         "log_dt_s": scenario.rates.log_dt,
         # the wheelbase in the body frame: rear axle x = -b, front axle x = +a (the paper's (15)
         # prints [-a, b]; the two agree for the MMS, a = b; see docs/derivation.md)
@@ -452,18 +459,7 @@ def summarize(
 ) -> dict[str, Any]:
     """The ``metrics.json`` content of a run (DESIGN.md, "Outputs of one run")."""
     g = parts.geometry
-    m: dict[str, Any] = {
-        "scenario": scenario.name,
-        "plant": scenario.plant.kind,
-        "controller": scenario.controller.kind,
-        "torque_layer": scenario.torque_layer.kind if parts.layer is not None else None,
-        "scaling": scenario.limits.scaling,
-        "seed": scenario.seed,
-        "duration_s": steps * dt,
-        "physics_dt_s": dt,
-        "control_dt_s": scenario.rates.control_dt,
-        "steps": steps,
-    }
+    m: dict[str, Any] = {**_identity(scenario, parts, dt), "duration_s": steps * dt, "steps": steps}
     # also for an empty log (a run stopped at its first tick): every contract key, null values
     m.update(
         compute_metrics(
