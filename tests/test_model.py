@@ -201,3 +201,56 @@ def test_wheel_speed_limit_read_from_motor_not_retyped(tmp_path: Path) -> None:
     g = read_geometry(load_model(path))
     assert g.wheel_speed_max == pytest.approx(7.5, rel=1e-12)
     assert not math.isclose(g.wheel_speed_max, load_geometry().wheel_speed_max)
+
+
+#: The sensors of the naming contract: per wheel a contact-force sensor, and the IMU.
+SENSORS = ("fl_contact", "rl_contact", "rr_contact", "fr_contact", "imu_gyro", "imu_accel")
+
+
+def _turning_run(model: mujoco.MjModel, steps: int = 3000):
+    """Yield (data, step) along a run of random side torques, a new pair every 0.2 s."""
+    ids = RobotIds.resolve(model)
+    data = home_data(model, ids)
+    rng = np.random.default_rng(3)
+    for k in range(steps):
+        if k % 200 == 0:
+            tl, tr = rng.uniform(-3.0, 3.0, 2)
+            data.ctrl[ids.ctrl] = (tl, tl, tr, tr)
+        mujoco.mj_step(model, data)
+        yield data, k
+
+
+def test_sensors_are_read_outs_only() -> None:
+    """The sensors do not act on the dynamics: state bit-identical with them removed."""
+    with_sensors = load_model()
+    spec = mujoco.MjSpec.from_file(str(default_scene()))
+    assert sorted(s.name for s in spec.sensors) == sorted(SENSORS)
+    for s in list(spec.sensors):
+        spec.delete(s)
+    without = spec.compile()
+    assert without.nsensor == 0
+    runs = [
+        [np.concatenate([d.qpos, d.qvel]).copy() for d, _ in _turning_run(m)]
+        for m in (with_sensors, without)
+    ]
+    np.testing.assert_array_equal(np.array(runs[0]), np.array(runs[1]))
+
+
+def test_contact_sensor_is_the_wheel_normal_force() -> None:
+    """-z of each wheel's contact sensor equals the sum of its contacts' normal forces, every step."""
+    model = load_model()
+    ids = RobotIds.resolve(model)
+    adr = [int(model.sensor_adr[model.sensor(f"{w}_contact").id]) for w in ("fl", "rl", "rr", "fr")]
+    geom_wheel = {int(g): i for i, g in enumerate(ids.wheel_geoms)}
+    f6 = np.zeros(6)
+    for d, _ in _turning_run(model, 2000):
+        expected = np.zeros(4)
+        for c in range(d.ncon):
+            g1, g2 = int(d.contact.geom[c, 0]), int(d.contact.geom[c, 1])
+            w = geom_wheel.get(g1, geom_wheel.get(g2))
+            if w is not None:
+                mujoco.mj_contactForce(model, d, c, f6)
+                expected[w] += f6[0]
+        got = -np.array([d.sensordata[a + 2] for a in adr])
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)
+    assert expected.min() > 1.0  # the run ends with every wheel load-bearing

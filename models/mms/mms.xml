@@ -96,6 +96,22 @@
     <dcmotor name="fr_motor" joint="fr_spin" class="motor"/>
   </actuator>
 
+  <sensor>
+    <!-- Read-outs only: sensors never act on the dynamics (the state stays bit-identical with or
+         without them, tested). Each wheel's contact force: the net force of all contacts of its
+         tyre geom, world frame (reduce="netforce"); on a flat floor its -z component is the
+         wheel's normal force N_i [N]. Batched plants read N_i from sensordata, since
+         mujoco.batch does not expose the contact list. -->
+    <contact name="fl_contact" geom1="fl_tyre" data="force" reduce="netforce" num="1"/>
+    <contact name="rl_contact" geom1="rl_tyre" data="force" reduce="netforce" num="1"/>
+    <contact name="rr_contact" geom1="rr_tyre" data="force" reduce="netforce" num="1"/>
+    <contact name="fr_contact" geom1="fr_tyre" data="force" reduce="netforce" num="1"/>
+    <!-- An IMU at the COM, as a real robot carries one: body-frame angular velocity [rad/s] and
+         proper acceleration [m/s^2] (gravity included, as an accelerometer measures it). -->
+    <gyro name="imu_gyro" site="imu"/>
+    <accelerometer name="imu_accel" site="imu"/>
+  </sensor>
+
   <custom>
     <!-- Measured on this model, not a design input: the |v_x omega| [m/s^2] at which p_Ix leaves
          [-a, b] on steady circles with mu = 0.4, the lowest friction the paper allows
