@@ -207,15 +207,22 @@ def test_wheel_speed_limit_read_from_motor_not_retyped(tmp_path: Path) -> None:
 SENSORS = ("fl_contact", "rl_contact", "rr_contact", "fr_contact", "imu_gyro", "imu_accel")
 
 
-def _turning_run(model: mujoco.MjModel, steps: int = 3000):
-    """Yield (data, step) along a run of random side torques, a new pair every 0.2 s."""
+def _turning_run(model: mujoco.MjModel, steps: int = 3000, mu_every: int = 0):
+    """Yield (data, step) along a run of random side torques, a new pair every 0.2 s.
+
+    With ``mu_every`` > 0, the four tyres' mu are redrawn in [0.4, 1] every ``mu_every`` steps
+    (from a second generator, so the torques are the same with and without).
+    """
     ids = RobotIds.resolve(model)
     data = home_data(model, ids)
     rng = np.random.default_rng(3)
+    rng_mu = np.random.default_rng(5)
     for k in range(steps):
         if k % 200 == 0:
             tl, tr = rng.uniform(-3.0, 3.0, 2)
             data.ctrl[ids.ctrl] = (tl, tl, tr, tr)
+        if mu_every and k % mu_every == 0:
+            model.geom_friction[ids.wheel_geoms, 0] = rng_mu.uniform(0.4, 1.0, 4)
         mujoco.mj_step(model, data)
         yield data, k
 
@@ -254,3 +261,62 @@ def test_contact_sensor_is_the_wheel_normal_force() -> None:
         got = -np.array([d.sensordata[a + 2] for a in adr])
         np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)
     assert expected.min() > 1.0  # the run ends with every wheel load-bearing
+
+
+# ------------------------------------------------- the model before Menagerie's conventions
+#: The model as it was before it took up MuJoCo Menagerie's conventions (classes visual and
+#: collision, materials, explicit inertials; commit a3c3613), kept as the physics reference.
+BEFORE_MENAGERIE = Path(__file__).parent / "data" / "scene_before_menagerie.xml"
+#: Geoms the shipped model has and that one had not.
+NEW_GEOMS: tuple[str, ...] = ()
+
+
+def _names(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> list[str]:
+    return [mujoco.mj_id2name(model, obj, i) or "" for i in range(count)]
+
+
+def test_physics_bit_identical_to_the_model_before_menagerie() -> None:
+    """A turning run with mu changes gives the same qpos and qvel, bit for bit, at every step.
+
+    4000 steps (4 s) of random side torques up to +-3 N m, a new pair every 0.2 s, and the
+    tyres' mu redrawn in [0.4, 1] every 0.5 s: the robot skids, turns, and loads its wheels
+    unevenly, so every inertia, contact parameter and actuator of the model takes part.
+    """
+    old, new = load_model(BEFORE_MENAGERIE), load_model()
+    for field in ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_subtreemass"):
+        np.testing.assert_array_equal(getattr(new, field), getattr(old, field), err_msg=field)
+    np.testing.assert_array_equal(new.qpos0, old.qpos0)
+    np.testing.assert_array_equal(new.key_qpos, old.key_qpos)
+    runs = [
+        np.array([np.concatenate([d.qpos, d.qvel]) for d, _ in _turning_run(m, 4000, 500)])
+        for m in (old, new)
+    ]
+    np.testing.assert_array_equal(runs[1], runs[0])
+    yaw = runs[0][:, 3]  # qw of the chassis: the run turns the robot
+    assert np.ptp(yaw) > 0.5
+
+
+def test_names_of_the_contract_unchanged_since_before_menagerie() -> None:
+    """Bodies, joints, actuators, sites, sensors and keys keep their names (and order); geoms keep
+    theirs, and the only new one is the chassis' collision box."""
+    old, new = load_model(BEFORE_MENAGERIE), load_model()
+    o = mujoco.mjtObj
+    for obj, count in [
+        (o.mjOBJ_BODY, "nbody"),
+        (o.mjOBJ_JOINT, "njnt"),
+        (o.mjOBJ_ACTUATOR, "nu"),
+        (o.mjOBJ_SITE, "nsite"),
+        (o.mjOBJ_SENSOR, "nsensor"),
+        (o.mjOBJ_KEY, "nkey"),
+    ]:
+        assert _names(new, obj, getattr(new, count)) == _names(old, obj, getattr(old, count))
+    old_geoms = _names(old, o.mjOBJ_GEOM, old.ngeom)
+    new_geoms = _names(new, o.mjOBJ_GEOM, new.ngeom)
+    assert sorted(set(new_geoms) - set(old_geoms)) == sorted(NEW_GEOMS)
+    assert set(old_geoms) <= set(new_geoms)
+    # the contract itself (ssmr_mj.model): resolved by name in both, same elements
+    ids_old, ids_new = RobotIds.resolve(old), RobotIds.resolve(new)
+    for field in ("chassis", "root", "wheel_bodies", "wheel_joints", "actuators", "home_key"):
+        np.testing.assert_array_equal(getattr(ids_new, field), getattr(ids_old, field))
+    for s in SENSORS:
+        assert new.sensor(s).type == old.sensor(s).type
