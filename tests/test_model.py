@@ -13,6 +13,7 @@ from ssmr_mj.errors import ModelError, NameNotFoundError
 from ssmr_mj.model import RobotIds, home_data, load_geometry, load_model, read_geometry
 from ssmr_mj.paths import default_scene, models_dir
 from ssmr_mj.plant import MujocoPlant
+from ssmr_mj.plant_base import WHEELS
 
 SCENES = sorted((models_dir() / "mms").glob("scene*.xml"))
 
@@ -268,7 +269,16 @@ def test_contact_sensor_is_the_wheel_normal_force() -> None:
 #: collision, materials, explicit inertials; commit a3c3613), kept as the physics reference.
 BEFORE_MENAGERIE = Path(__file__).parent / "data" / "scene_before_menagerie.xml"
 #: Geoms the shipped model has and that one had not.
-NEW_GEOMS: tuple[str, ...] = ()
+NEW_GEOMS = ("chassis_collision",)
+#: Each collision geom of that model -> its geom now (the chassis box was drawn and collided; its
+#: name now draws it, and chassis_collision collides).
+COLLISION_GEOMS = {"chassis_box": "chassis_collision"} | {f"{w}_tyre": f"{w}_tyre" for w in WHEELS}
+#: The geom fields that act in a contact.
+CONTACT_FIELDS = (
+    "geom_type", "geom_contype", "geom_conaffinity", "geom_condim", "geom_bodyid", "geom_priority",
+    "geom_size", "geom_pos", "geom_quat", "geom_friction", "geom_solmix", "geom_solref",
+    "geom_solimp", "geom_margin", "geom_gap", "geom_rbound", "geom_aabb",
+)  # fmt: skip
 
 
 def _names(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> list[str]:
@@ -286,6 +296,18 @@ def test_physics_bit_identical_to_the_model_before_menagerie() -> None:
     for field in ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_subtreemass"):
         np.testing.assert_array_equal(getattr(new, field), getattr(old, field), err_msg=field)
     np.testing.assert_array_equal(new.qpos0, old.qpos0)
+    # the collision geoms, field by field (the run touches the floor with the tyres only)
+    geom = mujoco.mjtObj.mjOBJ_GEOM
+    for was, now in COLLISION_GEOMS.items():
+        g_old, g_new = mujoco.mj_name2id(old, geom, was), mujoco.mj_name2id(new, geom, now)
+        for field in CONTACT_FIELDS:
+            a, b = getattr(old, field)[g_old], getattr(new, field)[g_new]
+            np.testing.assert_array_equal(b, a, err_msg=f"{now}: {field}")
+    collides = (new.geom_contype != 0) | (new.geom_conaffinity != 0)
+    drawn = _names(new, geom, new.ngeom)
+    assert sorted(n for n, c in zip(drawn, collides, strict=True) if c) == sorted(
+        [*COLLISION_GEOMS.values(), "floor"]
+    )
     np.testing.assert_array_equal(new.key_qpos, old.key_qpos)
     runs = [
         np.array([np.concatenate([d.qpos, d.qvel]) for d, _ in _turning_run(m, 4000, 500)])
@@ -320,3 +342,39 @@ def test_names_of_the_contract_unchanged_since_before_menagerie() -> None:
         np.testing.assert_array_equal(getattr(ids_new, field), getattr(ids_old, field))
     for s in SENSORS:
         assert new.sensor(s).type == old.sensor(s).type
+
+
+# ---------------------------------------------------------------- Menagerie's conventions
+def test_every_robot_geom_is_visual_or_collision_with_a_material() -> None:
+    """Menagerie's classes: a robot geom is drawn (group 2, touches nothing) or collides (group 3,
+    hidden by default), never both; each has a material."""
+    model = load_model()
+    ids = RobotIds.resolve(model)
+    robot = np.isin(model.geom_bodyid, ids.bodies)
+    assert robot.sum() == 10  # chassis: box drawn + box colliding; per wheel: rim + tyre
+    for g in np.flatnonzero(robot):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(g))
+        touches = model.geom_contype[g] != 0 or model.geom_conaffinity[g] != 0
+        assert model.geom_group[g] == (3 if touches else 2), name
+        assert model.geom_matid[g] >= 0, name
+
+
+def test_visual_geoms_draw_the_collision_geoms() -> None:
+    """The chassis box as drawn is the box that collides; each rim is its tyre's radius, centred
+    on the tyre, its axis the spin axis."""
+    model = load_model()
+    ids = RobotIds.resolve(model)
+    g = model.geom
+
+    box, hull = g("chassis_box"), g("chassis_collision")
+    for field in ("type", "size", "pos", "quat", "bodyid"):
+        np.testing.assert_array_equal(getattr(box, field), getattr(hull, field), err_msg=field)
+    for w, tyre in zip(WHEELS, ids.wheel_geoms, strict=True):
+        rim = g(f"{w}_rim")
+        assert rim.type[0] == mujoco.mjtGeom.mjGEOM_CYLINDER
+        assert rim.size[0] == model.geom_size[tyre, 0]
+        np.testing.assert_array_equal(rim.pos, model.geom_pos[tyre])
+        axis = np.zeros(9)
+        mujoco.mju_quat2Mat(axis, rim.quat)
+        axis_y = model.jnt_axis[ids.wheel_joints[WHEELS.index(w)]]
+        np.testing.assert_allclose(axis.reshape(3, 3)[:, 2], axis_y, atol=1e-15)

@@ -1,6 +1,8 @@
 <!--
   MMS: four-wheel skid-steering mobile robot (SSMR) of "Trajectory Tracking of Underactuated
-  Skid-Steering Robot". The robot alone; models/mms/scene.xml adds the floor and light.
+  Skid-Steering Robot". The robot alone; models/mms/scene.xml adds the floor, light and skybox.
+  Laid out as the models of MuJoCo Menagerie: default classes visual and collision, materials
+  under <asset>, an explicit <inertial> in every body. Changes: CHANGELOG.md.
 
   Frames: the chassis body origin is the centre of mass (COM) of the whole robot; x forward, y left,
   z up. Wheels in the paper's order: 1 fl (+a, +c), 2 rl (-b, +c), 3 rr (-b, -c), 4 fr (+a, -c),
@@ -11,7 +13,7 @@
   Each wheel: chassis -> <wheel>_wheel (hinge about body y: the spin, driven by a DC motor). The
   contact geom is a sphere of the wheel radius (one point contact right below the wheel centre, as
   in the paper's model); the cylinder is visual only. The tyre's compliance is the soft contact
-  (solref/solimp of class wheel_contact), see README.md.
+  (solref/solimp of class tyre), see README.md.
 -->
 <mujoco model="mms">
   <compiler angle="radian" autolimits="true"/>
@@ -20,10 +22,25 @@
 
   <default>
     <default class="mms">
-      <default class="wheel">
-        <!-- wheel spin: reflected rotor inertia of the gear motor as armature (assumed). -->
-        <joint type="hinge" axis="0 1 0" armature="0.002" damping="0" frictionloss="0"/>
-        <default class="wheel_contact">
+      <!-- Geoms are drawn (visual) or collide (collision), never both. -->
+      <default class="visual">
+        <geom group="2" contype="0" conaffinity="0" mass="0"/>
+        <default class="rim">
+          <!-- The wheel as drawn: a cylinder about the spin axis (y), of the tyre's radius r and
+               0.04 m wide. r itself is read from the tyre sphere. -->
+          <geom type="cylinder" size="0.0625 0.02" zaxis="0 1 0" material="tyre"/>
+        </default>
+      </default>
+      <default class="collision">
+        <!-- Contact bits: two geoms may touch when (contype1 & conaffinity2) or
+             (contype2 & conaffinity1) is nonzero. The robot's collision geoms are contype 2,
+             conaffinity 1; the floor (scene.xml) is contype 1, conaffinity 2. Robot - floor:
+             2 & 2 != 0, they touch. Robot - robot: 2 & 1 = 0 both ways, so the tyre spheres,
+             which overlap the chassis box, never touch it or each other. Robot - a MuJoCo default
+             geom (contype = conaffinity = 1): 1 & 1 != 0, they touch. Visual geoms have 0 and 0
+             and touch nothing. -->
+        <geom group="3" contype="2" conaffinity="1" material="collision"/>
+        <default class="tyre">
           <!-- priority 1: the wheel's own friction mu_i wins over the floor's in every contact.
                condim 3: point contact with Coulomb sliding friction (the paper's model).
                The tyre: soft contact, solref 10 ms / critical damping, and solimp whose
@@ -31,13 +48,12 @@
                contact (solimp 0.9 ..) makes the sliding wheels hop while skid-turning (N_i = 0 in
                ~40 % of steps); this one keeps N_i > 1 N in every step measured (README.md). -->
           <geom type="sphere" size="0.0625" mass="0.5" priority="1" condim="3"
-                friction="0.7 0.005 0.0001" solref="0.01 1" solimp="0.1 0.95 0.001"
-                contype="2" conaffinity="1" group="3" rgba="0.2 0.2 0.2 0.3"/>
+                friction="0.7 0.005 0.0001" solref="0.01 1" solimp="0.1 0.95 0.001"/>
         </default>
-        <default class="wheel_visual">
-          <geom type="cylinder" size="0.0625 0.02" euler="1.5707963267948966 0 0" mass="0"
-                contype="0" conaffinity="0" group="1" rgba="0.1 0.1 0.1 1"/>
-        </default>
+      </default>
+      <default class="wheel">
+        <!-- wheel spin: reflected rotor inertia of the gear motor as armature (assumed). -->
+        <joint type="hinge" axis="0 1 0" armature="0.002" damping="0" frictionloss="0"/>
       </default>
       <default class="motor">
         <!-- DC gear motor (assumed): nominal = "voltage stall_torque no_load_speed" = 12 V, 4 N m,
@@ -51,6 +67,13 @@
     </default>
   </default>
 
+  <asset>
+    <material name="chassis" rgba="0.8 0.4 0.1 1"/>
+    <material name="tyre" rgba="0.1 0.1 0.1 1"/>
+    <!-- collision geoms (group 3, hidden by default), translucent where a viewer shows them -->
+    <material name="collision" rgba="0.2 0.2 0.2 0.3"/>
+  </asset>
+
   <worldbody>
     <body name="chassis" pos="0 0 0.08193" childclass="mms">
       <freejoint name="root"/>
@@ -58,32 +81,33 @@
            that the four wheels (0.5 kg each, centres 0.02 m below the origin) put the total COM
            at the origin. Inertia of a 0.32 x 0.17 x 0.08 m box (assumed). -->
       <inertial pos="0 0 0.0033333333333333335" mass="12" diaginertia="0.0353 0.1088 0.1313"/>
-      <geom name="chassis_box" type="box" size="0.16 0.085 0.04" mass="0" contype="2"
-            conaffinity="1" rgba="0.8 0.4 0.1 1"/>
+      <geom name="chassis_collision" class="collision" type="box" size="0.16 0.085 0.04"/>
+      <geom name="chassis_box" class="visual" type="box" size="0.16 0.085 0.04"
+            material="chassis"/>
       <site name="imu" pos="0 0 0" size="0.01"/>
 
       <body name="fl_wheel" pos="0.075 0.125 -0.02">
         <joint name="fl_spin" class="wheel"/>
-        <geom name="fl_tyre" class="wheel_contact"/>
-        <geom name="fl_rim" class="wheel_visual"/>
+        <geom name="fl_tyre" class="tyre"/>
+        <geom name="fl_rim" class="rim"/>
         <site name="fl_centre" size="0.005"/>
       </body>
       <body name="rl_wheel" pos="-0.075 0.125 -0.02">
         <joint name="rl_spin" class="wheel"/>
-        <geom name="rl_tyre" class="wheel_contact"/>
-        <geom name="rl_rim" class="wheel_visual"/>
+        <geom name="rl_tyre" class="tyre"/>
+        <geom name="rl_rim" class="rim"/>
         <site name="rl_centre" size="0.005"/>
       </body>
       <body name="rr_wheel" pos="-0.075 -0.125 -0.02">
         <joint name="rr_spin" class="wheel"/>
-        <geom name="rr_tyre" class="wheel_contact"/>
-        <geom name="rr_rim" class="wheel_visual"/>
+        <geom name="rr_tyre" class="tyre"/>
+        <geom name="rr_rim" class="rim"/>
         <site name="rr_centre" size="0.005"/>
       </body>
       <body name="fr_wheel" pos="0.075 -0.125 -0.02">
         <joint name="fr_spin" class="wheel"/>
-        <geom name="fr_tyre" class="wheel_contact"/>
-        <geom name="fr_rim" class="wheel_visual"/>
+        <geom name="fr_tyre" class="tyre"/>
+        <geom name="fr_rim" class="rim"/>
         <site name="fr_centre" size="0.005"/>
       </body>
     </body>
