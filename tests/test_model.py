@@ -345,9 +345,30 @@ def test_names_of_the_contract_unchanged_since_before_menagerie() -> None:
 
 
 # ---------------------------------------------------------------- Menagerie's conventions
+def test_home_is_qpos0_and_at_rest() -> None:
+    """The settled height has one home (the chassis pos, qpos0); there the robot stays at rest.
+
+    Unpowered for 1 s from home, the chassis origin moves less than 1 um: 0.08193 m is the height
+    at which the soft tyre contacts carry the robot's weight (to the 5 decimals it is written to).
+    """
+    model = load_model()
+    ids = RobotIds.resolve(model)
+    np.testing.assert_array_equal(model.key_qpos[ids.home_key], model.qpos0)
+    data = home_data(model, ids)
+    start = data.qpos[ids.root_qpos : ids.root_qpos + 3].copy()
+    drift = 0.0
+    for _ in range(1000):
+        mujoco.mj_step(model, data)
+        drift = max(
+            drift, float(np.linalg.norm(data.qpos[ids.root_qpos : ids.root_qpos + 3] - start))
+        )
+    assert data.ncon == 4
+    assert drift < 1e-6
+
+
 def test_every_robot_geom_is_visual_or_collision_with_a_material() -> None:
     """Menagerie's classes: a robot geom is drawn (group 2, touches nothing) or collides (group 3,
-    hidden by default), never both; each has a material."""
+    hidden by default), never both; each has a material; each body has an explicit inertial."""
     model = load_model()
     ids = RobotIds.resolve(model)
     robot = np.isin(model.geom_bodyid, ids.bodies)
@@ -357,6 +378,9 @@ def test_every_robot_geom_is_visual_or_collision_with_a_material() -> None:
         touches = model.geom_contype[g] != 0 or model.geom_conaffinity[g] != 0
         assert model.geom_group[g] == (3 if touches else 2), name
         assert model.geom_matid[g] >= 0, name
+    spec = mujoco.MjSpec.from_file(str(default_scene()))
+    for b in ids.body_names(model):
+        assert spec.body(b).explicitinertial, b
 
 
 def test_visual_geoms_draw_the_collision_geoms() -> None:

@@ -22,9 +22,10 @@
 
   <default>
     <default class="mms">
-      <!-- Geoms are drawn (visual) or collide (collision), never both. -->
+      <!-- Geoms are drawn (visual) or collide (collision), never both. Every mass and inertia is
+           an explicit <inertial> of its body, so no geom has a mass. -->
       <default class="visual">
-        <geom group="2" contype="0" conaffinity="0" mass="0"/>
+        <geom group="2" contype="0" conaffinity="0"/>
         <default class="rim">
           <!-- The wheel as drawn: a cylinder about the spin axis (y), of the tyre's radius r and
                0.04 m wide. r itself is read from the tyre sphere. -->
@@ -47,8 +48,8 @@
                impedance rises from 0.1 at first touch to 0.95 at 1 mm of penetration. A stiff
                contact (solimp 0.9 ..) makes the sliding wheels hop while skid-turning (N_i = 0 in
                ~40 % of steps); this one keeps N_i > 1 N in every step measured (README.md). -->
-          <geom type="sphere" size="0.0625" mass="0.5" priority="1" condim="3"
-                friction="0.7 0.005 0.0001" solref="0.01 1" solimp="0.1 0.95 0.001"/>
+          <geom type="sphere" size="0.0625" priority="1" condim="3" friction="0.7 0.005 0.0001"
+                solref="0.01 1" solimp="0.1 0.95 0.001"/>
         </default>
       </default>
       <default class="wheel">
@@ -75,36 +76,49 @@
   </asset>
 
   <worldbody>
+    <!-- pos z: the settled height [m] of the chassis origin on the floor of scene.xml, measured:
+         the tyres (r = 0.0625 m, centres 0.02 m below the origin) sink 0.57 mm into the soft
+         contact at rest, 0.0625 + 0.02 - 0.00057 = 0.08193. The keyframe home is this pose
+         (qpos0). Re-measure after any change to the tyre or the masses
+         (tests/test_model.py::test_home_is_qpos0_and_at_rest). -->
     <body name="chassis" pos="0 0 0.08193" childclass="mms">
       <freejoint name="root"/>
-      <!-- chassis mass 12 kg; its inertial sits 4 * 0.5 kg * 0.02 m / 12 kg above the origin so
-           that the four wheels (0.5 kg each, centres 0.02 m below the origin) put the total COM
-           at the origin. Inertia of a 0.32 x 0.17 x 0.08 m box (assumed). -->
+      <!-- chassis mass 12 kg; its COM sits 4 * 0.5 kg * 0.02 m / 12 kg = 1/300 m above the
+           origin (written as the double nearest to 1/300) so that the four wheels (0.5 kg each,
+           centres 0.02 m below the origin) put the total COM at the origin. Inertia (assumed):
+           a solid box of 12 kg, 0.32 x 0.17 x 0.08 m (the chassis box below), e.g.
+           I_xx = 12 kg (0.17^2 + 0.08^2) m^2 / 12 = 0.0353 kg m^2. -->
       <inertial pos="0 0 0.0033333333333333335" mass="12" diaginertia="0.0353 0.1088 0.1313"/>
       <geom name="chassis_collision" class="collision" type="box" size="0.16 0.085 0.04"/>
       <geom name="chassis_box" class="visual" type="box" size="0.16 0.085 0.04"
             material="chassis"/>
       <site name="imu" pos="0 0 0" size="0.01"/>
 
+      <!-- each wheel: 0.5 kg, a solid sphere of radius r about its centre,
+           2/5 m r^2 = 0.4 * 0.5 * 0.0625^2 = 0.00078125 kg m^2 about every axis (assumed). -->
       <body name="fl_wheel" pos="0.075 0.125 -0.02">
+        <inertial pos="0 0 0" mass="0.5" diaginertia="0.00078125 0.00078125 0.00078125"/>
         <joint name="fl_spin" class="wheel"/>
         <geom name="fl_tyre" class="tyre"/>
         <geom name="fl_rim" class="rim"/>
         <site name="fl_centre" size="0.005"/>
       </body>
       <body name="rl_wheel" pos="-0.075 0.125 -0.02">
+        <inertial pos="0 0 0" mass="0.5" diaginertia="0.00078125 0.00078125 0.00078125"/>
         <joint name="rl_spin" class="wheel"/>
         <geom name="rl_tyre" class="tyre"/>
         <geom name="rl_rim" class="rim"/>
         <site name="rl_centre" size="0.005"/>
       </body>
       <body name="rr_wheel" pos="-0.075 -0.125 -0.02">
+        <inertial pos="0 0 0" mass="0.5" diaginertia="0.00078125 0.00078125 0.00078125"/>
         <joint name="rr_spin" class="wheel"/>
         <geom name="rr_tyre" class="tyre"/>
         <geom name="rr_rim" class="rim"/>
         <site name="rr_centre" size="0.005"/>
       </body>
       <body name="fr_wheel" pos="0.075 -0.125 -0.02">
+        <inertial pos="0 0 0" mass="0.5" diaginertia="0.00078125 0.00078125 0.00078125"/>
         <joint name="fr_spin" class="wheel"/>
         <geom name="fr_tyre" class="tyre"/>
         <geom name="fr_rim" class="rim"/>
@@ -146,8 +160,8 @@
   </custom>
 
   <keyframe>
-    <!-- at rest on the floor of scene.xml: chassis height 0.08193 m is the settled height (the
-         tyres sink 0.57 mm into the soft contact); wheel spin angles 0. -->
-    <key name="home" qpos="0 0 0.08193 1 0 0 0 0 0 0 0"/>
+    <!-- at rest on the floor of scene.xml, wheel spin angles 0. No qpos given: MuJoCo takes the
+         model's reference pose qpos0, the chassis at its body pos (the settled height). -->
+    <key name="home"/>
   </keyframe>
 </mujoco>
