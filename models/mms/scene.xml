@@ -1,4 +1,4 @@
-<!-- The default scene: flat floor, light, and the MMS robot (mms.xml). -->
+<!-- The default scene: flat floor, light, skybox, and the MMS robot (mms.xml). -->
 <mujoco model="mms scene">
   <include file="mms.xml"/>
 
@@ -6,10 +6,13 @@
 
   <visual>
     <headlight diffuse="0.6 0.6 0.6" ambient="0.3 0.3 0.3" specular="0 0 0"/>
+    <rgba haze="0.15 0.25 0.35 1"/>
     <global azimuth="120" elevation="-20"/>
   </visual>
 
   <asset>
+    <texture name="skybox" type="skybox" builtin="gradient" rgb1="0.3 0.5 0.7" rgb2="0 0 0"
+             width="512" height="3072"/>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.2 0.3 0.4" rgb2="0.1 0.2 0.3"
              width="512" height="512" mark="edge" markrgb="0.8 0.8 0.8"/>
     <material name="grid" texture="grid" texrepeat="1 1" texuniform="true" reflectance="0.1"/>
