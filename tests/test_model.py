@@ -402,3 +402,28 @@ def test_visual_geoms_draw_the_collision_geoms() -> None:
         mujoco.mju_quat2Mat(axis, rim.quat)
         axis_y = model.jnt_axis[ids.wheel_joints[WHEELS.index(w)]]
         np.testing.assert_allclose(axis.reshape(3, 3)[:, 2], axis_y, atol=1e-15)
+
+
+def test_readme_names_every_element_and_shows_the_picture() -> None:
+    """models/mms/README.md's names table matches the file: every named element of the default
+    scene appears in it (in backticks), and the picture it shows is there."""
+    readme = (models_dir() / "mms" / "README.md").read_text()
+    model = load_model()
+    o = mujoco.mjtObj
+    for obj, count in [
+        (o.mjOBJ_BODY, "nbody"),
+        (o.mjOBJ_JOINT, "njnt"),
+        (o.mjOBJ_GEOM, "ngeom"),
+        (o.mjOBJ_ACTUATOR, "nu"),
+        (o.mjOBJ_SITE, "nsite"),
+        (o.mjOBJ_SENSOR, "nsensor"),
+        (o.mjOBJ_KEY, "nkey"),
+        (o.mjOBJ_MATERIAL, "nmat"),
+        (o.mjOBJ_TEXTURE, "ntex"),
+        (o.mjOBJ_LIGHT, "nlight"),
+    ]:
+        for name in _names(model, obj, getattr(model, count)):
+            if name and name != "world":
+                assert f"`{name}`" in readme, f"{obj.name} {name!r} is not in models/mms/README.md"
+    assert 'src="mms.png"' in readme
+    assert (models_dir() / "mms" / "mms.png").stat().st_size > 10_000
