@@ -41,6 +41,11 @@ AZIMUTH = -135.0
 ELEVATION = -28.0
 DISTANCE = 0.62
 LOOKAT_DZ = -0.02
+#: What each offscreen backend needs on Debian or Ubuntu.
+_PACKAGES = {
+    "egl": "apt-get install libegl1 libgl1-mesa-dri",
+    "osmesa": "apt-get install libosmesa6",
+}
 #: Supersampling: render at this many times the size and average down (smooth edges).
 SUPERSAMPLE = 2
 
@@ -70,10 +75,11 @@ def render(scene: Path, width: int, height: int) -> np.ndarray:
     try:
         renderer = mujoco.Renderer(model, height=h, width=w)
     except Exception as exc:  # the GL backends raise several types
-        gl = os.environ.get("MUJOCO_GL")
+        gl = os.environ.get("MUJOCO_GL", "")
+        hint = _PACKAGES.get(gl, "MUJOCO_GL=egl or MUJOCO_GL=osmesa")
         raise RuntimeError(
             f"no offscreen OpenGL context with MUJOCO_GL={gl}: {' '.join(str(exc).split())} "
-            "(Debian: apt-get install libegl1 libgl1-mesa-dri, or MUJOCO_GL=osmesa with libosmesa6)"
+            f"(needs {hint})"
         ) from None
     with renderer:
         renderer.update_scene(data, camera=camera)
