@@ -13,6 +13,7 @@ from ssmr_mj.errors import ModelError, NameNotFoundError
 from ssmr_mj.model import RobotIds, home_data, load_geometry, load_model, read_geometry
 from ssmr_mj.paths import default_scene, models_dir
 from ssmr_mj.plant import MujocoPlant
+from ssmr_mj.plant_base import WHEELS
 
 SCENES = sorted((models_dir() / "mms").glob("scene*.xml"))
 
@@ -207,15 +208,22 @@ def test_wheel_speed_limit_read_from_motor_not_retyped(tmp_path: Path) -> None:
 SENSORS = ("fl_contact", "rl_contact", "rr_contact", "fr_contact", "imu_gyro", "imu_accel")
 
 
-def _turning_run(model: mujoco.MjModel, steps: int = 3000):
-    """Yield (data, step) along a run of random side torques, a new pair every 0.2 s."""
+def _turning_run(model: mujoco.MjModel, steps: int = 3000, mu_every: int = 0):
+    """Yield (data, step) along a run of random side torques, a new pair every 0.2 s.
+
+    With ``mu_every`` > 0, the four tyres' mu are redrawn in [0.4, 1] every ``mu_every`` steps
+    (from a second generator, so the torques are the same with and without).
+    """
     ids = RobotIds.resolve(model)
     data = home_data(model, ids)
     rng = np.random.default_rng(3)
+    rng_mu = np.random.default_rng(5)
     for k in range(steps):
         if k % 200 == 0:
             tl, tr = rng.uniform(-3.0, 3.0, 2)
             data.ctrl[ids.ctrl] = (tl, tl, tr, tr)
+        if mu_every and k % mu_every == 0:
+            model.geom_friction[ids.wheel_geoms, 0] = rng_mu.uniform(0.4, 1.0, 4)
         mujoco.mj_step(model, data)
         yield data, k
 
@@ -237,7 +245,7 @@ def test_sensors_are_read_outs_only() -> None:
 
 
 def test_contact_sensor_is_the_wheel_normal_force() -> None:
-    """-z of each wheel's contact sensor equals the sum of its contacts' normal forces, every step."""
+    """-z of each wheel's contact sensor is the sum of its contacts' normal forces, every step."""
     model = load_model()
     ids = RobotIds.resolve(model)
     adr = [int(model.sensor_adr[model.sensor(f"{w}_contact").id]) for w in ("fl", "rl", "rr", "fr")]
@@ -254,3 +262,168 @@ def test_contact_sensor_is_the_wheel_normal_force() -> None:
         got = -np.array([d.sensordata[a + 2] for a in adr])
         np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-9)
     assert expected.min() > 1.0  # the run ends with every wheel load-bearing
+
+
+# ------------------------------------------------- the model before Menagerie's conventions
+#: The model as it was before it took up MuJoCo Menagerie's conventions (classes visual and
+#: collision, materials, explicit inertials; commit a3c3613), kept as the physics reference.
+BEFORE_MENAGERIE = Path(__file__).parent / "data" / "scene_before_menagerie.xml"
+#: Geoms the shipped model has and that one had not.
+NEW_GEOMS = ("chassis_collision",)
+#: Each collision geom of that model -> its geom now (the chassis box was drawn and collided; its
+#: name now draws it, and chassis_collision collides).
+COLLISION_GEOMS = {"chassis_box": "chassis_collision"} | {f"{w}_tyre": f"{w}_tyre" for w in WHEELS}
+#: The geom fields that act in a contact.
+CONTACT_FIELDS = (
+    "geom_type", "geom_contype", "geom_conaffinity", "geom_condim", "geom_bodyid", "geom_priority",
+    "geom_size", "geom_pos", "geom_quat", "geom_friction", "geom_solmix", "geom_solref",
+    "geom_solimp", "geom_margin", "geom_gap", "geom_rbound", "geom_aabb",
+)  # fmt: skip
+
+
+def _names(model: mujoco.MjModel, obj: mujoco.mjtObj, count: int) -> list[str]:
+    return [mujoco.mj_id2name(model, obj, i) or "" for i in range(count)]
+
+
+def test_physics_bit_identical_to_the_model_before_menagerie() -> None:
+    """A turning run with mu changes gives the same qpos and qvel, bit for bit, at every step.
+
+    4000 steps (4 s) of random side torques up to +-3 N m, a new pair every 0.2 s, and the
+    tyres' mu redrawn in [0.4, 1] every 0.5 s: the robot skids, turns, and loads its wheels
+    unevenly, so every inertia, contact parameter and actuator of the model takes part.
+    """
+    old, new = load_model(BEFORE_MENAGERIE), load_model()
+    for field in ("body_mass", "body_inertia", "body_ipos", "body_iquat", "body_subtreemass"):
+        np.testing.assert_array_equal(getattr(new, field), getattr(old, field), err_msg=field)
+    np.testing.assert_array_equal(new.qpos0, old.qpos0)
+    # the collision geoms, field by field (the run touches the floor with the tyres only)
+    geom = mujoco.mjtObj.mjOBJ_GEOM
+    for was, now in COLLISION_GEOMS.items():
+        g_old, g_new = mujoco.mj_name2id(old, geom, was), mujoco.mj_name2id(new, geom, now)
+        for field in CONTACT_FIELDS:
+            a, b = getattr(old, field)[g_old], getattr(new, field)[g_new]
+            np.testing.assert_array_equal(b, a, err_msg=f"{now}: {field}")
+    collides = (new.geom_contype != 0) | (new.geom_conaffinity != 0)
+    drawn = _names(new, geom, new.ngeom)
+    assert sorted(n for n, c in zip(drawn, collides, strict=True) if c) == sorted(
+        [*COLLISION_GEOMS.values(), "floor"]
+    )
+    np.testing.assert_array_equal(new.key_qpos, old.key_qpos)
+    runs = [
+        np.array([np.concatenate([d.qpos, d.qvel]) for d, _ in _turning_run(m, 4000, 500)])
+        for m in (old, new)
+    ]
+    np.testing.assert_array_equal(runs[1], runs[0])
+    yaw = runs[0][:, 3]  # qw of the chassis: the run turns the robot
+    assert np.ptp(yaw) > 0.5
+
+
+def test_names_of_the_contract_unchanged_since_before_menagerie() -> None:
+    """Bodies, joints, actuators, sites, sensors and keys keep their names (and order); geoms keep
+    theirs, and the only new one is the chassis' collision box."""
+    old, new = load_model(BEFORE_MENAGERIE), load_model()
+    o = mujoco.mjtObj
+    for obj, count in [
+        (o.mjOBJ_BODY, "nbody"),
+        (o.mjOBJ_JOINT, "njnt"),
+        (o.mjOBJ_ACTUATOR, "nu"),
+        (o.mjOBJ_SITE, "nsite"),
+        (o.mjOBJ_SENSOR, "nsensor"),
+        (o.mjOBJ_KEY, "nkey"),
+    ]:
+        assert _names(new, obj, getattr(new, count)) == _names(old, obj, getattr(old, count))
+    old_geoms = _names(old, o.mjOBJ_GEOM, old.ngeom)
+    new_geoms = _names(new, o.mjOBJ_GEOM, new.ngeom)
+    assert sorted(set(new_geoms) - set(old_geoms)) == sorted(NEW_GEOMS)
+    assert set(old_geoms) <= set(new_geoms)
+    # the contract itself (ssmr_mj.model): resolved by name in both, same elements
+    ids_old, ids_new = RobotIds.resolve(old), RobotIds.resolve(new)
+    for field in ("chassis", "root", "wheel_bodies", "wheel_joints", "actuators", "home_key"):
+        np.testing.assert_array_equal(getattr(ids_new, field), getattr(ids_old, field))
+    for s in SENSORS:
+        assert new.sensor(s).type == old.sensor(s).type
+
+
+# ---------------------------------------------------------------- Menagerie's conventions
+def test_home_is_qpos0_and_at_rest() -> None:
+    """The settled height has one home (the chassis pos, qpos0); there the robot stays at rest.
+
+    Unpowered for 1 s from home, the chassis origin moves less than 1 um: 0.08193 m is the height
+    at which the soft tyre contacts carry the robot's weight (to the 5 decimals it is written to).
+    """
+    model = load_model()
+    ids = RobotIds.resolve(model)
+    np.testing.assert_array_equal(model.key_qpos[ids.home_key], model.qpos0)
+    data = home_data(model, ids)
+    start = data.qpos[ids.root_qpos : ids.root_qpos + 3].copy()
+    drift = 0.0
+    for _ in range(1000):
+        mujoco.mj_step(model, data)
+        drift = max(
+            drift, float(np.linalg.norm(data.qpos[ids.root_qpos : ids.root_qpos + 3] - start))
+        )
+    assert data.ncon == 4
+    assert drift < 1e-6
+
+
+def test_every_robot_geom_is_visual_or_collision_with_a_material() -> None:
+    """Menagerie's classes: a robot geom is drawn (group 2, touches nothing) or collides (group 3,
+    hidden by default), never both; each has a material; each body has an explicit inertial."""
+    model = load_model()
+    ids = RobotIds.resolve(model)
+    robot = np.isin(model.geom_bodyid, ids.bodies)
+    assert robot.sum() == 10  # chassis: box drawn + box colliding; per wheel: rim + tyre
+    for g in np.flatnonzero(robot):
+        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(g))
+        touches = model.geom_contype[g] != 0 or model.geom_conaffinity[g] != 0
+        assert model.geom_group[g] == (3 if touches else 2), name
+        assert model.geom_matid[g] >= 0, name
+    spec = mujoco.MjSpec.from_file(str(default_scene()))
+    for b in ids.body_names(model):
+        assert spec.body(b).explicitinertial, b
+
+
+def test_visual_geoms_draw_the_collision_geoms() -> None:
+    """The chassis box as drawn is the box that collides; each rim is its tyre's radius, centred
+    on the tyre, its axis the spin axis."""
+    model = load_model()
+    ids = RobotIds.resolve(model)
+    g = model.geom
+
+    box, hull = g("chassis_box"), g("chassis_collision")
+    for field in ("type", "size", "pos", "quat", "bodyid"):
+        np.testing.assert_array_equal(getattr(box, field), getattr(hull, field), err_msg=field)
+    for w, tyre in zip(WHEELS, ids.wheel_geoms, strict=True):
+        rim = g(f"{w}_rim")
+        assert rim.type[0] == mujoco.mjtGeom.mjGEOM_CYLINDER
+        assert rim.size[0] == model.geom_size[tyre, 0]
+        np.testing.assert_array_equal(rim.pos, model.geom_pos[tyre])
+        axis = np.zeros(9)
+        mujoco.mju_quat2Mat(axis, rim.quat)
+        axis_y = model.jnt_axis[ids.wheel_joints[WHEELS.index(w)]]
+        np.testing.assert_allclose(axis.reshape(3, 3)[:, 2], axis_y, atol=1e-15)
+
+
+def test_readme_names_every_element_and_shows_the_picture() -> None:
+    """models/mms/README.md's names table matches the file: every named element of the default
+    scene appears in it (in backticks), and the picture it shows is there."""
+    readme = (models_dir() / "mms" / "README.md").read_text()
+    model = load_model()
+    o = mujoco.mjtObj
+    for obj, count in [
+        (o.mjOBJ_BODY, "nbody"),
+        (o.mjOBJ_JOINT, "njnt"),
+        (o.mjOBJ_GEOM, "ngeom"),
+        (o.mjOBJ_ACTUATOR, "nu"),
+        (o.mjOBJ_SITE, "nsite"),
+        (o.mjOBJ_SENSOR, "nsensor"),
+        (o.mjOBJ_KEY, "nkey"),
+        (o.mjOBJ_MATERIAL, "nmat"),
+        (o.mjOBJ_TEXTURE, "ntex"),
+        (o.mjOBJ_LIGHT, "nlight"),
+    ]:
+        for name in _names(model, obj, getattr(model, count)):
+            if name and name != "world":
+                assert f"`{name}`" in readme, f"{obj.name} {name!r} is not in models/mms/README.md"
+    assert 'src="mms.png"' in readme
+    assert (models_dir() / "mms" / "mms.png").stat().st_size > 10_000
