@@ -32,6 +32,7 @@ import math
 import re
 import sys
 import tomllib
+import traceback
 import types
 import typing
 from collections.abc import Mapping
@@ -41,6 +42,7 @@ from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
 import numpy as np
 
+from controllers._checks import positive
 from controllers.backstepping import BacksteppingParams
 from controllers.errors import ControllerError
 from controllers.kanayama import KanayamaParams
@@ -58,6 +60,7 @@ __all__ = [
     "ControllerSection",
     "FrictionSection",
     "InitialSection",
+    "PAPER_MU_RANGE",
     "LimitsSection",
     "MetricsSection",
     "PlantSection",
@@ -69,6 +72,7 @@ __all__ = [
     "display_path",
     "from_dict",
     "load_scenario",
+    "mu_warnings",
     "resolve_scene",
     "to_dict",
     "to_toml",
@@ -409,11 +413,12 @@ def to_toml(obj: Any) -> str:
 # --------------------------------------------------------------------------------------------
 
 
-def _positive(obj: Any, *names: str) -> None:
+def _positive_fields(obj: Any, *names: str) -> None:
+    """Each named field of ``obj`` that is set (not None) is > 0 (the controllers' one check)."""
     for name in names:
         v = getattr(obj, name)
-        if v is not None and not v > 0:
-            raise InputError(f"{name}: must be > 0, got {v!r}")
+        if v is not None:
+            positive(name, v, InputError)
 
 
 #: [reference] kind -> class (its fields are the table's other keys).
@@ -545,7 +550,7 @@ class LimitsSection:
     alpha_max: float | None = None
 
     def __post_init__(self) -> None:
-        _positive(
+        _positive_fields(
             self,
             "v_max",
             "omega_max",
@@ -653,7 +658,7 @@ class RatesSection:
     log_dt: float = 0.01
 
     def __post_init__(self) -> None:
-        _positive(self, "control_dt", "log_dt")
+        _positive_fields(self, "control_dt", "log_dt")
 
 
 @dataclass(frozen=True)
@@ -684,7 +689,7 @@ class RecordingSection:
     rate_3d: float = 30.0
 
     def __post_init__(self) -> None:
-        _positive(self, "rate_3d")
+        _positive_fields(self, "rate_3d")
 
 
 @dataclass(frozen=True)
@@ -728,7 +733,7 @@ class Scenario:
     def __post_init__(self) -> None:
         if not self.name.strip():
             raise InputError("name: must not be empty")
-        _positive(self, "duration")
+        _positive_fields(self, "duration")
         if self.seed < 0:
             raise InputError(f"seed: must be >= 0, got {self.seed}")
         if self.metrics.steady_from is not None and self.metrics.steady_from >= self.duration:
@@ -805,6 +810,11 @@ def builtin_names() -> list[str]:
 
 def _resolve(path_or_name: str | Path) -> Path:
     p = Path(path_or_name)
+    if p.is_dir():
+        raise ScenarioError(
+            f"{p}: is a directory, not a scenario file (give a .toml or .py file in it, "
+            "or a built-in name: ssmr-mj list)"
+        )
     if p.suffix in (".toml", ".py") or len(p.parts) > 1:
         if not p.is_file():
             raise ScenarioError(f"{p}: no such scenario file")
@@ -877,10 +887,39 @@ def _load_toml(path: Path) -> Scenario:
             pos = f"{where}:{m.group(1)}:{m.group(2)}"
             raise ScenarioError(f"{pos}: malformed TOML: {bare}") from None
         raise ScenarioError(f"{where}: malformed TOML: {msg}") from None
+    if not data:
+        raise ScenarioError(
+            f"{where}: holds no settings (empty, or only comments); start from a built-in: "
+            f"ssmr-mj show figure-eight > {where}"
+        )
     data.setdefault("name", path.stem.replace("_", "-"))
     sc = from_dict(Scenario, data, where)
     sc = dataclasses.replace(sc, source=path)
     return _validate(sc, where)
+
+
+def _script_failure(exc: BaseException, path: Path, where: str) -> str:
+    """One line for an exception raised by a scenario script: ``file:line: Type: message``.
+
+    The line is the script's own innermost line in the traceback (for a SyntaxError, the line
+    the parser names). A validation error of the package's components (a bad value given to a
+    Scenario, a gain class) already names its key, and keeps that message without the type.
+    """
+    line: int | None = None
+    target = path.resolve()
+    if isinstance(exc, SyntaxError) and exc.filename and Path(exc.filename).resolve() == target:
+        line = exc.lineno
+        text = exc.msg
+    else:
+        for frame in traceback.extract_tb(exc.__traceback__):
+            if Path(frame.filename).resolve() == target:
+                line = frame.lineno
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    loc = f"{where}:{line}" if line is not None else where
+    if isinstance(exc, InputError | ControllerError):
+        names = [f.name for f in dataclasses.fields(Scenario)]
+        return str(_wrap_component_error(exc, names, loc))
+    return f"{loc}: {type(exc).__name__}: {text}" if text else f"{loc}: {type(exc).__name__}"
 
 
 def _load_py(path: Path) -> Scenario:
@@ -899,10 +938,8 @@ def _load_py(path: Path) -> Scenario:
         sc = fn()
     except ScenarioError:
         raise
-    except _COMPONENT_ERRORS as exc:
-        raise ScenarioError(f"{where}: {exc}") from None
     except Exception as exc:
-        raise ScenarioError(f"{where}: the script failed: {type(exc).__name__}: {exc}") from exc
+        raise ScenarioError(_script_failure(exc, path, where)) from None
     finally:
         sys.modules.pop(mod_name, None)
     if not isinstance(sc, Scenario):
@@ -927,6 +964,50 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
     return _load_toml(path)
 
 
+#: The paper's range of the friction coefficients (Sec. IV assumes 0.4 < mu_i < 1) [-]. A mu
+#: outside it is physically allowed and accepted with a warning (``mu_warnings``); its ends (the
+#: split-mu and patch scenarios sit on them) count as inside.
+PAPER_MU_RANGE = (0.4, 1.0)
+
+
+def mu_warnings(scenario: Scenario) -> list[str]:
+    """One line per friction schedule or terrain patch whose mu leaves ``PAPER_MU_RANGE``.
+
+    Computed from the schedules' bounds (over all times) and the patches' mu before a run, so
+    nothing is simulated. The MJCF's own friction (no ``[friction]`` schedule) is not checked.
+
+    Returns:
+        Lines like ``FILE: friction.all: mu in [0.2, 0.9] on wheels fl, rl, rr, fr is outside the
+        paper's range [0.4, 1] (accepted)``; empty when every mu is inside.
+    """
+    where = display_path(scenario.source) if scenario.source is not None else scenario.name
+    lo_ok, hi_ok = PAPER_MU_RANGE
+    out: list[str] = []
+    table = scenario.friction.table(scenario.seed)
+    if table is not None:
+        wheels = wheel_friction_from_dict(table, f"{where}: friction")
+        by_key: dict[str, list[int]] = {}
+        for i, w in enumerate(WHEELS):
+            by_key.setdefault(w if w in table else "all", []).append(i)
+        for key, idx in by_key.items():
+            bounds = [wheels.schedules[i].bounds for i in idx]
+            lo, hi = min(b[0] for b in bounds), max(b[1] for b in bounds)
+            if lo < lo_ok or hi > hi_ok:
+                names = ", ".join(WHEELS[i] for i in idx)
+                out.append(
+                    f"{where}: friction.{key}: mu in [{lo:.3g}, {hi:.3g}] on wheel"
+                    f"{'s' if len(idx) > 1 else ''} {names} is outside the paper's range "
+                    f"[{lo_ok:g}, {hi_ok:g}] (accepted)"
+                )
+    for k, patch in enumerate(scenario.terrain):
+        if not lo_ok <= patch.mu <= hi_ok:
+            out.append(
+                f"{where}: terrain[{k}]: mu = {patch.mu:.3g} under any wheel on the patch is "
+                f"outside the paper's range [{lo_ok:g}, {hi_ok:g}] (accepted)"
+            )
+    return out
+
+
 #: Shortcuts of with_overrides for the CLI: keyword -> (section, field).
 _SHORTCUTS: dict[str, tuple[str, str]] = {
     "plant": ("plant", "kind"),
@@ -943,39 +1024,48 @@ def with_overrides(scenario: Scenario, **overrides: Any) -> Scenario:
     (recording.enabled). A value of None means "not given" and is skipped (CLI options left out).
 
     Raises:
-        ScenarioError: unknown keyword (with a suggestion) or a value of the wrong type / range.
+        ScenarioError: unknown keyword (with a suggestion) or a value of the wrong type / range,
+            as ``NAME: override.KEYWORD: ...`` (e.g. ``figure-eight: override.duration: must be >
+            0, got -1.0``).
     """
     where = f"{scenario.name}: override"
     hints = get_type_hints(Scenario)
     top = {f.name for f in dataclasses.fields(Scenario) if f.metadata.get("toml", True)}
     changes: dict[str, Any] = {}
-    sections: dict[str, dict[str, Any]] = {}
     for key, value in overrides.items():
         if value is None:
             continue
+        at = _child(where, key)
         if key in _SHORTCUTS:
             sec, name = _SHORTCUTS[key]
-            sec_cls = type(getattr(scenario, sec))
-            tp = get_type_hints(sec_cls)[name]
-            sections.setdefault(sec, {})[name] = _convert(value, tp, f"{where} {key}")
+            base = changes.get(sec, getattr(scenario, sec))
+            tp = get_type_hints(type(base))[name]
+            converted = _convert(value, tp, at)
+            try:
+                changes[sec] = dataclasses.replace(base, **{name: converted})
+            except _COMPONENT_ERRORS as exc:
+                raise _override_error(exc, at) from None
         elif key in top:
             f = next(f for f in dataclasses.fields(Scenario) if f.name == key)
-            if _kinds(f) is not None:
-                if not any(type(value) is c for c in _kinds(f).values()):
-                    raise ScenarioError(f"{where} {key}: expected one of the reference classes")
+            kinds = _kinds(f)
+            if kinds is not None:
+                if not any(type(value) is c for c in kinds.values()):
+                    names = ", ".join(c.__name__ for c in kinds.values())
+                    raise ScenarioError(f"{at}: expected one of {names}")
                 changes[key] = value
             else:
-                changes[key] = _convert(value, hints[key], f"{where} {key}")
+                changes[key] = _convert(value, hints[key], at)
         else:
             names = sorted(top | set(_SHORTCUTS))
-            raise ScenarioError(f"{where}: unknown keyword {key!r}{_suggest(key, names)}")
-    for sec, vals in sections.items():
-        base = changes.get(sec, getattr(scenario, sec))
-        try:
-            changes[sec] = dataclasses.replace(base, **vals)
-        except _COMPONENT_ERRORS as exc:
-            raise _wrap_component_error(exc, list(vals), f"{where} {sec}") from None
+            raise ScenarioError(f"{at}: unknown keyword{_suggest(key, names)}")
     try:
         return dataclasses.replace(scenario, **changes)
     except _COMPONENT_ERRORS as exc:
         raise _wrap_component_error(exc, list(top), where) from None
+
+
+def _override_error(exc: Exception, at: str) -> ScenarioError:
+    """A section's validation message at the override keyword ``at``, its own field name dropped
+    (``limits: scaling: ...`` -> ``NAME: override.scaling: ...``)."""
+    msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return ScenarioError(f"{at}: {msg}")

@@ -26,6 +26,7 @@ from ssmr_mj.scenario import (
     display_path,
     from_dict,
     load_scenario,
+    mu_warnings,
     resolve_scene,
     to_dict,
     to_toml,
@@ -190,6 +191,40 @@ def test_python_script_scenario(tmp_path):
     )
     msg = _error(script)
     assert msg.startswith(display_path(script)) and "duration" in msg and "-2" in msg
+
+
+def test_script_that_raises_names_the_type_and_its_line(tmp_path):
+    script = _write(
+        tmp_path,
+        "def helper():\n    raise RuntimeError('boom from my script')\n\n"
+        "def scenario():\n    return helper()\n",
+        "raises.py",
+    )
+    # the script's innermost line: where it raised, not where scenario() was called
+    assert _error(script) == f"{display_path(script)}:2: RuntimeError: boom from my script"
+    script = _write(tmp_path, "import no_such_module_here\ndef scenario():\n    pass\n", "imp.py")
+    msg = _error(script)
+    assert msg.startswith(f"{display_path(script)}:1: ModuleNotFoundError: ")
+    assert "no_such_module_here" in msg
+    script = _write(tmp_path, "x = 1\ndef scenario(:\n    pass\n", "syntax.py")
+    assert _error(script).startswith(f"{display_path(script)}:2: SyntaxError: ")
+    script = _write(tmp_path, "def scenario():\n    return {}['k']\n", "key.py")
+    assert _error(script) == f"{display_path(script)}:2: KeyError: 'k'"
+
+
+@pytest.mark.parametrize("text", ["", "\n\n", "# only a comment\n  # and another\n"])
+def test_empty_or_comment_only_file_is_refused_with_a_way_to_start(tmp_path, text):
+    p = _write(tmp_path, text, "mine.toml")
+    msg = _error(p)
+    assert msg.startswith(f"{display_path(p)}: holds no settings")
+    assert "ssmr-mj show figure-eight" in msg
+
+
+def test_a_directory_is_not_a_scenario_file(tmp_path):
+    (tmp_path / "dir.toml").mkdir()
+    for d in (tmp_path, tmp_path / "dir.toml"):
+        msg = _error(d)
+        assert msg.startswith(f"{d}: is a directory, not a scenario file"), msg
 
 
 # ------------------------------------------------------------------ round trip of non-defaults
@@ -423,23 +458,30 @@ def test_overrides_change_only_what_is_given():
 
 
 @pytest.mark.parametrize(
-    ("kw", "what"),
+    ("kw", "at", "what"),
     [
-        ({"duraton": 3.0}, "unknown keyword 'duraton' (did you mean 'duration'?)"),
-        ({"duration": -1.0}, "duration"),
-        ({"duration": "3"}, "expected a number"),
-        ({"seed": 1.5}, "expected an integer"),
-        ({"plant": "mujuco"}, "did you mean 'mujoco'"),
-        ({"scaling": "no"}, "expected a boolean"),
-        ({"duration": 5.0, "metrics": None}, ""),
+        ({"duraton": 3.0}, "duraton", "unknown keyword (did you mean 'duration'?)"),
+        ({"duration": -1.0}, "duration", "must be > 0, got -1.0"),
+        ({"duration": "3"}, "duration", "expected a number"),
+        ({"seed": 1.5}, "seed", "expected an integer"),
+        ({"seed": -1}, "seed", "must be >= 0, got -1"),
+        ({"plant": "mujuco"}, "plant", "did you mean 'mujoco'"),
+        ({"scaling": "no"}, "scaling", "expected a boolean"),
+        ({"record": 1}, "record", "expected a boolean"),
+        ({"reference": 3}, "reference", "expected one of FigureEight"),
+        ({"duration": 5.0, "metrics": None}, "metrics.steady_from", "must be < duration = 5.0"),
     ],
 )
-def test_bad_overrides_are_refused(kw, what):
+def test_bad_overrides_are_refused_in_one_form(kw, at, what):
+    """Every override message reads ``NAME: override.KEY: what`` (one form, as a file's
+    ``FILE: dotted.key: what``)."""
     sc = with_overrides(load_scenario("figure-eight"), duration=60.0)
     sc = dataclasses.replace(sc, metrics=dataclasses.replace(sc.metrics, steady_from=30.0))
-    with pytest.raises(ScenarioError, match=r".") as info:
+    with pytest.raises(ScenarioError) as info:
         with_overrides(sc, **kw)
-    assert what in str(info.value)
+    msg = str(info.value)
+    assert msg.startswith(f"figure-eight: override.{at}: "), msg
+    assert what in msg and "\n" not in msg
 
 
 # ------------------------------------------------------------------ limits from the model
@@ -533,3 +575,35 @@ def test_friction_section_table_injects_the_seed_only_where_missing():
     assert tab["all"]["seed"] == 11 and tab["fr"]["seed"] == 5
     assert "seed" not in fs.all  # the section itself is not mutated
     assert FrictionSection().table(1) is None
+
+
+# ------------------------------------------------------------------ mu outside the paper's range
+
+
+def test_mu_outside_the_papers_range_is_accepted_with_one_line_per_source(tmp_path):
+    p = _write(
+        tmp_path,
+        "[friction]\n"
+        "all = { kind = 'random', lo = 0.2, hi = 0.9, correlation_time = 1.0 }\n"
+        "fr = { kind = 'constant', mu = 1.5 }\n"
+        "rr = { kind = 'sinusoid', mean = 0.7, amplitude = 0.2, period = 5.0 }\n"
+        "[[terrain]]\nx_min = 0\nx_max = 1\ny_min = 0\ny_max = 1\nmu = 0.7\n"
+        "[[terrain]]\nx_min = 0\nx_max = 1\ny_min = 0\ny_max = 1\nmu = 0.25\n",
+    )
+    sc = load_scenario(p)  # accepted
+    lines = mu_warnings(sc)
+    where = display_path(p)
+    assert len(lines) == 3, lines
+    all_line, fr_line, patch_line = lines
+    assert all_line.startswith(f"{where}: friction.all: mu in [0.2")
+    assert "on wheels fl, rl is outside the paper's range [0.4, 1] (accepted)" in all_line
+    # the random schedule's own bounds, strictly inside (lo, hi)
+    lo, hi = sc.terrain_model().base.schedules[0].bounds
+    assert 0.2 < lo < 0.4 and 0.4 < hi < 0.9 and f"[{lo:.3g}, {hi:.3g}]" in all_line
+    assert fr_line == f"{where}: friction.fr: mu in [1.5, 1.5] on wheel fr is outside the " \
+        "paper's range [0.4, 1] (accepted)"  # fmt: skip
+    assert patch_line.startswith(f"{where}: terrain[1]: mu = 0.25 ")
+    assert all("\n" not in ln for ln in lines)
+    # the paper's own range, its ends included, gives no warning
+    for name in SHIPPED:
+        assert mu_warnings(load_scenario(name)) == [], name
