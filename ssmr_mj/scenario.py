@@ -57,10 +57,10 @@ from .paths import models_dir, scenarios_dir
 from .plant_base import WHEELS, Geometry
 
 __all__ = [
+    "PAPER_MU_RANGE",
     "ControllerSection",
     "FrictionSection",
     "InitialSection",
-    "PAPER_MU_RANGE",
     "LimitsSection",
     "MetricsSection",
     "PlantSection",
