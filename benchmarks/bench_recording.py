@@ -13,6 +13,7 @@ Usage: python benchmarks/bench_recording.py [--duration 60] [--rate-3d 30] [--no
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -22,7 +23,11 @@ import numpy as np
 
 from ssmr_mj.paths import default_scene
 from ssmr_mj.plots import paper_figures
-from ssmr_mj.recording import circle_log, write_recording
+from ssmr_mj.recording import write_recording
+
+# the synthetic log lives with the tests (tests/synthetic.py), not in the package
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from synthetic import circle_log
 
 
 def physics_wall_time(model: mujoco.MjModel, duration: float) -> float:

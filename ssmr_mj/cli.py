@@ -1,23 +1,33 @@
-"""``ssmr-mj``: run scenarios headless, view recordings, plot runs, list scenarios, benchmark.
+"""The ``ssmr-mj`` command line: run scenarios headless, show, view, plot, list, benchmark.
 
     ssmr-mj run SCENARIO [--plant mujoco|ideal|unicycle] [--no-scaling] [--duration S]
                          [--seed N] [--out DIR] [--no-record] [--no-figures]
-    ssmr-mj view RUN_DIR|FILE
+    ssmr-mj show SCENARIO
+    ssmr-mj view RUN_DIR|FILE [--web [--web-port N] [--grpc-port N]]
     ssmr-mj plot RUN_DIR [RUN_DIR ...] [--out FILE]
     ssmr-mj list
     ssmr-mj bench
+    ssmr-mj --version
 
 Exit codes: 0 success; 1 the run failed or diverged (what was computed is still written);
-2 bad input (one line on stderr, no traceback).
+2 bad input (one line on stderr, no traceback). The run folder's files are documented in
+docs/outputs.md.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import inspect
 import json
 import math
 import os
+import re
+import signal
 import sys
+import tempfile
+import textwrap
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +36,22 @@ from controllers.errors import ControllerError
 from .errors import SsmrError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+_DESCRIPTION = (
+    "ssmr-mj: a MuJoCo testbed for the four-wheel skid-steering robot MMS. Run scenarios "
+    "headless, show them as TOML, view their Rerun recordings, plot runs, list the built-ins, "
+    "run the benchmarks."
+)
+
+_EXIT_CODES = """\
+exit codes:
+  0  success
+  1  the run failed or diverged: what was computed is still written, and metrics.json has
+     "diverged": true and a "reason"; or an output could not be written (see stderr)
+  2  bad input: a one-line message on stderr, nothing simulated
+
+The run folder (metrics.json, trajectory.npz, recording.rrd, figures/) is documented in
+docs/outputs.md."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -36,12 +62,36 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
+def _version() -> str:
+    """The installed distribution's version (the package's own when run from a bare checkout)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("ssmr-mj")
+    except PackageNotFoundError:
+        from . import __version__
+
+        return __version__
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="ssmr-mj", description=__doc__.split("\n\n")[0])
+    p = _Parser(
+        prog="ssmr-mj",
+        description=_DESCRIPTION,
+        epilog="Exit codes: 0 success, 1 the run failed or diverged, 2 bad input "
+        "(ssmr-mj run --help says more).",
+    )
+    p.add_argument("--version", action="version", version=f"ssmr-mj {_version()}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    r = sub.add_parser("run", help="run a scenario headless and write its run folder")
-    r.add_argument("scenario", help="built-in name (see `ssmr-mj list`) or a .toml/.py path")
+    r = sub.add_parser(
+        "run",
+        help="run a scenario headless and write its run folder",
+        description="Run a scenario headless and write its run folder.",
+        epilog=_EXIT_CODES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    r.add_argument("scenario", help="built-in name (see: ssmr-mj list) or a .toml or .py path")
     r.add_argument("--plant", choices=["mujoco", "ideal", "unicycle"], help="override the plant")
     r.add_argument("--no-scaling", action="store_true", help="pass the law's commands unscaled")
     r.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
@@ -50,16 +100,42 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--no-record", action="store_true", help="do not write recording.rrd")
     r.add_argument("--no-figures", action="store_true", help="do not write figures/*.png")
 
-    v = sub.add_parser("view", help="open the Rerun viewer on a recording")
+    s = sub.add_parser(
+        "show",
+        help="print a scenario as TOML, every default filled in",
+        description=(
+            "Print the fully resolved scenario as TOML: every key with the value a run uses; "
+            "keys left unset (computed at run time) as comments. ssmr-mj run of the printed "
+            "file runs the same scenario."
+        ),
+    )
+    s.add_argument("scenario", help="built-in name (see: ssmr-mj list) or a .toml or .py path")
+
+    v = sub.add_parser(
+        "view",
+        help="open the Rerun viewer on a recording (--web: in a browser)",
+        description=(
+            "Open the Rerun viewer on a recording. Without a screen, --web serves it through "
+            "Rerun's web viewer on 127.0.0.1 and prints the URL (Ctrl-C stops it)."
+        ),
+    )
     v.add_argument("path", type=Path, help="a run folder or an .rrd file")
+    v.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1")
+    v.add_argument("--web-port", type=int, default=9090, metavar="N", help="HTTP port (9090)")
+    v.add_argument("--grpc-port", type=int, default=9876, metavar="N", help="data port (9876)")
 
     pl = sub.add_parser("plot", help="figures of one run, or an overlay of several runs")
     pl.add_argument("runs", type=Path, nargs="+", help="run folders (with trajectory.npz)")
     pl.add_argument("--out", type=Path, help="overlay figure path (default: first run's figures/)")
 
     sub.add_parser("list", help="list the built-in scenarios")
-    sub.add_parser("bench", help="run the benchmarks under benchmarks/ (source checkout only)")
+    sub.add_parser("bench", help="run the benchmarks of a source checkout (benchmarks/)")
     return p
+
+
+# --------------------------------------------------------------------------------------------
+# run
+# --------------------------------------------------------------------------------------------
 
 
 def _json_safe(x: Any) -> Any:
@@ -72,11 +148,23 @@ def _json_safe(x: Any) -> Any:
     return x
 
 
-def write_run(result: Any, out: Path, *, record: bool, figures: bool) -> list[str]:
+def write_run(
+    result: Any, out: Path, *, record: bool, figures: bool, warnings: Sequence[str] = ()
+) -> list[str]:
     """Write a run folder: metrics.json, trajectory.npz, recording.rrd, figures/*.png.
 
-    Returns the problems met while writing the optional outputs (empty when all went well);
-    metrics.json and trajectory.npz are written first so that nothing computed is lost.
+    Args:
+        result: the ``ssmr_mj.runner.RunResult``.
+        out: the run folder (created).
+        record, figures: write the recording, the figures.
+        warnings: what was accepted with a warning (stored as metrics.json ``warnings``).
+
+    Returns:
+        The problems met while writing the optional outputs (empty when all went well; stored as
+        metrics.json ``output_problems``); trajectory.npz is written first and metrics.json last.
+
+    Raises:
+        OSError: the folder, trajectory.npz or metrics.json cannot be written.
     """
     out.mkdir(parents=True, exist_ok=True)
     result.log.save(out / "trajectory.npz")
@@ -100,9 +188,73 @@ def write_run(result: Any, out: Path, *, record: bool, figures: bool) -> list[st
         except Exception as exc:
             problems.append(f"figures: {type(exc).__name__}: {exc}")
     metrics = dict(result.metrics)
+    metrics["warnings"] = list(warnings)
     metrics["output_problems"] = problems
     (out / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")
     return problems
+
+
+def check_out_dir(out: Path) -> None:
+    """Refuse a run folder that cannot be written, before anything is simulated.
+
+    ``out`` must be a folder or not exist yet, and its nearest existing ancestor must be a folder
+    in which an entry can be created (tried: a probe folder is made and removed at once).
+
+    Raises:
+        SsmrError: ``--out DIR: ...`` naming what is in the way.
+    """
+    if out.exists() and not out.is_dir():
+        raise SsmrError(f"--out {out}: exists and is not a folder")
+    probe = out
+    while not probe.exists() and probe.parent != probe:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise SsmrError(f"--out {out}: {probe} is not a folder")
+    try:
+        made = tempfile.mkdtemp(prefix=".ssmr-mj-probe-", dir=probe)
+    except OSError as exc:
+        why = exc.strerror or str(exc)
+        raise SsmrError(f"--out {out}: cannot create a folder in {probe}: {why}") from None
+    os.rmdir(made)
+
+
+def _fmt(value: Any, unit: str = "") -> str:
+    """A headline number: 4 significant digits with its unit; n/a for None (or not finite)."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "n/a"
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return str(value)
+    return f"{value:.4g}" + (f" {unit}" if unit else "")
+
+
+#: The headline printed after a run: (metrics.json key, unit).
+HEADLINE: tuple[tuple[str, str], ...] = (
+    ("err_pos_rms_steady", "m"),
+    ("err_theta_max_steady", "rad"),
+    ("icr_violation_fraction", ""),
+    ("vy_max_abs_steady", "m/s"),
+    ("real_time_factor", ""),
+)
+
+
+def headline(metrics: dict[str, Any]) -> str:
+    """The one-line summary of a run's metrics (``HEADLINE``)."""
+    return ", ".join(f"{k} = {_fmt(metrics.get(k), unit)}" for k, unit in HEADLINE)
+
+
+def run_warnings(sc: Any) -> list[str]:
+    """What the scenario is accepted with, said before the run: mu outside the paper's range,
+    and a torque layer that a velocity-input plant does not use."""
+    from .scenario import TorqueLayerSection, mu_warnings
+
+    out = mu_warnings(sc)
+    # the paper's plants take the (omega, v_x) command itself (TorqueLayerSection: MuJoCo only)
+    if sc.plant.kind != "mujoco" and sc.torque_layer != TorqueLayerSection():
+        out.append(
+            f"the {sc.plant.kind} plant takes velocity commands: velocity plants use no torque "
+            f"layer, so [torque_layer] ({sc.torque_layer.kind}) is not used"
+        )
+    return out
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -119,18 +271,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
         record=False if args.no_record else None,
     )
     out = args.out or Path("runs") / f"{sc.name}-{sc.plant.kind}"
+    check_out_dir(out)
+    warnings = run_warnings(sc)
+    for w in warnings:
+        sys.stderr.write(f"ssmr-mj: warning: {w}\n")
     interactive = sys.stderr.isatty() and not os.environ.get("CI")
     print(f"ssmr-mj: running {sc.name} on the {sc.plant.kind} plant for {sc.duration:g} s -> {out}")
     result = run(sc, progress=interactive)
-    problems = write_run(result, out, record=sc.recording.enabled, figures=not args.no_figures)
-    m = result.metrics
-    print(
-        f"  err_pos_rms_steady = {m.get('err_pos_rms_steady')!s:.6} m, "
-        f"err_theta_max_steady = {m.get('err_theta_max_steady')!s:.6} rad, "
-        f"icr_violation_fraction = {m.get('icr_violation_fraction')}, "
-        f"vy_max_abs_steady = {m.get('vy_max_abs_steady')!s:.6} m/s, "
-        f"real_time_factor = {m.get('real_time_factor')!s:.5}"
-    )
+    outputs = {"record": sc.recording.enabled, "figures": not args.no_figures}
+    try:
+        problems = write_run(result, out, warnings=warnings, **outputs)
+    except OSError as exc:
+        rescue = Path(tempfile.mkdtemp(prefix=f"ssmr-mj-{sc.name}-"))
+        write_run(result, rescue, warnings=warnings, **outputs)
+        sys.stderr.write(
+            f"ssmr-mj: error: cannot write {out} ({exc.strerror or exc}); what was computed is "
+            f"saved in {rescue}\n"
+        )
+        return EXIT_FAILED
+    print(f"  {headline(result.metrics)}")
     for p in problems:
         sys.stderr.write(f"ssmr-mj: warning: {p}\n")
     if result.diverged:
@@ -139,14 +298,167 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_FAILED if problems else EXIT_OK
 
 
-def _cmd_view(args: argparse.Namespace) -> int:
-    from .recording import view
+# --------------------------------------------------------------------------------------------
+# show
+# --------------------------------------------------------------------------------------------
 
-    rc = view(args.path)
+
+def _field_docs(cls: type) -> dict[str, str]:
+    """Field name -> its text in the class docstring's ``Attributes:`` block (one line)."""
+    doc = inspect.getdoc(cls) or ""
+    docs: dict[str, str] = {}
+    names: list[str] = []
+    inside = False
+    for line in doc.splitlines():
+        if line.strip() == "Attributes:":
+            inside = True
+            continue
+        if not inside:
+            continue
+        m = re.match(r"^ {4}([\w, ]+): (.*)$", line)
+        if m:
+            names = [n.strip() for n in m.group(1).split(",")]
+            for n in names:
+                docs[n] = m.group(2).strip()
+        elif line.startswith(" " * 8) and names:
+            for n in names:
+                docs[n] += " " + line.strip()
+        elif line.strip():
+            break  # the block ended
+    return docs
+
+
+def _unset_fields(obj: Any, path: str) -> Iterator[tuple[str, str, str]]:
+    """(section path, field, its documentation) of every field left unset (None) under obj."""
+    docs = _field_docs(type(obj))
+    for f in dataclasses.fields(obj):
+        if not f.init or not f.metadata.get("toml", True):
+            continue
+        value = getattr(obj, f.name)
+        if value is None:
+            yield path, f.name, docs.get(f.name, "")
+        elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+            yield from _unset_fields(value, f"{path}.{f.name}" if path else f.name)
+
+
+def show_toml(sc: Any) -> str:
+    """The scenario as TOML, every default filled in, unset keys as comments (``ssmr-mj show``).
+
+    ``load_scenario`` of the text gives a scenario equal to ``sc``: the unset keys are only
+    comments, and a scene that is found next to the scenario file (not in the models folder) is
+    written as its absolute path, so the text works from any folder.
+    """
+    from .paths import models_dir
+    from .scenario import display_path, resolve_scene, to_toml
+
+    scene = resolve_scene(sc)
+    if scene.resolve() != (models_dir() / sc.plant.scene).resolve():
+        sc = dataclasses.replace(sc, plant=dataclasses.replace(sc.plant, scene=str(scene)))
+    lines = to_toml(sc).splitlines()
+    headers = {ln[1:-1]: i for i, ln in enumerate(lines) if ln.startswith("[") and "[[" not in ln}
+    groups: dict[tuple[str, str], list[str]] = {}  # fields with one text share one comment
+    for path, name, doc in _unset_fields(sc, ""):
+        groups.setdefault((path, doc), []).append(name)
+    inserts: dict[int, list[str]] = {}
+    for (path, doc), names in groups.items():
+        text = re.sub(r"\bNone\b", "unset", doc.replace("``", "")) or "computed at run time"
+        comment = textwrap.wrap(
+            f"{', '.join(names)} (unset): {text}",
+            width=97,
+            initial_indent="# ",
+            subsequent_indent="#   ",
+            break_on_hyphens=False,
+        )
+        if path in headers:
+            end = headers[path] + 1
+            while end < len(lines) and lines[end] and not lines[end].startswith("["):
+                end += 1
+        else:
+            end = next((i for i, ln in enumerate(lines) if ln.startswith("[")), len(lines))
+            comment = [f"# [{path}]", *comment] if path else comment
+        inserts.setdefault(end, []).extend(comment)
+    body: list[str] = []
+    for i, ln in enumerate(lines):
+        body.extend(inserts.get(i, []))
+        body.append(ln)
+    body.extend(inserts.get(len(lines), []))
+    source = display_path(sc.source) if sc.source is not None else "Python"
+    head = [
+        *textwrap.wrap(
+            f"Scenario {sc.name} ({source}) as a run resolves it: every key with the value the "
+            "run uses, defaults filled in; a key left unset is a comment saying what the run "
+            "computes instead.",
+            width=97,
+            initial_indent="# ",
+            subsequent_indent="# ",
+            break_on_hyphens=False,
+        ),
+        f"# Start your own: ssmr-mj show {sc.name} > mine.toml; edit; ssmr-mj run mine.toml",
+    ]
+    return "\n".join([*head, *body]) + "\n"
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from .scenario import load_scenario
+
+    sys.stdout.write(show_toml(load_scenario(args.scenario)))
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------------------------
+# view, plot, list, bench
+# --------------------------------------------------------------------------------------------
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .recording import has_display, resolve_recording, serve_web, view
+
+    rrd = resolve_recording(args.path)
+    if args.web:
+        for name in ("web_port", "grpc_port"):
+            port = getattr(args, name)
+            if not 0 < port < 65536:
+                raise SsmrError(f"view: --{name.replace('_', '-')} must be in 1..65535, got {port}")
+        return _serve(rrd, args.web_port, args.grpc_port, serve_web)
+    if not has_display():
+        sys.stderr.write(
+            "ssmr-mj: error: view: no screen here (neither DISPLAY nor WAYLAND_DISPLAY is set); "
+            f"serve the recording to a browser instead: ssmr-mj view --web {args.path}\n"
+        )
+        return EXIT_FAILED
+    rc = view(rrd)
     if rc != 0:
         sys.stderr.write(f"ssmr-mj: the Rerun viewer exited with code {rc}\n")
         return EXIT_FAILED
     return EXIT_OK
+
+
+def _serve(rrd: Path, web_port: int, grpc_port: int, serve_web: Any) -> int:
+    """Serve ``rrd`` through the web viewer until Ctrl-C (or SIGTERM), then stop the server."""
+    proc, url = serve_web(rrd, web_port=web_port, grpc_port=grpc_port)
+
+    def _stop(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, _stop)
+    try:
+        print(f"ssmr-mj: serving {rrd} at {url}", flush=True)
+        print("  open it in a browser on this machine (or forward both ports); Ctrl-C stops it")
+        sys.stdout.flush()
+        rc = proc.wait()
+        sys.stderr.write(f"ssmr-mj: the Rerun web viewer stopped with code {rc}\n")
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        return EXIT_OK
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except Exception:
+                proc.kill()
+                proc.wait()
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
@@ -176,15 +488,32 @@ def _cmd_list(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def bench_dir(cwd: Path | None = None, package_root: Path | None = None) -> Path:
+    """The ``benchmarks/`` folder of a source checkout: beside the package (an editable install)
+    or in the working directory or one of its parents (``pip install .`` run from a checkout).
+
+    Raises:
+        SsmrError: no such folder with ``bench_*.py`` scripts.
+    """
+    root = package_root or Path(__file__).resolve().parent.parent
+    here = (cwd or Path.cwd()).resolve()
+    for folder in (root, here, *here.parents):
+        cand = folder / "benchmarks"
+        if cand.is_dir() and any(cand.glob("bench_*.py")):
+            return cand
+    raise SsmrError(
+        "bench: no benchmarks/ folder beside the package or in the working directory; run "
+        "`ssmr-mj bench` inside a source checkout of ssmr-mj"
+    )
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     import runpy
 
-    bench = Path(__file__).resolve().parent.parent / "benchmarks"
-    if not bench.is_dir():
-        raise SsmrError("bench: benchmarks/ is only in a source checkout of ssmr-mj")
+    bench = bench_dir()
     argv = sys.argv
     for script in sorted(bench.glob("bench_*.py")):
-        print(f"== {script.name}")
+        print(f"== {script.name}", flush=True)
         sys.argv = [str(script)]  # each script parses its own (empty) command line, not ours
         try:
             runpy.run_path(str(script), run_name="__main__")
@@ -198,6 +527,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handler = {
         "run": _cmd_run,
+        "show": _cmd_show,
         "view": _cmd_view,
         "plot": _cmd_plot,
         "list": _cmd_list,

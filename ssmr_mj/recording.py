@@ -40,25 +40,26 @@ Poses that are not finite (the tail of a diverged run) are left out of the 3D vi
 from __future__ import annotations
 
 import math
-import shutil
+import os
+import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
+from urllib.parse import quote
 
+import mujoco
 import numpy as np
 import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
+from scipy.spatial.transform import Rotation
 
 from .errors import InputError, ModelError
+from .metrics import ICR_OMEGA_MIN
 from .plant_base import WHEELS
 from .runlog import RunLog
-
-try:  # the recording needs mujoco only when a model is given
-    import mujoco
-except ImportError:  # pragma: no cover - mujoco is a hard dependency of the package
-    mujoco = None  # type: ignore[assignment]
 
 #: Rerun application id of every recording.
 APP_ID = "ssmr-mj"
@@ -66,8 +67,6 @@ APP_ID = "ssmr-mj"
 TIMELINE = "sim_time"
 #: File name of the recording inside a run folder.
 RECORDING_NAME = "recording.rrd"
-#: The ICR is drawn while |omega| >= this [rad/s] (as in the metrics' ICR statistics).
-ICR_OMEGA_MIN = 0.1
 #: MuJoCo geom groups drawn (MuJoCo's viewer shows 0-2 by default; 3+ are collision helpers).
 VISIBLE_GROUPS = (0, 1, 2)
 #: The trail's full history is kept at every TRAIL_DECIMATE-th 3D frame, the newest part at every
@@ -106,41 +105,14 @@ _C_BOUND = (128, 128, 128)
 # small helpers
 
 
-def _quat_wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
-    """MuJoCo (w, x, y, z) -> Rerun (x, y, z, w), along the last axis."""
-    q = np.asarray(q, dtype=np.float64)
-    return q[..., [1, 2, 3, 0]]
+def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
+    """MuJoCo (w, x, y, z) -> Rerun and scipy (x, y, z, w), along the last axis (values kept)."""
+    return np.asarray(q_wxyz, dtype=np.float64)[..., [1, 2, 3, 0]]
 
 
-def _yaw_quat_xyzw(theta: np.ndarray) -> np.ndarray:
-    """Quaternions (x, y, z, w) of rotations by theta [rad] about the world z axis."""
-    h = 0.5 * np.asarray(theta, dtype=np.float64)
-    z = np.zeros_like(h)
-    return np.stack([z, z, np.sin(h), np.cos(h)], axis=-1)
-
-
-def _quat_mul_wxyz(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array(
-        [
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        ]
-    )
-
-
-def _quat_to_mat_wxyz(q: np.ndarray) -> np.ndarray:
-    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+def _rotation(q_wxyz: np.ndarray) -> Rotation:
+    """The rotation of a MuJoCo quaternion (w, x, y, z)."""
+    return Rotation.from_quat(_xyzw(q_wxyz))
 
 
 def _rgba255(rgba: np.ndarray) -> list[int]:
@@ -219,8 +191,8 @@ def _patches(meta: dict[str, Any]) -> list[dict[str, float]]:
 # geometry from the compiled model
 
 
-def _geom_archetype(model: Any, g: int, pos: np.ndarray, quat_wxyz: np.ndarray) -> Any | None:
-    """The Rerun archetype drawing geom g at pose (pos, quat) [m, w,x,y,z] in its parent entity.
+def _geom_archetype(model: Any, g: int, pos: np.ndarray, rot: Rotation) -> Any | None:
+    """The Rerun archetype drawing geom g at pose (pos [m], rot) in its parent entity's frame.
 
     Returns None for geom types that are not drawn (height fields, SDFs).
     """
@@ -230,7 +202,7 @@ def _geom_archetype(model: Any, g: int, pos: np.ndarray, quat_wxyz: np.ndarray) 
     mat = int(model.geom_matid[g])
     rgba = model.mat_rgba[mat] if mat >= 0 else model.geom_rgba[g]
     color = [_rgba255(rgba)]
-    q = [_quat_wxyz_to_xyzw(quat_wxyz)]
+    q = [rot.as_quat()]
     c = [pos]
     solid = rr.components.FillMode.Solid
     if typ == gt.mjGEOM_BOX:
@@ -255,7 +227,7 @@ def _geom_archetype(model: Any, g: int, pos: np.ndarray, quat_wxyz: np.ndarray) 
             fill_mode=solid,
         )
     if typ == gt.mjGEOM_CAPSULE:  # Rerun capsules run from the origin along +z
-        start = pos + _quat_to_mat_wxyz(quat_wxyz) @ np.array([0.0, 0.0, -size[1]])
+        start = pos + rot.apply([0.0, 0.0, -size[1]])
         return rr.Capsules3D(
             lengths=[2 * size[1]], radii=[size[0]], translations=[start], quaternions=q,
             colors=color,
@@ -265,7 +237,7 @@ def _geom_archetype(model: Any, g: int, pos: np.ndarray, quat_wxyz: np.ndarray) 
         va, vn = int(model.mesh_vertadr[m]), int(model.mesh_vertnum[m])
         fa, fn = int(model.mesh_faceadr[m]), int(model.mesh_facenum[m])
         verts = np.asarray(model.mesh_vert[va : va + vn], dtype=np.float64)
-        verts = verts @ _quat_to_mat_wxyz(quat_wxyz).T + pos
+        verts = rot.apply(verts) + pos
         faces = np.asarray(model.mesh_face[fa : fa + fn], dtype=np.uint32)
         return rr.Mesh3D(vertex_positions=verts, triangle_indices=faces, albedo_factor=color[0])
     if typ == gt.mjGEOM_PLANE:
@@ -287,12 +259,11 @@ def _body_name(model: Any, b: int) -> str:
 
 
 def _relative_pose(
-    p_parent: np.ndarray, q_parent: np.ndarray, p_child: np.ndarray, q_child: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Pose of child in the parent's frame (positions [m], quaternions w,x,y,z)."""
-    r_parent = _quat_to_mat_wxyz(q_parent)
-    q_inv = np.array([q_parent[0], -q_parent[1], -q_parent[2], -q_parent[3]])
-    return r_parent.T @ (p_child - p_parent), _quat_mul_wxyz(q_inv, q_child)
+    p_parent: np.ndarray, r_parent: Rotation, p_child: np.ndarray, r_child: Rotation
+) -> tuple[np.ndarray, Rotation]:
+    """Pose of child in the parent's frame (positions [m] in the world frame)."""
+    inv = r_parent.inv()
+    return inv.apply(np.asarray(p_child) - np.asarray(p_parent)), inv * r_child
 
 
 def _free_root_body(model: Any) -> int:
@@ -301,14 +272,6 @@ def _free_root_body(model: Any) -> int:
         if int(model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE):
             return int(model.jnt_bodyid[j])
     raise ModelError("recording: the model has no free joint, so no chassis to place from q")
-
-
-def _is_descendant(model: Any, b: int, root: int) -> bool:
-    while b > 0:
-        if b == root:
-            return True
-        b = int(model.body_parentid[b])
-    return root == 0
 
 
 def _log_model_geoms(
@@ -332,17 +295,16 @@ def _log_model_geoms(
         if alpha <= 0:
             continue
         gp = np.array(data.geom_xpos[g])
-        gq = np.zeros(4)
-        mujoco.mju_mat2Quat(gq, np.array(data.geom_xmat[g]))
+        gr = Rotation.from_matrix(np.reshape(data.geom_xmat[g], (3, 3)))
         b = int(model.geom_bodyid[g])
         anc = b
         while anc > 0 and anc not in attach:
             anc = int(model.body_parentid[anc])
         if anc > 0:
-            pos, quat = _relative_pose(data.xpos[anc], data.xquat[anc], gp, gq)
+            pos, rot = _relative_pose(data.xpos[anc], _rotation(data.xquat[anc]), gp, gr)
             entity = f"{attach[anc]}/{_entity_part(_geom_name(model, g))}"
         else:
-            pos, quat = gp, gq
+            pos, rot = gp, gr
             is_plane = int(model.geom_type[g]) == int(mujoco.mjtGeom.mjGEOM_PLANE)
             if is_plane and not floor and model.geom_size[g][0] > 0 and model.geom_size[g][1] > 0:
                 entity = ENTITIES["floor"]
@@ -351,7 +313,7 @@ def _log_model_geoms(
                 continue  # an infinite plane: the floor box spanning the run is drawn instead
             else:
                 entity = f"world/scene/{_entity_part(_geom_name(model, g))}"
-        arch = _geom_archetype(model, g, pos, quat)
+        arch = _geom_archetype(model, g, pos, rot)
         if arch is not None:
             rec.log(entity, arch, static=True)
     z0 = float(data.xpos[next(iter(attach))][2]) if attach else 0.0
@@ -498,6 +460,22 @@ def _log_world_static(
         )
 
 
+def line_strips_arrow(points: np.ndarray, offsets: np.ndarray) -> pa.ListArray:
+    """Line strips as the Arrow array of Rerun's ``LineStrip3D`` component, built directly.
+
+    Strip k is ``points[offsets[k]:offsets[k + 1]]`` (float32 (n, 3) [m]). The SDK's own
+    conversion of a list of strips, one by one, was 60 % of a recording's time; this builds the
+    same array in one go. Its Arrow type is the one the SDK produces for a strip
+    (``LineStrip3DBatch(...).as_arrow_array().type``, public API), so a Rerun release that
+    changes the layout changes it here too, and the test that compares this array with the
+    SDK's fails loudly.
+    """
+    strip_type = rr.components.LineStrip3DBatch([[[0.0, 0.0, 0.0]] * 2]).as_arrow_array().type
+    flat = pa.array(np.asarray(points, dtype=np.float32).reshape(-1), type=pa.float32())
+    vec3 = pa.FixedSizeListArray.from_arrays(flat, type=strip_type.value_type)
+    return pa.ListArray.from_arrays(pa.array(offsets, type=pa.int32()), vec3, type=strip_type)
+
+
 def _log_trail(rec: rr.RecordingStream, t3: np.ndarray, xy3: np.ndarray) -> None:
     """A trail growing with time: at frame k the strip holds every TRAIL_DECIMATE-th point so far
     and then every point since the last kept one, ending at the robot's position."""
@@ -511,14 +489,7 @@ def _log_trail(rec: rr.RecordingStream, t3: np.ndarray, xy3: np.ndarray) -> None
         parts.append(pts[0 : last_kept + 1 : TRAIL_DECIMATE])
         parts.append(pts[last_kept + 1 : i + 1])
         offsets.append(offsets[-1] + len(parts[-2]) + len(parts[-1]))
-    flat = np.concatenate(parts).reshape(-1)
-    # built as Arrow directly: the SDK's per-strip conversion was 60 % of the recording's time
-    dtype = rr.components.LineStrip3DBatch._ARROW_DATATYPE
-    strips = pa.ListArray.from_arrays(
-        pa.array(np.asarray(offsets, dtype=np.int32)),
-        pa.FixedSizeListArray.from_arrays(pa.array(flat, type=pa.float32()), type=dtype.value_type),
-        type=dtype,
-    )
+    strips = line_strips_arrow(np.concatenate(parts), np.asarray(offsets, dtype=np.int32))
     rec.log(
         ENTITIES["trail"],
         rr.LineStrips3D.from_fields(colors=[(255, 200, 0)], radii=[0.005]),
@@ -562,9 +533,7 @@ def _log_motion(rec: rr.RecordingStream, log: RunLog, model: Any | None, rate_3d
             rec.send_columns(
                 f"{robot}/{_entity_part(name)}",
                 indexes=[rr.TimeColumn(TIMELINE, duration=t[idx[ok]])],
-                columns=rr.Transform3D.columns(
-                    translation=p[ok], quaternion=_quat_wxyz_to_xyzw(qu[ok])
-                ),
+                columns=rr.Transform3D.columns(translation=p[ok], quaternion=_xyzw(qu[ok])),
             )
     else:
         chassis = f"{robot}/chassis"
@@ -584,7 +553,7 @@ def _log_motion(rec: rr.RecordingStream, log: RunLog, model: Any | None, rate_3d
                 indexes=[rr.TimeColumn(TIMELINE, duration=t[idx[ok]])],
                 columns=rr.Transform3D.columns(
                     translation=np.column_stack([qi[:, 1], qi[:, 2], np.full(len(qi), z0)]),
-                    quaternion=_yaw_quat_xyzw(qi[:, 0]),
+                    quaternion=Rotation.from_euler("z", qi[:, :1]).as_quat(),
                 ),
             )
 
@@ -707,7 +676,7 @@ def write_recording(
         ModelError: no free joint in the model when the log has no body poses.
     """
     _check_log(log, rate_3d)
-    if model is not None and mujoco is not None and not isinstance(model, mujoco.MjModel):
+    if model is not None and not isinstance(model, mujoco.MjModel):
         raise InputError(f"recording: model must be a mujoco.MjModel, got {type(model).__name__}")
     out = _recording_path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -744,114 +713,91 @@ def resolve_recording(path: str | Path) -> Path:
     return f
 
 
+def _rerun() -> list[str]:
+    """The ``rerun`` executable of the rerun-sdk installed beside this interpreter (so its version
+    is the one that wrote the file), or ``python -m rerun`` of this interpreter."""
+    exe = Path(sys.executable).with_name("rerun.exe" if os.name == "nt" else "rerun")
+    return [str(exe)] if exe.is_file() else [sys.executable, "-m", "rerun"]
+
+
 def viewer_command(path: str | Path) -> list[str]:
     """The command line that opens the Rerun viewer (of the installed rerun-sdk) on a recording."""
-    f = resolve_recording(path)
-    exe = shutil.which("rerun")
-    prefix = [exe] if exe else [sys.executable, "-m", "rerun"]
-    return [*prefix, str(f)]
+    return [*_rerun(), str(resolve_recording(path))]
 
 
-def view(path: str | Path, wait: bool = True) -> int:
-    """Open the Rerun viewer on a recording: ``path`` is a run folder or a ``.rrd`` file.
+def has_display() -> bool:
+    """Whether a native viewer window can open: on Linux and the BSDs, an X11 or Wayland display
+    must be named (``DISPLAY`` or ``WAYLAND_DISPLAY``); other systems always have a screen."""
+    if sys.platform.startswith(("linux", "freebsd", "openbsd", "netbsd")):
+        return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return True
 
-    Runs the ``rerun`` executable shipped with the installed rerun-sdk (its version matches the
-    one that wrote the file). With ``wait`` it blocks until the viewer closes and returns its exit
-    code; otherwise it returns 0 once the viewer has started.
+
+def view(path: str | Path) -> int:
+    """Open the Rerun viewer on a recording and wait until it closes; returns its exit code.
+
+    ``path`` is a run folder or a ``.rrd`` file. Runs the ``rerun`` executable shipped with the
+    installed rerun-sdk (its version matches the one that wrote the file).
 
     Raises:
         InputError: the file (or the run folder's ``recording.rrd``) does not exist.
     """
-    cmd = viewer_command(path)
-    if wait:
-        return subprocess.run(cmd, check=False).returncode
-    subprocess.Popen(cmd, start_new_session=True)
-    return 0
+    return subprocess.run(viewer_command(path), check=False).returncode
 
 
-# --------------------------------------------------------------------------------------------
-# a synthetic run for tests, docs and benchmarks
+def web_viewer_command(path: str | Path, web_port: int = 9090, grpc_port: int = 9876) -> list[str]:
+    """The command line serving a recording through Rerun's web viewer on 127.0.0.1.
 
-
-def circle_log(
-    duration: float = 10.0,
-    dt: float = 0.01,
-    radius: float = 1.0,
-    speed: float = 0.5,
-    a: float = 0.075,
-    b: float = 0.075,
-    c: float = 0.125,
-    r: float = 0.0625,
-    with_bodies: bool = True,
-) -> RunLog:
-    """A synthetic run log: the robot drives a circle of ``radius`` [m] at ``speed`` [m/s] (CCW)
-    while skidding with p_Ix = a/2, on a reference circle shifted by 0.05 m; for tests and
-    benchmarks of recordings and figures, not physics.
-
-    Body poses (``chassis`` and the four ``<wheel>_wheel`` bodies spinning at
-    (v_x -+ c omega) / r [rad/s]) are included when ``with_bodies``; positions in the world
-    frame [m], quaternions w,x,y,z.
+    ``rerun --web-viewer`` hosts the viewer's page over HTTP on ``web_port`` and the recording's
+    data over gRPC on ``grpc_port``, both bound to the loopback interface only.
     """
-    n = round(duration / dt) + 1
-    t = np.arange(n) * dt
-    w = speed / radius
-    th = w * t
-    x, y = radius * np.sin(th), radius * (1.0 - np.cos(th))
-    p_ix = np.full(n, a / 2)
-    v_y = -p_ix * w
-    eta = np.column_stack([np.full(n, w), np.full(n, speed), v_y])
-    q = np.column_stack([th, x, y])
-    q_r = q + np.array([0.0, 0.05, 0.0]) * np.cos(th)[:, None]
-    err = q - q_r
-    wx = np.array([a, -b, -b, a])
-    wy = np.array([c, c, -c, -c])
-    cth, sth = np.cos(th)[:, None], np.sin(th)[:, None]
-    wheel_xy = np.stack([x[:, None] + cth * wx - sth * wy, y[:, None] + sth * wx + cth * wy], -1)
-    signals: dict[str, np.ndarray] = {
-        "t": t,
-        "tau": t.copy(),
-        "s": 0.8 + 0.2 * np.cos(0.5 * t),
-        "q": q,
-        "q_r": q_r,
-        "err": err,
-        "q_tilde": err.copy(),
-        "eta": eta,
-        "eta_cmd": eta[:, :2] * 1.02,
-        "z": np.column_stack([np.exp(-t), 0.5 * np.exp(-0.5 * t), -0.3 * np.exp(-t)]),
-        "z_s": 0.05 + 0.95 * np.exp(-0.3 * t),
-        "Omega": np.full(n, 2.0),
-        "xi": np.column_stack([np.cos(2 * t), np.sin(2 * t)]),
-        "phi": np.ones((n, 4)),
-        "p_ix": p_ix,
-        "torque": np.column_stack([np.sin(t), np.cos(t)]),
-        "saturated": np.zeros(n),
-        "wheel_speed": np.tile((speed + np.array([-1, -1, 1, 1.0]) * c * w) / r, (n, 1)),
-        "wheel_slip": np.zeros((n, 4)),
-        "wheel_vy": v_y[:, None] + w * wx[None, :],
-        "wheel_normal": 34.3 + np.sin(np.outer(t, [1.0, 1.5, 2.0, 2.5])),
-        "mu": np.tile([0.7, 0.7, 0.4, 0.4], (n, 1)),
-        "wheel_xy": wheel_xy,
-    }
-    meta: dict[str, Any] = {
-        "scenario": "circle",
-        "plant": "synthetic",
-        "icr_low": -b,  # rear axle (body x = -b) .. front axle (x = +a)
-        "icr_high": a,
-        "patches": [{"x_min": 0.5, "x_max": 1.5, "y_min": 1.0, "y_max": 2.5, "mu": 0.4}],
-    }
-    if with_bodies:
-        names = ["chassis", *[f"{wh}_wheel" for wh in WHEELS]]
-        z_c, z_w = 0.085, 0.065
-        pos = np.zeros((n, 5, 3))
-        quat = np.zeros((n, 5, 4))
-        pos[:, 0] = np.column_stack([x, y, np.full(n, z_c)])
-        quat[:, 0] = np.column_stack([np.cos(th / 2), 0 * th, 0 * th, np.sin(th / 2)])
-        for i in range(4):
-            pos[:, i + 1] = np.column_stack([wheel_xy[:, i], np.full(n, z_w)])
-            spin = signals["wheel_speed"][:, i] * t  # rotation about the body y axis
-            qs = np.column_stack([np.cos(spin / 2), 0 * t, np.sin(spin / 2), 0 * t])
-            quat[:, i + 1] = _quat_mul_wxyz(quat[:, 0].T, qs.T).T
-        signals["body_pos"] = pos
-        signals["body_quat"] = quat
-        meta["bodies"] = names
-    return RunLog(signals, meta)
+    f = resolve_recording(path)
+    ports = ["--web-viewer-port", str(web_port), "--port", str(grpc_port)]
+    return [*_rerun(), "--web-viewer", "--bind", "127.0.0.1", *ports, str(f)]
+
+
+def web_viewer_url(web_port: int = 9090, grpc_port: int = 9876) -> str:
+    """The page of the web viewer with the recording's data source (what a browser opens)."""
+    source = quote(f"rerun+http://127.0.0.1:{grpc_port}/proxy", safe="")
+    return f"http://127.0.0.1:{web_port}/?url={source}"
+
+
+def serve_web(
+    path: str | Path, web_port: int = 9090, grpc_port: int = 9876, timeout: float = 30.0
+) -> tuple[subprocess.Popen[bytes], str]:
+    """Start serving a recording through Rerun's web viewer on 127.0.0.1; returns once the page
+    answers (or raises), with the server's process and the URL to open.
+
+    The caller owns the process (``terminate()`` stops it). Rerun's own log is kept to warnings
+    and errors (``RUST_LOG=warn`` unless set), on this process's stderr.
+
+    Raises:
+        InputError: no such recording.
+        OSError: the server stopped before serving (a port in use, say) or did not answer within
+            ``timeout`` [s].
+    """
+    cmd = web_viewer_command(path, web_port, grpc_port)
+    env = {**os.environ}
+    env.setdefault("RUST_LOG", "warn")
+    proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+    deadline = time.monotonic() + timeout
+    while True:
+        rc = proc.poll()
+        if rc is not None:
+            raise OSError(
+                f"view --web: the Rerun web viewer stopped with code {rc} before serving "
+                f"(ports {web_port} and {grpc_port} on 127.0.0.1 free? see --web-port, --grpc-port)"
+            )
+        try:
+            with socket.create_connection(("127.0.0.1", web_port), timeout=0.5):
+                break
+        except OSError:
+            if time.monotonic() > deadline:
+                proc.terminate()
+                proc.wait(timeout=10)
+                raise OSError(
+                    f"view --web: the Rerun web viewer did not answer on port {web_port} "
+                    f"within {timeout:g} s"
+                ) from None
+            time.sleep(0.1)
+    return proc, web_viewer_url(web_port, grpc_port)

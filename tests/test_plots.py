@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from matplotlib.image import imread
+from synthetic import circle_log
 
 from ssmr_mj.errors import InputError
 from ssmr_mj.metrics import ICR_OMEGA_MIN
@@ -19,7 +20,6 @@ from ssmr_mj.plots import (
     figure_names,
     paper_figures,
 )
-from ssmr_mj.recording import circle_log
 from ssmr_mj.runlog import RunLog
 
 

@@ -13,14 +13,14 @@ import numpy as np
 import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
+from synthetic import circle_log
 
 from ssmr_mj.errors import InputError, ModelError
+from ssmr_mj.metrics import ICR_OMEGA_MIN
 from ssmr_mj.paths import default_scene
 from ssmr_mj.recording import (
     ENTITIES,
-    ICR_OMEGA_MIN,
     TIMELINE,
-    circle_log,
     resolve_recording,
     viewer_command,
     write_recording,
