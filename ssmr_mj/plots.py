@@ -7,11 +7,15 @@ Which figures ``paper_figures`` writes (``which="auto"``): the paper drew Figs. 
 and Figs. 7-8 for the unicycle, so a run whose ``meta["plant"]`` is ``"unicycle"`` gets
 ``fig7_errors.png`` and ``fig8_velocities.png``, every other plant gets ``fig3_errors.png`` ...
 ``fig6_icr_zs.png`` and, when the log has finite torques or normal forces,
-``torques_and_wheels.png``. ``which="all"`` writes every figure from whatever run.
+``torques_and_wheels.png`` (a panel per signal the plant has: torques, wheel speeds, normal
+forces, friction, and the scaling). ``which="all"`` writes every figure from whatever run.
 
 Line styles follow the captions: solid (—), dashed (---), dash-dot (-.-) for the first, second and
-third signal; commanded velocities are drawn thin and dotted beside the measured ones (Fig. 4, 8),
-the ICR bounds -a and b as thin grey lines (Fig. 6). The abscissa is simulation time t [s].
+third signal; commanded velocities are drawn dotted in a darker shade over the measured ones
+(Fig. 4, 8); the ICR bounds, rear axle -b and front axle a, grey, dotted and dash-dotted (Fig. 6).
+p_Ix is drawn where the metrics judge it, |omega| >= ``ssmr_mj.metrics.ICR_OMEGA_MIN`` (Fig. 6
+and the overlay). Legends sit beside the axes, so they never cover data. The abscissa is
+simulation time t [s].
 """
 
 from __future__ import annotations
@@ -34,9 +38,17 @@ from .runlog import RunLog
 #: Line styles of the captions: (—), (---), (-.-).
 STYLES = ("-", "--", "-.")
 _COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c")
+#: Commanded traces: a darker shade of the measured signal's colour, dotted, drawn on top.
+_CMD_COLORS = ("#0b2e59", "#8a3b00")
+_CMD_STYLE = ":"
 _WHEEL_COLORS = ("#d62728", "#9467bd", "#8c564b", "#e377c2")
+#: ICR bounds: (rear axle -b, front axle a), grey in two styles.
+_BOUND_STYLES = (":", "-.")
+_BOUND_COLOR = "0.45"
 _DPI = 120
-_SIZE = (7.0, 3.6)
+_SIZE = (8.6, 3.6)
+#: Right edge of the axes [figure fraction]: the legends sit to the right of it.
+_AXES_RIGHT = 0.76
 
 #: Figure name -> caption (the paper's, with "SSMR" or "Unicycle").
 CAPTIONS: dict[str, str] = {
@@ -46,7 +58,7 @@ CAPTIONS: dict[str, str] = {
     "fig6_icr_zs": "Fig. 6. SSMR – coordinate of ICR and filtered error",
     "fig7_errors": "Fig. 7. Unicycle – tracking errors",
     "fig8_velocities": "Fig. 8. Unicycle – velocities",
-    "torques_and_wheels": "Torques, wheel normal forces, friction and scaling",
+    "torques_and_wheels": "Torques, wheel speeds, normal forces, friction and scaling",
 }
 
 
@@ -54,22 +66,34 @@ def _new_figure(size: tuple[float, float] = _SIZE, **adjust: float) -> Figure:
     """A figure on the Agg canvas; fixed margins (a layout engine would double the drawing time)."""
     fig = Figure(figsize=size, dpi=_DPI)
     FigureCanvasAgg(fig)
-    margins = {"left": 0.11, "right": 0.97, "bottom": 0.13, "top": 0.9, **adjust}
+    margins = {"left": 0.1, "right": _AXES_RIGHT, "bottom": 0.13, "top": 0.9, **adjust}
     fig.subplots_adjust(**margins)
     return fig
 
 
-def _title(log: RunLog, name: str) -> str:
+def _title(log: RunLog, name: str, caption: str | None = None) -> str:
     m = log.meta
     run = ", ".join(str(m[k]) for k in ("scenario", "plant") if k in m)
-    return f"{CAPTIONS[name]}" + (f"  [{run}]" if run else "")
+    return (caption or CAPTIONS[name]) + (f"  [{run}]" if run else "")
+
+
+def _legend_beside(ax: Axes, fontsize: str = "small", ncol: int = 1) -> None:
+    """The axes' legend outside its right edge (top aligned), where it cannot cover data."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(
+            loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            borderaxespad=0.0,
+            fontsize=fontsize,
+            ncol=ncol,
+        )
 
 
 def _finish(ax: Axes, ylabel: str) -> None:
     ax.set_xlabel("t [s]")
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right", fontsize="small")
+    _legend_beside(ax)
 
 
 def _styled(ax: Axes, t: np.ndarray, cols: Sequence[np.ndarray], labels: Sequence[str]) -> None:
@@ -99,9 +123,9 @@ def _velocities(log: RunLog, name: str, with_vy: bool) -> Figure:
     _styled(ax, t, cols, labels)
     if "eta_cmd" in log.signals:
         cmd = log["eta_cmd"]
-        for i, lb in enumerate([r"$\omega_d$ (cmd)", r"$v_{xd}$ (cmd)"]):
-            ax.plot(t, cmd[:, i], linestyle=":", color=_COLORS[i], linewidth=0.9, alpha=0.8,
-                    label=lb)  # fmt: skip
+        for i, lb in enumerate([r"$\omega_d$ [rad/s] (commanded)", r"$v_{xd}$ [m/s] (commanded)"]):
+            ax.plot(t, cmd[:, i], linestyle=_CMD_STYLE, color=_CMD_COLORS[i], linewidth=1.3,
+                    label=lb, zorder=3)  # fmt: skip
     ax.set_title(_title(log, name), fontsize="medium")
     _finish(ax, "velocities [rad/s], [m/s]")
     return fig
@@ -111,9 +135,13 @@ def _aux(log: RunLog, name: str) -> Figure:
     fig = _new_figure()
     ax = fig.add_subplot()
     z = log["z"]
-    _styled(ax, log["t"], [z[:, 0], z[:, 1], z[:, 2]], [r"$z_1$", r"$z_2$", r"$z_3$"])
+    # z = q~ o x_d^-1 (22): z_1 an angle, (z_2, z_3) a position (docs/derivation.md)
+    _styled(
+        ax, log["t"], [z[:, 0], z[:, 1], z[:, 2]],
+        [r"$z_1$ [rad]", r"$z_2$ [m]", r"$z_3$ [m]"],
+    )  # fmt: skip
     ax.set_title(_title(log, name), fontsize="medium")
-    _finish(ax, "auxiliary errors z")
+    _finish(ax, "auxiliary errors z [rad], [m]")
     return fig
 
 
@@ -123,50 +151,77 @@ def _icr_bounds(log: RunLog) -> tuple[float, float]:
     return lo, hi
 
 
+def _p_ix_judged(log: RunLog) -> np.ndarray:
+    """p_Ix [m] where the metrics judge it (|omega| >= ICR_OMEGA_MIN), NaN (a gap) elsewhere:
+    near omega = 0 it is a ratio of two small numbers, and its spikes are not an ICR excursion."""
+    omega = log["eta"][:, 0]
+    return np.where(np.abs(omega) >= ICR_OMEGA_MIN, log["p_ix"], np.nan)
+
+
+def _draw_icr_bounds(ax: Axes, log: RunLog, labelled: bool = True) -> None:
+    lo, hi = _icr_bounds(log)
+    names = (r"rear axle $-b$ [m]", r"front axle $a$ [m]")
+    for v, style, lb in zip((lo, hi), _BOUND_STYLES, names, strict=True):
+        if math.isfinite(v):
+            ax.axhline(v, color=_BOUND_COLOR, linewidth=1.0, linestyle=style,
+                       label=lb if labelled else "_" + lb)  # fmt: skip
+
+
 def _icr_zs(log: RunLog, name: str) -> Figure:
     fig = _new_figure()
     ax = fig.add_subplot()
-    t = log["t"]
-    # p_Ix = -v_y/omega is shown where the metrics judge it (|omega| >= ICR_OMEGA_MIN): near
-    # omega = 0 it is a ratio of two small numbers, and its spikes are not an ICR excursion
-    omega = log["eta"][:, 0]
-    p_ix = np.where(np.abs(omega) >= ICR_OMEGA_MIN, log["p_ix"], np.nan)
     label = rf"$p_{{Ix}}$ [m] ($|\omega| \geq {ICR_OMEGA_MIN:g}$ rad/s)"
-    _styled(ax, t, [p_ix, log["z_s"]], [label, r"$z_s$ [m]"])
-    lo, hi = _icr_bounds(log)
-    for v, lb in ((lo, r"$-a$"), (hi, r"$b$")):
-        if math.isfinite(v):
-            ax.axhline(v, color="0.5", linewidth=0.8, linestyle=(0, (1, 2)), label=lb)
+    _styled(ax, log["t"], [_p_ix_judged(log), log["z_s"]], [label, r"$z_s$ [m]"])
+    _draw_icr_bounds(ax, log)
     ax.set_title(_title(log, name), fontsize="medium")
     _finish(ax, r"$p_{Ix}$ [m], $z_s$ [m]")
     return fig
 
 
+#: The panels of torques_and_wheels: (signal, name, symbol, unit), drawn when the log has them.
+WHEEL_PANELS: tuple[tuple[str, str, str, str], ...] = (
+    ("torque", "torques", r"\tau", "N m"),
+    ("wheel_speed", "wheel speeds", r"\dot\phi", "rad/s"),
+    ("wheel_normal", "normal forces", "N", "N"),
+    ("mu", "friction", r"\mu", "-"),
+    ("s", "scaling", "s", "-"),
+)
+
+
+def _wheel_panels(log: RunLog) -> list[tuple[str, str, str, str]]:
+    """The panels of torques_and_wheels the log has finite data for (no empty panel)."""
+    return [p for p in WHEEL_PANELS if _has_finite(log, p[0])]
+
+
 def _torques_and_wheels(log: RunLog, name: str) -> Figure:
-    fig = _new_figure(size=(7.0, 8.0), bottom=0.06, top=0.95, hspace=0.12)
-    axs = fig.subplots(4, 1, sharex=True)
+    panels = _wheel_panels(log)
+    n = len(panels)
+    height = 1.2 + 1.75 * n
+    fig = _new_figure(
+        size=(8.6, height), bottom=0.55 / height, top=1.0 - 0.45 / height, hspace=0.15
+    )
+    axs = np.atleast_1d(fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0])
     t = log["t"]
     sig = log.signals
-    if "torque" in sig:
-        _styled(axs[0], t, [sig["torque"][:, 0], sig["torque"][:, 1]],
-                [r"$\tau_L$ [N m]", r"$\tau_R$ [N m]"])  # fmt: skip
-    axs[0].set_ylabel("torque [N m]")
-    for key, ax, unit in (("wheel_normal", axs[1], "N"), ("mu", axs[2], "-")):
-        if key in sig:
-            sym = "N" if key == "wheel_normal" else r"\mu"
+    for ax, (key, what, sym, unit) in zip(axs, panels, strict=True):
+        if key == "torque":
+            _styled(ax, t, [sig["torque"][:, 0], sig["torque"][:, 1]],
+                    [r"$\tau_L$ [N m]", r"$\tau_R$ [N m]"])  # fmt: skip
+            ax.set_ylabel(r"torque per side $\tau$ [N m]")
+        elif key == "s":
+            ax.plot(t, sig["s"], color="k", linewidth=1.2, label="s [-]")
+            ax.set_ylabel("scaling s [-]")
+        else:
             for i, w in enumerate(WHEELS):
                 ax.plot(t, sig[key][:, i], color=_WHEEL_COLORS[i], linewidth=1.0,
                         label=f"${sym}_{i + 1}$ ({w}) [{unit}]")  # fmt: skip
-        ax.set_ylabel((r"$N_i$" if key == "wheel_normal" else r"$\mu_i$") + f" [{unit}]")
-    if "s" in sig:
-        axs[3].plot(t, sig["s"], color="k", linewidth=1.2, label="s [-]")
-    axs[3].set_ylabel("scaling s [-]")
-    for ax in axs:
+            ax.set_ylabel(f"{what[:-1] if what.endswith('s') else what} ${sym}_i$ [{unit}]")
         ax.grid(True, alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(loc="upper right", fontsize="x-small", ncol=2)
+        _legend_beside(ax, fontsize="x-small")
     axs[-1].set_xlabel("t [s]")
-    axs[0].set_title(_title(log, name), fontsize="medium")
+    shown = [p[1] for p in panels]
+    caption = ", ".join(shown[:-1]) + f" and {shown[-1]}" if len(shown) > 1 else shown[0]
+    axs[0].set_title(_title(log, name, caption[0].upper() + caption[1:]), fontsize="medium")
     return fig
 
 
@@ -263,7 +318,7 @@ COMPARE_PANELS: tuple[tuple[str, int | None, str], ...] = (
     ("eta", 0, r"$\omega$ [rad/s]"),
     ("eta", 1, r"$v_x$ [m/s]"),
     ("eta", 2, r"$v_y$ [m/s]"),
-    ("p_ix", None, r"$p_{Ix}$ [m]"),
+    ("p_ix", None, rf"$p_{{Ix}}$ [m] ($|\omega| \geq {ICR_OMEGA_MIN:g}$ rad/s)"),
     ("z_s", None, r"$z_s$ [m]"),
     ("s", None, "s [-]"),
 )
@@ -279,27 +334,36 @@ def compare_figure(logs: Sequence[RunLog]) -> Figure:
     scen = {str(lg.meta["scenario"]) for lg in logs if "scenario" in lg.meta}
     if len(scen) > 1:
         raise InputError(f"compare_plants: the runs are of different scenarios {sorted(scen)}")
-    fig = _new_figure(size=(12.0, 8.0), left=0.07, bottom=0.07, top=0.93, wspace=0.3)
+    fig = _new_figure(size=(12.0, 8.2), left=0.07, right=0.98, bottom=0.07, top=0.91, wspace=0.3)
     axs = fig.subplots(3, 3, sharex=True)
     colors = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b")
     for i, lg in enumerate(logs):
         c = colors[i % len(colors)]
         for ax, (key, col, _) in zip(axs.flat, COMPARE_PANELS, strict=True):
-            y = lg[key] if col is None else lg[key][:, col]
+            if key == "p_ix":
+                y = _p_ix_judged(lg)
+            else:
+                y = lg[key] if col is None else lg[key][:, col]
             ax.plot(
                 lg["t"], y, color=c, linewidth=1.1, linestyle=STYLES[i % 3], label=_label(lg, i)
             )
-    lo, hi = _icr_bounds(logs[0])
-    for v in (lo, hi):
-        if math.isfinite(v):
-            axs[2, 0].axhline(v, color="0.5", linewidth=0.8, linestyle=(0, (1, 2)), label="_bound")
+    p_ix_ax = axs.flat[[k for k, _, _ in COMPARE_PANELS].index("p_ix")]
+    _draw_icr_bounds(p_ix_ax, logs[0], labelled=False)
     for ax, (_, _, ylabel) in zip(axs.flat, COMPARE_PANELS, strict=True):
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
     for ax in axs[-1]:
         ax.set_xlabel("t [s]")
-    axs[0, 0].legend(loc="upper right", fontsize="small")
-    fig.suptitle(f"Plants compared: {next(iter(scen)) if scen else 'run'}")
+    # one legend for the figure, above the axes: the runs, and the ICR bounds of the p_Ix panel
+    handles, labels = axs[0, 0].get_legend_handles_labels()
+    bounds = [ln for ln in p_ix_ax.get_lines() if ln.get_label().startswith("_rear")
+              or ln.get_label().startswith("_front")]  # fmt: skip
+    handles += bounds
+    labels += [ln.get_label()[1:] + r" ($p_{Ix}$ panel)" for ln in bounds]
+    fig.legend(handles, labels, loc="upper right", bbox_to_anchor=(0.98, 0.985),
+               ncol=min(len(handles), 4), fontsize="small")  # fmt: skip
+    title = f"Plants compared: {next(iter(scen)) if scen else 'run'}"
+    fig.suptitle(title, x=0.07, y=0.975, ha="left")
     return fig
 
 
@@ -307,9 +371,10 @@ def compare_plants(logs: Sequence[RunLog], out_path: str | Path) -> Path:
     """Overlay several runs of one scenario (e.g. MuJoCo, ideal, unicycle) in one figure.
 
     A 3 x 3 grid (``COMPARE_PANELS``): tracking errors (theta - theta_r [rad], X - X_r [m],
-    Y - Y_r [m]); velocities (omega [rad/s], v_x [m/s], v_y [m/s]), body frame; p_Ix [m] with the
-    bounds -a, b, z_s [m] and the scaling factor s [-]; one colour and line style per run,
-    labelled by ``meta["plant"]``.
+    Y - Y_r [m]); velocities (omega [rad/s], v_x [m/s], v_y [m/s]), body frame; p_Ix [m] where
+    |omega| >= ICR_OMEGA_MIN (as in Fig. 6 and the metrics) with the bounds -b, a; z_s [m] and
+    the scaling factor s [-]; one colour and line style per run, labelled by ``meta["plant"]``,
+    in one legend above the grid.
 
     Args:
         logs: one or more run logs of the same scenario (``meta["scenario"]`` equal where given).

@@ -27,7 +27,7 @@ Time series (``rr.Scalars``, names and colours in static ``rr.SeriesLines``):
 - ``plots/velocities``: omega [rad/s], v_x [m/s], v_y [m/s] measured, omega_d, v_xd commanded
   (Figs. 4, 8);
 - ``plots/aux``: z1, z2, z3 (Fig. 5);
-- ``plots/icr``: p_Ix [m] with its bounds -a and b (Fig. 6);
+- ``plots/icr``: p_Ix [m] with its bounds, rear axle -b and front axle a (Fig. 6);
 - ``plots/zs``: z_s [m] (Fig. 6);
 - ``plots/torques``: tau_L, tau_R [N m] (NaN on velocity-input plants);
 - ``plots/wheels``: N_1..N_4 [N]; ``plots/wheels/mu``: mu_1..mu_4 [-];
@@ -385,7 +385,8 @@ def _log_series(rec: rr.RecordingStream, log: RunLog, icr_low: float, icr_high: 
         bounds = np.column_stack([sig["p_ix"], np.full(n, icr_low), np.full(n, icr_high)])
         _series(
             rec, ENTITIES["icr_plot"], times, bounds,
-            ["p_Ix [m]", "-a [m]", "b [m]"], [_C_THETA, _C_BOUND, _C_BOUND], [2.0, 1.0, 1.0],
+            ["p_Ix [m]", "-b rear axle [m]", "a front axle [m]"],
+            [_C_THETA, _C_BOUND, _C_BOUND], [2.0, 1.0, 1.0],
         )  # fmt: skip
     if "z_s" in sig:
         _series(rec, ENTITIES["zs"], times, sig["z_s"], ["z_s [m]"], [_C_X])

@@ -1,4 +1,5 @@
-"""The ``ssmr-mj`` command line: run folders against the DESIGN.md contract, exit codes, seeds.
+"""The ``ssmr-mj`` command line: run folders against docs/outputs.md, exit codes, seeds, show,
+bad --out, warnings, view (native and --web), bench.
 
 Most calls go through ``ssmr_mj.cli.main`` in-process; a few go through the installed console
 script in a subprocess (end to end: exit status, stdout/stderr, no traceback). Runs are short
@@ -17,6 +18,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -32,39 +34,19 @@ from ssmr_mj.plant_base import Geometry
 from ssmr_mj.runner import DIVERGENCE
 from ssmr_mj.scenario import load_scenario
 
-#: Every key DESIGN.md ("Outputs of one run") promises in metrics.json.
-CONTRACT_KEYS = (
-    "scenario",
-    "plant",
-    "controller",
-    "scaling",
-    "duration_s",
-    "physics_dt_s",
-    "control_dt_s",
-    "steps",
-    "steady_from_s",
-    "err_theta_max_steady",
-    "err_x_max_steady",
-    "err_y_max_steady",
-    "err_pos_rms_steady",
-    "vy_max_abs",
-    "vy_max_abs_steady",
-    "p_ix_min",
-    "p_ix_max",
-    "icr_violation_fraction",
-    "icr_low",
-    "icr_high",
-    "vx_omega_max_abs",
-    "vx_omega_limit",
-    "zs_final",
-    "omega_track_rms",
-    "vx_track_rms",
-    "tau_max_abs",
-    "saturation_fraction",
-    "diverged",
-    "wall_s",
-    "real_time_factor",
-)
+DOCS = Path(__file__).resolve().parent.parent / "docs" / "outputs.md"
+
+
+def _documented(section: str) -> list[str]:
+    """The names in the first column of the tables under the ``## section`` of docs/outputs.md."""
+    text = DOCS.read_text(encoding="utf-8")
+    m = re.search(rf"^## {re.escape(section)}\n(.*?)(?=^## |\Z)", text, re.M | re.S)
+    assert m, f"docs/outputs.md has no section '## {section}'"
+    return re.findall(r"^\| `([^`]+)` \|", m.group(1), re.M)
+
+
+#: Every key docs/outputs.md promises in metrics.json (its contract).
+CONTRACT_KEYS = tuple(_documented("metrics.json"))
 
 #: Keys that measure the computer, not the run (they may differ between identical runs).
 TIMING_KEYS = ("wall_s", "real_time_factor")

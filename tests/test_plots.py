@@ -1,10 +1,14 @@
 """Figures: the captions' signals and line styles plotted from the log's data, files written and not
-blank, the unicycle/SSMR choice, the comparison overlay, bad input."""
+blank, the unicycle/SSMR choice, the comparison overlay, bad input; and for every figure: every
+axes has data and a y-label with a unit, nothing is clipped, and no legend covers a line."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
+from matplotlib.figure import Figure
 from matplotlib.image import imread
 from synthetic import circle_log
 
@@ -14,6 +18,7 @@ from ssmr_mj.plots import (
     CAPTIONS,
     COMPARE_PANELS,
     STYLES,
+    WHEEL_PANELS,
     compare_figure,
     compare_plants,
     figure,
@@ -90,8 +95,15 @@ def test_fig5_and_fig6(log):
     np.testing.assert_array_equal(lines[0].get_ydata(), np.where(turning, log["p_ix"], np.nan))
     assert lines[0].get_linestyle() == "-" and lines[1].get_linestyle() == "--"
     np.testing.assert_array_equal(lines[1].get_ydata(), log["z_s"])
-    bounds = sorted(float(ln.get_ydata()[0]) for ln in lines[2:])
-    assert bounds == [log.meta["icr_low"], log.meta["icr_high"]]
+    # the bounds: rear axle -b and front axle a, each in its own style
+    rear, front = lines[2:]
+    assert [float(rear.get_ydata()[0]), float(front.get_ydata()[0])] == [
+        log.meta["icr_low"],
+        log.meta["icr_high"],
+    ]
+    assert "rear" in rear.get_label() and "front" in front.get_label()
+    styles = {ln.get_linestyle() for ln in lines}
+    assert len(styles) == len(lines) == 4  # p_Ix, z_s, -b, a: four different styles
 
 
 def test_paper_figures_written_not_blank_and_chosen_by_plant(tmp_path, log):
@@ -113,6 +125,24 @@ def test_paper_figures_written_not_blank_and_chosen_by_plant(tmp_path, log):
     for p in upaths:
         _assert_not_blank(p)
     assert figure_names(log, "all") == list(CAPTIONS)
+
+
+def test_torque_panel_left_out_on_a_velocity_plant(log):
+    """The paper's plants have no torques: torques_and_wheels draws only the panels with data."""
+    sig = dict(log.signals)
+    sig["torque"] = np.full((log.n, 2), np.nan)
+    lg = RunLog(sig, {**log.meta, "plant": "ideal"})
+    assert "torques_and_wheels" in figure_names(lg)  # wheel speeds, N_i, mu_i, s remain
+    fig = figure(lg, "torques_and_wheels")
+    assert len(fig.axes) == len(WHEEL_PANELS) - 1
+    assert not any("torque" in ax.get_ylabel() for ax in fig.axes)
+    assert "Torques" not in fig.axes[0].get_title()
+    full = figure(log, "torques_and_wheels")
+    assert len(full.axes) == len(WHEEL_PANELS) and "torque" in full.axes[0].get_ylabel()
+    # the wheel speeds are plotted, each wheel from its own column
+    ax = next(a for a in full.axes if "wheel speed" in a.get_ylabel())
+    for i, ln in enumerate(ax.get_lines()):
+        np.testing.assert_array_equal(ln.get_ydata(), log["wheel_speed"][:, i])
 
 
 def test_velocity_plant_without_torques_has_no_torque_figure(log):
@@ -147,7 +177,12 @@ def test_compare_plants_overlays_each_run(tmp_path, log):
         assert lines[0].get_linestyle() != lines[1].get_linestyle()
         for ln, lg in zip(lines, (log, other), strict=True):
             want = lg[key] if col is None else lg[key][:, col]
+            if key == "p_ix":  # masked as in fig. 6: where the metrics judge it
+                want = np.where(np.abs(lg["eta"][:, 0]) >= ICR_OMEGA_MIN, want, np.nan)
             np.testing.assert_array_equal(ln.get_ydata(), want)
+    # the p_Ix panel really is masked somewhere in this log (fixture: omega = 0.05 there)
+    p_ix_line = _lines(fig, [k for k, _, _ in COMPARE_PANELS].index("p_ix"))[0]
+    assert np.isnan(p_ix_line.get_ydata()[20:30]).all()
 
 
 def test_bad_input(tmp_path, log):
@@ -166,3 +201,74 @@ def test_bad_input(tmp_path, log):
     one = RunLog({k: v[:1] for k, v in log.signals.items()}, log.meta)
     with pytest.raises(InputError, match="at least 2"):
         paper_figures(one, tmp_path)
+
+
+# ------------------------------------------------------------------ every figure's readability
+
+_UNIT = re.compile(r"\[[^\]]+\]")
+
+
+def _figure_problems(fig: Figure) -> list[str]:
+    """What makes a figure mislead: an axes without data, a y-label without a unit, a label or
+    legend clipped by the canvas, a legend over any line's data (display coordinates)."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    canvas = fig.bbox
+    problems = []
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None] + fig.legends
+    for k, ax in enumerate(fig.axes):
+        data = [
+            ln for ln in ax.get_lines()
+            if len(ln.get_xdata()) > 2 and np.isfinite(np.asarray(ln.get_ydata(), float)).any()
+        ]  # fmt: skip
+        if not data:
+            problems.append(f"axes {k}: no data")
+        label = ax.yaxis.get_label()
+        if not _UNIT.search(label.get_text()):
+            problems.append(f"axes {k}: y-label {label.get_text()!r} has no [unit]")
+        box = label.get_window_extent(renderer)
+        if box.x0 < canvas.x0 or box.y0 < canvas.y0 or box.y1 > canvas.y1:
+            problems.append(f"axes {k}: y-label clipped")
+        for ln in ax.get_lines():
+            xy = np.column_stack([ln.get_xdata(), ln.get_ydata()]).astype(float)
+            pts = ax.transData.transform(xy[np.all(np.isfinite(xy), axis=1)])
+            for j, leg in enumerate(legends):
+                lb = leg.get_window_extent(renderer)
+                inside = (
+                    (pts[:, 0] >= lb.x0) & (pts[:, 0] <= lb.x1)
+                    & (pts[:, 1] >= lb.y0) & (pts[:, 1] <= lb.y1)
+                )  # fmt: skip
+                if inside.any():
+                    problems.append(f"axes {k}: legend {j} covers {ln.get_label()!r}")
+    for j, leg in enumerate(legends):
+        lb = leg.get_window_extent(renderer)
+        if lb.x0 < canvas.x0 or lb.x1 > canvas.x1 or lb.y0 < canvas.y0 or lb.y1 > canvas.y1:
+            problems.append(f"legend {j} clipped by the canvas")
+    return problems
+
+
+@pytest.mark.parametrize("name", list(CAPTIONS))
+def test_every_figure_has_data_units_and_no_legend_over_lines(log, name):
+    assert _figure_problems(figure(log, name)) == []
+
+
+def test_every_figure_of_a_velocity_plant_and_the_overlay_are_readable(log):
+    sig = dict(log.signals)
+    sig["torque"] = np.full((log.n, 2), np.nan)
+    ideal = RunLog(sig, {**log.meta, "plant": "ideal"})
+    for name in figure_names(ideal):
+        assert _figure_problems(figure(ideal, name)) == [], name
+    assert _figure_problems(compare_figure([log, ideal])) == []
+
+
+def test_the_readability_check_catches_a_legend_on_the_data(log):
+    """The check above can fail: a legend placed on the lines, a bare y-label, an empty axes."""
+    fig = figure(log, "fig3_errors")
+    ax = fig.axes[0]
+    ax.legend(loc="center")  # over the data
+    ax.set_ylabel("errors")
+    fig.add_subplot(2, 2, 4).set_ylabel("empty [m]")
+    problems = _figure_problems(fig)
+    assert any("legend 0 covers" in p for p in problems), problems
+    assert any("has no [unit]" in p for p in problems)
+    assert any("no data" in p for p in problems)
