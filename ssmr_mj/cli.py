@@ -411,7 +411,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
-    from .recording import has_display, resolve_recording, serve_web, view
+    from .recording import has_display, resolve_recording, view
 
     rrd = resolve_recording(args.path)
     if args.web:
@@ -419,7 +419,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
             port = getattr(args, name)
             if not 0 < port < 65536:
                 raise SsmrError(f"view: --{name.replace('_', '-')} must be in 1..65535, got {port}")
-        return _serve(rrd, args.web_port, args.grpc_port, serve_web)
+        return _serve(rrd, args.web_port, args.grpc_port)
     if not has_display():
         sys.stderr.write(
             "ssmr-mj: error: view: no screen here (neither DISPLAY nor WAYLAND_DISPLAY is set); "
@@ -433,9 +433,15 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _serve(rrd: Path, web_port: int, grpc_port: int, serve_web: Any) -> int:
+def _serve(rrd: Path, web_port: int, grpc_port: int) -> int:
     """Serve ``rrd`` through the web viewer until Ctrl-C (or SIGTERM), then stop the server."""
-    proc, url = serve_web(rrd, web_port=web_port, grpc_port=grpc_port)
+    from .recording import serve_web, stop_web
+
+    try:
+        proc, url = serve_web(rrd, web_port=web_port, grpc_port=grpc_port)
+    except OSError as exc:
+        sys.stderr.write(f"ssmr-mj: error: {exc}\n")
+        return EXIT_FAILED
 
     def _stop(signum: int, frame: Any) -> None:
         raise KeyboardInterrupt
@@ -452,13 +458,7 @@ def _serve(rrd: Path, web_port: int, grpc_port: int, serve_web: Any) -> int:
         return EXIT_OK
     finally:
         signal.signal(signal.SIGTERM, previous)
-        if proc.poll() is None:
-            proc.terminate()
-            try:
-                proc.wait(timeout=10)
-            except Exception:
-                proc.kill()
-                proc.wait()
+        stop_web(proc)
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -769,8 +770,10 @@ def serve_web(
     """Start serving a recording through Rerun's web viewer on 127.0.0.1; returns once the page
     answers (or raises), with the server's process and the URL to open.
 
-    The caller owns the process (``terminate()`` stops it). Rerun's own log is kept to warnings
-    and errors (``RUST_LOG=warn`` unless set), on this process's stderr.
+    The caller owns the server: ``stop_web(proc)`` stops it. It runs in its own process group,
+    because the ``rerun`` entry point of rerun-sdk starts the viewer binary as a child of its own;
+    stopping the group stops both. Rerun's own log is kept to warnings and errors
+    (``RUST_LOG=warn`` unless set), on this process's stderr.
 
     Raises:
         InputError: no such recording.
@@ -780,7 +783,9 @@ def serve_web(
     cmd = web_viewer_command(path, web_port, grpc_port)
     env = {**os.environ}
     env.setdefault("RUST_LOG", "warn")
-    proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, start_new_session=True
+    )
     deadline = time.monotonic() + timeout
     while True:
         rc = proc.poll()
@@ -794,11 +799,39 @@ def serve_web(
                 break
         except OSError:
             if time.monotonic() > deadline:
-                proc.terminate()
-                proc.wait(timeout=10)
+                stop_web(proc)
                 raise OSError(
                     f"view --web: the Rerun web viewer did not answer on port {web_port} "
                     f"within {timeout:g} s"
                 ) from None
             time.sleep(0.1)
     return proc, web_viewer_url(web_port, grpc_port)
+
+
+def stop_web(proc: subprocess.Popen[bytes], timeout: float = 10.0) -> None:
+    """Stop a server started by ``serve_web``: its process group (the entry point and the viewer
+    binary it started) gets SIGTERM, then SIGKILL after ``timeout`` [s]."""
+    if os.name == "nt":  # no process groups to signal
+        proc.terminate()
+    else:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+        except ProcessLookupError:
+            return
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        if os.name == "nt":
+            proc.kill()
+        else:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=timeout)
+    if os.name != "nt":  # the viewer binary may outlive the entry point by a moment
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            try:
+                os.killpg(proc.pid, 0)
+            except ProcessLookupError:
+                return
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGKILL)

@@ -42,7 +42,8 @@ def _documented(section: str) -> list[str]:
     text = DOCS.read_text(encoding="utf-8")
     m = re.search(rf"^## {re.escape(section)}\n(.*?)(?=^## |\Z)", text, re.M | re.S)
     assert m, f"docs/outputs.md has no section '## {section}'"
-    return re.findall(r"^\| `([^`]+)` \|", m.group(1), re.M)
+    cells = re.findall(r"^\| ([^|]+) \|", m.group(1), re.M)  # first column of each row
+    return [name for cell in cells for name in re.findall(r"`([^`]+)`", cell)]
 
 
 #: Every key docs/outputs.md promises in metrics.json (its contract).
@@ -495,3 +496,330 @@ def test_run_stopped_at_the_first_tick_still_writes_every_contract_key(
     assert m["err_theta_max_steady"] is None and m["samples_steady"] == 0
     d = _npz(out)
     assert d["t"].tolist() == [0.0] and d["q"][0].tolist() == [0.0, far, 0.0]
+
+
+# --------------------------------------------------------------------------------------------
+# docs/outputs.md documents every key, array and entity path
+# --------------------------------------------------------------------------------------------
+
+
+def test_docs_outputs_lists_exactly_the_metrics_keys_and_every_array(
+    ideal_run: tuple[int, Path], tmp_path: Path
+) -> None:
+    _, out = ideal_run
+    # the MuJoCo plant's run folder has the same keys, and body poses in the npz
+    mj = tmp_path / "mj"
+    argv = ["run", "figure-eight", "--duration", "0.2", "--no-record", "--no-figures"]
+    assert main([*argv, "--out", str(mj)]) == EXIT_OK
+    documented = set(CONTRACT_KEYS)
+    for run_dir in (out, mj):
+        keys = set(_metrics(run_dir))
+        assert keys - documented == set(), "undocumented metrics.json keys in docs/outputs.md"
+        assert documented - keys == set(), "docs/outputs.md promises keys metrics.json lacks"
+    arrays = set(_documented("trajectory.npz"))
+    for run_dir in (out, mj):
+        assert set(_npz(run_dir)) - arrays == set(), "undocumented trajectory.npz arrays"
+    meta_doc = set(_documented("trajectory.npz metadata"))
+    for run_dir in (out, mj):
+        meta = json.loads(str(_npz(run_dir)["__meta__"]))
+        assert set(meta) - meta_doc == set(), "undocumented __meta__ keys"
+
+
+# --------------------------------------------------------------------------------------------
+# Bad --out: refused before simulating; a failure after the run keeps what was computed
+# --------------------------------------------------------------------------------------------
+
+
+def _no_simulation(monkeypatch: pytest.MonkeyPatch) -> None:
+    import ssmr_mj.runner
+
+    def refuse(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("a bad --out must be refused before anything is simulated")
+
+    monkeypatch.setattr(ssmr_mj.runner, "run", refuse)
+
+
+@pytest.mark.parametrize(
+    ("case", "words"),
+    [
+        ("existing file", ["exists and is not a folder"]),
+        ("below a file", ["is not a folder"]),
+        ("/dev/null/x", ["/dev/null is not a folder"]),
+        ("/proc/x", ["cannot create a folder in /proc"]),
+    ],
+)
+def test_bad_out_is_refused_before_simulating(
+    case: str,
+    words: list[str],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    _no_simulation(monkeypatch)
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    out = {"existing file": afile, "below a file": afile / "sub" / "run"}.get(case, Path(case))
+    rc = main(["run", "figure-eight", "--plant", "ideal", "--duration", "1", "--out", str(out)])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert rc == EXIT_BAD_INPUT and len(lines) == 1, lines
+    assert lines[0].startswith(f"ssmr-mj: error: --out {out}: ")
+    assert all(w in lines[0] for w in words), lines[0]
+    assert afile.read_text() == "x"  # nothing was touched
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_out_without_write_permission_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _no_simulation(monkeypatch)
+    ro = tmp_path / "ro"
+    ro.mkdir(mode=0o500)
+    rc = main(["run", "figure-eight", "--plant", "ideal", "--out", str(ro / "run")])
+    assert rc == EXIT_BAD_INPUT
+    assert "cannot create a folder in" in capsys.readouterr().err
+
+
+def test_a_folder_that_fails_after_the_run_is_rescued_to_a_temporary_folder(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The folder passes the check but cannot be written once the run is done (here the check is
+    skipped): what was computed goes to a new temporary folder, and stderr says where."""
+    import tempfile
+
+    import ssmr_mj.cli
+
+    monkeypatch.setattr(ssmr_mj.cli, "check_out_dir", lambda out: None)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    argv = ["run", "figure-eight", "--plant", "ideal", "--duration", "0.5", "--no-record"]
+    rc = main([*argv, "--out", "/dev/null/x"])
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert rc == EXIT_FAILED
+    m = re.fullmatch(r"ssmr-mj: error: cannot write /dev/null/x \(.+\); what was computed is "
+                     r"saved in (.+)", err)  # fmt: skip
+    assert m, err
+    rescue = Path(m.group(1))
+    assert rescue.parent == tmp_path and rescue.name.startswith("ssmr-mj-figure-eight-")
+    metrics = _metrics(rescue)
+    assert metrics["steps"] * metrics["physics_dt_s"] == pytest.approx(0.5)
+    assert len(_npz(rescue)["t"]) == metrics["samples"] == 51
+    assert len(list((rescue / "figures").glob("*.png"))) >= 4
+
+
+# --------------------------------------------------------------------------------------------
+# Warnings: accepted, said on stderr and kept in metrics.json
+# --------------------------------------------------------------------------------------------
+
+
+def test_mu_outside_the_papers_range_is_accepted_with_a_warning(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    sc = tmp_path / "slippery.toml"
+    sc.write_text(
+        'name = "slippery"\nduration = 0.5\n[plant]\nkind = "ideal"\n'
+        "[friction]\nall = { kind = 'constant', mu = 0.7 }\nrl = { kind = 'constant', mu = 0.2 }\n"
+    )
+    out = tmp_path / "run"
+    assert main(["run", str(sc), "--no-record", "--no-figures", "--out", str(out)]) == EXIT_OK
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("ssmr-mj: warning: ") and "friction.rl" in err[0]
+    assert "wheel rl" in err[0] and "[0.2, 0.2]" in err[0] and "[0.4, 1]" in err[0]
+    m, d = _metrics(out), _npz(out)
+    assert m["warnings"] == [err[0].removeprefix("ssmr-mj: warning: ")]
+    # accepted as given, not clamped (sample 0 is measured before the first tick sets mu)
+    assert np.all(d["mu"][1:, 1] == 0.2) and np.all(d["mu"][1:, [0, 2, 3]] == 0.7)
+
+
+def test_velocity_plant_says_it_uses_no_torque_layer(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "run"
+    argv = ["run", "figure-eight-wheel-pi", "--plant", "ideal", "--duration", "0.3"]
+    assert main([*argv, "--no-record", "--no-figures", "--out", str(out)]) == EXIT_OK
+    err = capsys.readouterr().err
+    assert "velocity plants use no torque layer" in err and "(wheel-pi)" in err
+    m = _metrics(out)
+    assert m["torque_layer"] is None
+    assert any("no torque layer" in w for w in m["warnings"])
+    # the paper's own scenario on its own plant has nothing to say
+    out2 = tmp_path / "uni"
+    assert main(["run", "figure-eight-unicycle", "--duration", "0.3", "--no-record",
+                 "--no-figures", "--out", str(out2)]) == EXIT_OK  # fmt: skip
+    assert capsys.readouterr().err == "" and _metrics(out2)["warnings"] == []
+
+
+# --------------------------------------------------------------------------------------------
+# The headline, --version, help
+# --------------------------------------------------------------------------------------------
+
+
+def test_headline_prints_numbers_as_numbers_and_na_for_none(
+    ideal_run: tuple[int, Path],
+) -> None:
+    from ssmr_mj.cli import HEADLINE, headline
+
+    line = headline({"err_theta_max_steady": 3.5314e-06, "vy_max_abs_steady": 5.9892e-09,
+                     "err_pos_rms_steady": None, "icr_violation_fraction": 0.0})  # fmt: skip
+    assert "err_theta_max_steady = 3.531e-06 rad" in line
+    assert "vy_max_abs_steady = 5.989e-09 m/s" in line
+    assert "err_pos_rms_steady = n/a," in line and "real_time_factor = n/a" in line
+    assert "icr_violation_fraction = 0," in line
+    # a real run's headline reads back as its metrics, to the printed 4 digits
+    _, out = ideal_run
+    m = _metrics(out)
+    for key, unit in HEADLINE:
+        got = re.search(rf"{key} = ([^ ,]+)", headline(m))
+        assert got, key
+        assert float(got.group(1)) == pytest.approx(m[key], rel=5e-4), key
+        if unit:
+            assert f"{got.group(1)} {unit}" in headline(m)
+
+
+def test_version_and_help() -> None:
+    from importlib.metadata import version
+
+    res = _cli("--version")
+    assert res.returncode == 0 and res.stdout.strip() == f"ssmr-mj {version('ssmr-mj')}"
+    top = _cli("--help")
+    assert top.returncode == 0 and "``" not in top.stdout and "Exit codes" in top.stdout
+    run_help = _cli("run", "--help").stdout
+    for code in ("0  success", "1  the run failed or diverged", "2  bad input"):
+        assert code in run_help
+    assert "docs/outputs.md" in run_help
+
+
+# --------------------------------------------------------------------------------------------
+# show: the resolved scenario as TOML; running it gives the same run
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ["figure-eight", "checkerboard", "friction-patch"])
+def test_show_prints_toml_that_loads_back_to_the_same_scenario(name: str, tmp_path: Path) -> None:
+    import tomllib
+
+    from ssmr_mj.cli import show_toml
+
+    text = show_toml(load_scenario(name))
+    data = tomllib.loads(text)
+    # every default is filled in: each section is written out, with the law's and layer's gains
+    assert {"reference", "initial", "plant", "controller", "torque_layer", "limits"} <= set(data)
+    assert set(data["controller"]["transverse"]) >= {"K", "eps_s", "rho", "T", "xi0"}
+    assert "# v_max (unset): " in text and "# steady_from (unset): " in text
+    f = tmp_path / "elsewhere" / "mine.toml"
+    f.parent.mkdir()
+    f.write_text(text)
+    assert load_scenario(f) == load_scenario(name)  # from another folder too
+
+
+def test_run_of_the_shown_toml_gives_identical_metrics(tmp_path: Path) -> None:
+    res = _cli("show", "figure-eight", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr
+    (tmp_path / "shown.toml").write_text(res.stdout)
+    common = ["--duration", "0.5", "--no-record", "--no-figures"]
+    assert main(["run", "figure-eight", *common, "--out", str(tmp_path / "a")]) == EXIT_OK
+    assert main(["run", str(tmp_path / "shown.toml"), *common, "--out", str(tmp_path / "b")]) == 0
+    strip = lambda m: {k: v for k, v in m.items() if k not in TIMING_KEYS}  # noqa: E731
+    ma, mb = _metrics(tmp_path / "a"), _metrics(tmp_path / "b")
+    assert ma["plant"] == "mujoco" and ma["samples"] == 51
+    assert strip(ma) == strip(mb)
+    da, db = _npz(tmp_path / "a"), _npz(tmp_path / "b")
+    for k in da:
+        assert da[k].tobytes() == db[k].tobytes(), k
+
+
+# --------------------------------------------------------------------------------------------
+# bench from the working directory; view without a screen; view --web
+# --------------------------------------------------------------------------------------------
+
+
+def test_bench_finds_benchmarks_beside_the_package_or_from_the_working_directory(
+    tmp_path: Path,
+) -> None:
+    from ssmr_mj.cli import bench_dir
+    from ssmr_mj.errors import SsmrError
+
+    checkout = tmp_path / "checkout"
+    (checkout / "benchmarks").mkdir(parents=True)
+    (checkout / "benchmarks" / "bench_x.py").write_text("")
+    site = tmp_path / "site-packages"  # an installed package: no benchmarks beside it
+    site.mkdir()
+    assert bench_dir(cwd=checkout, package_root=site) == checkout / "benchmarks"
+    (checkout / "docs").mkdir()
+    assert bench_dir(cwd=checkout / "docs", package_root=site) == checkout / "benchmarks"
+    assert bench_dir(cwd=site, package_root=checkout) == checkout / "benchmarks"
+    with pytest.raises(SsmrError, match="source checkout"):
+        bench_dir(cwd=site, package_root=site)
+    assert bench_dir().is_dir()  # this checkout
+
+
+def test_view_without_a_screen_offers_the_web_viewer(
+    ideal_run: tuple[int, Path], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    _, out = ideal_run
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+
+    def no_viewer(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("no native viewer without a screen")
+
+    monkeypatch.setattr(subprocess, "run", no_viewer)
+    assert main(["view", str(out)]) == EXIT_FAILED
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no screen" in err[0] and f"ssmr-mj view --web {out}" in err[0]
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_view_web_serves_the_recording_over_loopback(ideal_run: tuple[int, Path]) -> None:
+    """Start ``ssmr-mj view --web`` on free ports, read the URL it prints, fetch the viewer's page
+    and the data server over 127.0.0.1, then stop it with Ctrl-C (SIGINT): it exits 0 and the
+    Rerun server it started is gone. Bounded: every wait has a timeout, and the process group is
+    killed if anything goes wrong."""
+    import signal
+    import socket
+    import urllib.request
+
+    _, out = ideal_run
+    web, grpc = _free_port(), _free_port()
+    exe = shutil.which("ssmr-mj")
+    cmd = [exe] if exe else [sys.executable, "-m", "ssmr_mj.cli"]
+    args = ["view", "--web", str(out), "--web-port", str(web), "--grpc-port", str(grpc)]
+    proc = subprocess.Popen([*cmd, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)  # fmt: skip
+    try:
+        import selectors
+
+        sel = selectors.DefaultSelector()
+        sel.register(proc.stdout, selectors.EVENT_READ)  # type: ignore[arg-type]
+        assert sel.select(timeout=60), "no URL printed within 60 s"
+        line = proc.stdout.readline()  # type: ignore[union-attr]
+        m = re.search(r"at (http://127\.0\.0\.1:(\d+)/\?url=(\S+))", line)
+        assert m, line
+        url = m.group(1)
+        assert int(m.group(2)) == web and f"127.0.0.1%3A{grpc}%2Fproxy" in m.group(3)
+        with urllib.request.urlopen(url, timeout=20) as page:
+            assert page.status == 200
+            html = page.read().decode("utf-8", "replace")
+        assert "<html" in html.lower() and "rerun" in html.lower()
+        with socket.create_connection(("127.0.0.1", grpc), timeout=5):
+            pass  # the recording's data server listens too
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == EXIT_OK
+        for port in (web, grpc):  # the Rerun server was stopped with it
+            with pytest.raises(OSError), socket.create_connection(("127.0.0.1", port), 2):
+                pass
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+        if proc.stdout:
+            proc.stdout.close()
+        if proc.stderr:
+            proc.stderr.close()

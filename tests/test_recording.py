@@ -3,6 +3,7 @@ quaternion order, ICR point, 3D rate, trail, geometry from the compiled model, b
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -438,3 +439,42 @@ def test_without_model_a_box_over_the_logged_wheels(tmp_path):
     fc, fh = fl["Boxes3D:centers"][1][0], fl["Boxes3D:half_sizes"][1][0]
     xy = np.concatenate([log["q"][:, 1:3], log["q_r"][:, 1:3]])
     assert np.all(xy >= fc[:2] - fh[:2] + 0.99) and np.all(xy <= fc[:2] + fh[:2] - 0.99)
+
+
+def test_trail_arrow_array_is_the_sdks_own_line_strips() -> None:
+    """The trail is built as Arrow directly (for speed); it must be exactly what the SDK makes of
+    the same strips. Fails loudly if a Rerun release changes the LineStrip3D layout."""
+    import rerun as rr
+
+    from ssmr_mj.recording import line_strips_arrow
+
+    rng = np.random.default_rng(3)
+    strips = [rng.normal(size=(n, 3)).astype(np.float32) for n in (2, 5, 3, 7)]
+    offsets = np.cumsum([0, *(len(s) for s in strips)]).astype(np.int32)
+    ours = line_strips_arrow(np.concatenate(strips), offsets)
+    sdk = rr.components.LineStrip3DBatch(strips).as_arrow_array()
+    assert ours.type == sdk.type
+    assert ours.equals(sdk)
+    assert ours.to_pylist() == [s.tolist() for s in strips]
+
+
+def test_every_entity_path_is_documented_in_docs_outputs() -> None:
+    text = (Path(__file__).resolve().parent.parent / "docs" / "outputs.md").read_text()
+    section = text.split("## recording.rrd", 1)[1].split("\n## ", 1)[0]
+    documented = set(re.findall(r"^\| `([^`]+)` \|", section, re.M))
+    assert set(ENTITIES.values()) <= documented, set(ENTITIES.values()) - documented
+    assert {"world/robot/<body>", "world/robot/<body>/<geom>", "world/scene/<geom>"} <= documented
+
+
+def test_a_screen_is_needed_for_the_native_viewer_on_linux(monkeypatch) -> None:
+    from ssmr_mj.recording import has_display
+
+    monkeypatch.setattr(sys, "platform", "linux")
+    for env, expected in (({}, False), ({"DISPLAY": ":0"}, True), ({"WAYLAND_DISPLAY": "w"}, True)):
+        monkeypatch.delenv("DISPLAY", raising=False)
+        monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+        for k, v in env.items():
+            monkeypatch.setenv(k, v)
+        assert has_display() is expected, env
+    monkeypatch.setattr(sys, "platform", "darwin")
+    assert has_display() is True
