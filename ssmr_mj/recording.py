@@ -1,7 +1,7 @@
 """Rerun recordings (``recording.rrd``) of one run log, written headless, and the viewer launcher.
 
 The recording is the 3D scene and the paper's signals on one timeline ``sim_time`` (a duration,
-seconds of simulation time). Entity paths are a contract (``ENTITIES``):
+seconds of simulation time). Entity paths are a contract (``ENTITIES``, listed in docs/outputs.md):
 
 3D, under ``world/`` (world frame, z up, metres):
 
