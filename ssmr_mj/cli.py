@@ -29,11 +29,14 @@ import tempfile
 import textwrap
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from controllers.errors import ControllerError
 
 from .errors import SsmrError
+
+if TYPE_CHECKING:
+    from .scenario import Scenario
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -242,7 +245,7 @@ def headline(metrics: dict[str, Any]) -> str:
     return ", ".join(f"{k} = {_fmt(metrics.get(k), unit)}" for k, unit in HEADLINE)
 
 
-def run_warnings(sc: Any) -> list[str]:
+def run_warnings(sc: Scenario) -> list[str]:
     """What the scenario is accepted with, said before the run: mu outside the paper's range,
     and a torque layer that a velocity-input plant does not use."""
     from .scenario import TorqueLayerSection, mu_warnings
@@ -282,11 +285,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
     try:
         problems = write_run(result, out, warnings=warnings, **outputs)
     except OSError as exc:
-        rescue = Path(tempfile.mkdtemp(prefix=f"ssmr-mj-{sc.name}-"))
-        write_run(result, rescue, warnings=warnings, **outputs)
+        why = exc.strerror or str(exc)
+        try:
+            rescue = Path(tempfile.mkdtemp(prefix=f"ssmr-mj-{sc.name}-"))
+            write_run(result, rescue, warnings=warnings, **outputs)
+        except OSError as again:
+            sys.stderr.write(
+                f"ssmr-mj: error: cannot write {out} ({why}), nor a temporary folder "
+                f"({again.strerror or again}); the run's results are lost\n"
+            )
+            return EXIT_FAILED
         sys.stderr.write(
-            f"ssmr-mj: error: cannot write {out} ({exc.strerror or exc}); what was computed is "
-            f"saved in {rescue}\n"
+            f"ssmr-mj: error: cannot write {out} ({why}); what was computed is saved in {rescue}\n"
         )
         return EXIT_FAILED
     print(f"  {headline(result.metrics)}")
@@ -341,7 +351,7 @@ def _unset_fields(obj: Any, path: str) -> Iterator[tuple[str, str, str]]:
             yield from _unset_fields(value, f"{path}.{f.name}" if path else f.name)
 
 
-def show_toml(sc: Any) -> str:
+def show_toml(sc: Scenario) -> str:
     """The scenario as TOML, every default filled in, unset keys as comments (``ssmr-mj show``).
 
     ``load_scenario`` of the text gives a scenario equal to ``sc``: the unset keys are only
