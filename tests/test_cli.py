@@ -791,8 +791,9 @@ def test_view_web_serves_the_recording_over_loopback(ideal_run: tuple[int, Path]
     exe = shutil.which("ssmr-mj")
     cmd = [exe] if exe else [sys.executable, "-m", "ssmr_mj.cli"]
     args = ["view", "--web", str(out), "--web-port", str(web), "--grpc-port", str(grpc)]
+    env = {**os.environ, "BROWSER": "true"}  # Rerun opens a browser where it can: not here
     proc = subprocess.Popen([*cmd, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, start_new_session=True)  # fmt: skip
+                            text=True, env=env, start_new_session=True)  # fmt: skip
     try:
         import selectors
 
