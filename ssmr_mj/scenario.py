@@ -808,24 +808,29 @@ def builtin_names() -> list[str]:
     return sorted(names)
 
 
-def _resolve(path_or_name: str | Path) -> Path:
-    p = Path(path_or_name)
+def _not_a_directory(p: Path) -> None:
     if p.is_dir():
         raise ScenarioError(
             f"{p}: is a directory, not a scenario file (give a .toml or .py file in it, "
             "or a built-in name: ssmr-mj list)"
         )
+
+
+def _resolve(path_or_name: str | Path) -> Path:
+    p = Path(path_or_name)
     if p.suffix in (".toml", ".py") or len(p.parts) > 1:
+        _not_a_directory(p)
         if not p.is_file():
             raise ScenarioError(f"{p}: no such scenario file")
         return p
     stem = str(path_or_name).replace("-", "_")
-    for ext in (".toml", ".py"):
+    for ext in (".toml", ".py"):  # a built-in name wins over a folder of that name
         cand = scenarios_dir() / f"{stem}{ext}"
         if cand.is_file():
             return cand
     if p.is_file():
         return p
+    _not_a_directory(p)
     names = builtin_names()
     hint = _suggest(str(path_or_name), names)
     raise ScenarioError(

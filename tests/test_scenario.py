@@ -220,11 +220,17 @@ def test_empty_or_comment_only_file_is_refused_with_a_way_to_start(tmp_path, tex
     assert "ssmr-mj show figure-eight" in msg
 
 
-def test_a_directory_is_not_a_scenario_file(tmp_path):
+def test_a_directory_is_not_a_scenario_file(tmp_path, monkeypatch):
     (tmp_path / "dir.toml").mkdir()
     for d in (tmp_path, tmp_path / "dir.toml"):
         msg = _error(d)
         assert msg.startswith(f"{d}: is a directory, not a scenario file"), msg
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "mine").mkdir()
+    assert _error("mine").startswith("mine: is a directory, not a scenario file")
+    # a built-in name still means the built-in when a folder of that name is here
+    (tmp_path / "figure-eight").mkdir()
+    assert load_scenario("figure-eight").source == scenarios_dir() / "figure_eight.toml"
 
 
 # ------------------------------------------------------------------ round trip of non-defaults
