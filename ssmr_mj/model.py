@@ -291,7 +291,7 @@ def measured_vx_omega_limit(model: mujoco.MjModel) -> float | None:
 
     Read from ``<custom><numeric name="icr_vx_omega_limit"/>``: the level at which p_Ix leaves
     [-a, b] on steady circles at the lowest friction of the paper (mu = 0.4), measured by
-    ``scenarios/stability_boundary.py``. MuJoCo's soft friction is not the ideal Coulomb law, so on
+    ``studies/stability_boundary.py``. MuJoCo's soft friction is not the ideal Coulomb law, so on
     the MuJoCo plant this, not the friction bound (13), is what velocity scaling must respect.
     """
     try:

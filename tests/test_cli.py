@@ -28,6 +28,7 @@ import pytest
 
 from ssmr_mj.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
 from ssmr_mj.metrics import ICR_OMEGA_MIN
+from ssmr_mj.paths import scenarios_dir
 from ssmr_mj.plant_base import Geometry
 from ssmr_mj.runner import DIVERGENCE
 from ssmr_mj.scenario import load_scenario
@@ -424,8 +425,11 @@ def test_list_names_the_paper_scenario_and_no_scripts() -> None:
     assert "figure-eight" in names and "figure-eight-kanayama" in names
     line = next(ln for ln in res.stdout.splitlines() if ln.split()[0] == "figure-eight")
     assert load_scenario("figure-eight").description in line
-    # measurement scripts in scenarios/ are not scenarios
-    assert "reproduce" not in names and "stability-boundary" not in names
+    # scenarios/ holds only scenarios (the measurement scripts live in studies/): every file of
+    # it is listed, none fails to load
+    files = {p.stem.replace("_", "-") for p in scenarios_dir().glob("*.toml")}
+    files |= {p.stem.replace("_", "-") for p in scenarios_dir().glob("*.py")}
+    assert files <= set(names), files - set(names)
     assert not any("does not load" in ln for ln in res.stdout.splitlines())
 
 

@@ -10,16 +10,16 @@ from __future__ import annotations
 import importlib.util
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from ssmr_mj.errors import InputError
-from ssmr_mj.paths import scenarios_dir
 
-_SPEC = importlib.util.spec_from_file_location(
-    "_stability_boundary", scenarios_dir() / "stability_boundary.py"
-)
+# a study script of the source checkout (studies/ is not shipped in the wheel)
+_STUDY = Path(__file__).resolve().parent.parent / "studies" / "stability_boundary.py"
+_SPEC = importlib.util.spec_from_file_location("_stability_boundary", _STUDY)
 sb = importlib.util.module_from_spec(_SPEC)
 sys.modules[_SPEC.name] = sb  # dataclasses look their module up by name
 _SPEC.loader.exec_module(sb)

@@ -1,6 +1,6 @@
 """The model's stability boundary: where the ICR leaves the wheelbase on the MuJoCo plant.
 
-Run: ``python scenarios/stability_boundary.py [--quick] [--out DIR] [--scene FILE]``.
+Run: ``python studies/stability_boundary.py [--quick] [--out DIR] [--scene FILE]``.
 
 The paper's Proposition 1 ((13)-(15)) says the x-coordinate of the ICR, p_Ix = -v_y / omega
 (body frame), stays in [-a, b] while |v_x omega| is below a friction bound; corrected
@@ -24,8 +24,6 @@ friction is not the paper's ideal Coulomb law, so this script measures the bound
 
 Writes ``stability_boundary.md`` (markdown tables) and ``stability_boundary.json`` (all numbers)
 to ``--out`` (default ``runs/stability_boundary``) and prints the tables.
-
-This file sits in scenarios/ but is not a run scenario: it defines no ``scenario()``.
 """
 
 from __future__ import annotations
