@@ -32,7 +32,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -51,7 +50,8 @@ from ssmr_mj.errors import InputError, SsmrError
 from ssmr_mj.runner import RunResult, run
 from ssmr_mj.scenario import Scenario, load_scenario, with_overrides
 
-ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # this folder's helpers
+from _provenance import ROOT, provenance
 
 #: (label, built-in scenario name) of the two kinematic laws compared.
 LAWS: tuple[tuple[str, str], ...] = (
@@ -257,45 +257,6 @@ def commentary(rows: list[Row], sc: Scenario, icr: tuple[float, float]) -> str:
 def _k_matrix(k: tuple[float, ...]) -> np.ndarray:
     a = np.asarray(k, dtype=float)
     return np.diag(a) if a.size == 3 else 0.5 * (a.reshape(3, 3) + a.reshape(3, 3).T)
-
-
-def provenance() -> str:
-    """Which source produced the numbers: the git commit of ROOT and any uncommitted changes to
-    the code, scenarios or models (or a note that ROOT is not a git checkout)."""
-    try:
-        head = subprocess.run(
-            ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
-            capture_output=True,
-            text=True,
-            check=True,
-            timeout=30,
-        ).stdout.strip()
-        dirty = subprocess.run(
-            [
-                "git",
-                "-C",
-                str(ROOT),
-                "status",
-                "--porcelain",
-                "--untracked-files=no",
-                "--",
-                "ssmr_mj",
-                "controllers",
-                "scenarios",
-                "models",
-                "studies",
-            ],
-            capture_output=True,
-            text=True,
-            check=True,
-            timeout=30,
-        ).stdout.split("\n")
-    except (OSError, subprocess.SubprocessError):
-        return f"{ROOT} (not a git checkout)"
-    changed = sorted(ln[3:] for ln in dirty if ln.strip())
-    if changed:
-        return f"commit {head} with uncommitted changes in {', '.join(changed)}"
-    return f"commit {head} (clean)"
 
 
 def document(

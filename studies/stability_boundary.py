@@ -1,39 +1,58 @@
-"""The model's stability boundary: where the ICR leaves the wheelbase on the MuJoCo plant.
+"""The model's stability boundary over friction: where the ICR leaves the wheelbase on MuJoCo.
 
-Run: ``python studies/stability_boundary.py [--quick] [--out DIR] [--scene FILE]``.
+Run: ``python studies/stability_boundary.py [--update-model] [--jobs N] [--out DIR]``; ``--mu``,
+``--radius``, ``--direction`` measure a part of the grid, ``--from-json FILE`` redoes the outputs
+from an earlier run's numbers without measuring.
 
-The paper's Proposition 1 ((13)-(15)) says the x-coordinate of the ICR, p_Ix = -v_y / omega
-(body frame), stays in [-a, b] while |v_x omega| is below a friction bound; corrected
-(DESIGN.md, slip 4) that bound is sum(mu_i N_i) / m = mu g for uniform mu. MuJoCo's contact
-friction is not the paper's ideal Coulomb law, so this script measures the boundary on the model:
+The paper's Proposition 1 ((13)-(15)) keeps the ICR's body-frame x-coordinate p_Ix = -v_y / omega
+inside the wheelbase while |v_x omega| is below a friction bound; corrected, that bound is
+sum(mu_i N_i) / m = mu g for uniform mu. MuJoCo's contact friction is not the paper's ideal Coulomb
+law, so this measures the boundary on the model. Each point (mu, radius, direction) of the grid is
+one independent sweep (``sweep``), and every hold in it is an independent run from rest:
 
-1. For each uniform mu in ``mus`` the robot drives steady left circles of fixed radius
-   ``radius`` = v_x / omega at rising levels L = |v_x omega| [m/s^2] (continuation: each level
-   starts from the previous one's steady state). A local PI on the measured body velocities
-   (omega, v_x) produces (tau_L, tau_R) inside the actuator limit; this is a measuring device
-   only, not the project's torque layer.
-2. Each level is held ``hold_s`` seconds; the last ``steady_frac`` of it is the steady window.
-   Per level it records the steady p_Ix range, whether it left [-a, b] (a, b read from the
-   compiled model), achieved |v_x omega| (mean over the window), max |v_y|, the fraction of
-   physics steps (whole level) in which each wheel carries N_i > ``load_threshold`` N, and the
-   fraction of steps in which the PI hit the torque limit.
-3. Where a level leaves [-a, b], the boundary is bisected between the last level inside and the
-   first outside (each probe a fresh run from rest); otherwise it is reported as not reached
-   below the highest |v_x omega| the motors achieved.
-4. A turn on the spot (v_x = 0, omega = ``spot_omega``) per mu.
+1. **A hold.** The robot starts at rest with uniform mu on all four wheels and drives a steady
+   circle of the given radius R = v_x / |omega| (left: omega > 0, right: omega < 0, forward) at
+   the level L = |v_x omega| [m/s^2]: v_x = sqrt(L R), |omega| = sqrt(L / R). A local PI on the
+   measured body velocities (omega, v_x) produces the side torques (tau_L, tau_R) inside the side
+   limit 2 tau_max (``VelocityPI``: a measuring device, not the project's torque layer). The level
+   is held ``hold_s`` = 6 s; the steady window is its last ``steady_frac`` = 50 % (3 s: the steady
+   p_Ix settles to 1e-6 m within 3 s from rest, and a hold from rest gives the same steady p_Ix as
+   one continued from a lower level, to 1e-6 m).
+2. **How p_Ix is judged.** p_Ix is computed at every physics step (1 ms) of the steady window
+   from the measured body-frame velocities at the COM. The hold is *outside* if any of those
+   samples lies outside the wheelbase [-b, a] (rear axle at x = -b, front axle at x = +a, body
+   frame; a, b read from the compiled model). It is *reached* if the achieved level (the mean
+   |v_x omega| over the window) is within ``reach_tol`` = 1 % of the command: the PI's integrators
+   make the error zero wherever the motors can deliver, so a level not reached is one the motors
+   cannot hold (torque limit or back-EMF).
+3. **The sweep.** Levels rise geometrically, L_k = ``level_min`` ratio^k (0.05 m/s^2, ratio 1.2),
+   each a fresh hold, up to the first hold that is outside or not reached. Between the last good
+   hold and that one the transition is bisected (each probe a fresh hold) until the bracket's
+   upper end is within ``precision`` = 1 % of its lower end. If the upper hold is outside, the
+   point is **crossed**: the boundary lies between the bracket's ends. Otherwise it is
+   **motor-limited at X**: X is the highest steady level measured with p_Ix inside, and no level
+   the motors could hold took the ICR out.
+4. A turn on the spot (v_x = 0, omega = ``spot_omega``) per mu, as a check of the symmetric case.
 
-Writes ``stability_boundary.md`` (markdown tables) and ``stability_boundary.json`` (all numbers)
-to ``--out`` (default ``runs/stability_boundary``) and prints the tables.
+Outputs in ``--out`` (default ``runs/stability_boundary``): ``icr_boundary.csv`` (the table, format
+in ``ssmr_mj.icr_boundary``), ``icr_boundary.png`` (the plot), ``stability_boundary.md`` (the
+tables for models/mms/README.md) and ``stability_boundary.json`` (every hold). ``--update-model``
+also writes the table and the plot beside the robot's MJCF (``models/mms/``), where the model
+loader reads the table.
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime as _dt
 import itertools
 import json
 import math
 import sys
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -44,9 +63,25 @@ try:  # run as a script from a source checkout without installing the package
 except ModuleNotFoundError:  # pragma: no cover
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+import mujoco
+
 from ssmr_mj.errors import InputError, SsmrError
+from ssmr_mj.icr_boundary import (
+    COLUMNS,
+    DIRECTIONS,
+    TABLE_NAME,
+    IcrPoint,
+    conservative_limit,
+    icr_boundary_path,
+)
+from ssmr_mj.paths import default_scene
 from ssmr_mj.plant import MujocoPlant
 from ssmr_mj.plant_base import Geometry
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # this folder's helpers
+from _provenance import ROOT, provenance
+
+PLOT_NAME = "icr_boundary.png"
 
 
 @dataclass(frozen=True)
@@ -71,53 +106,79 @@ class PIGains:
 
 @dataclass(frozen=True)
 class BoundaryParams:
-    """What the experiment sweeps and how long it holds each level.
+    """What the experiment measures and how (see the module docstring).
 
     Attributes:
-        mus: uniform friction coefficients to test [-].
-        radius: circle radius v_x / omega [m] (left turn, forward).
-        levels: commanded |v_x omega| levels, rising [m/s^2].
-        hold_s: time each level is held [s].
-        steady_frac: trailing fraction of a level used as the steady window [-].
-        reach_tol: a level counts as reached if achieved >= (1 - reach_tol) * commanded [-].
-        bisect_iters: bisection steps where the boundary is crossed.
+        mus: uniform friction coefficients [-].
+        radii: circle radii v_x / |omega| [m].
+        directions: turning directions, ``left`` (omega > 0) and/or ``right`` (omega < 0).
+        level_min: the sweep's first level |v_x omega| [m/s^2].
+        level_ratio: ratio of consecutive sweep levels [-], > 1.
+        level_max: the sweep gives up above this level [m/s^2] (an error: the motors always limit
+            before it on this model).
+        precision: bisection until bracket upper end <= (1 + precision) lower end [-].
+        hold_s: time each level is held, from rest [s].
+        steady_frac: trailing fraction of a hold used as the steady window [-].
+        reach_tol: a level counts as reached if achieved >= (1 - reach_tol) commanded [-].
         spot_omega: yaw rate of the turn on the spot [rad/s].
         load_threshold: a wheel is load-bearing while N_i > load_threshold [N].
         gains: the PI gains.
     """
 
-    mus: tuple[float, ...] = (0.4, 0.7, 1.0)
-    radius: float = 0.25
-    levels: tuple[float, ...] = (0.1, 0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0)
+    mus: tuple[float, ...] = (0.1, 0.15, 0.2, 0.3, 0.4, 0.55, 0.7, 0.85, 1.0)
+    radii: tuple[float, ...] = (0.1, 0.25, 0.5)
+    directions: tuple[str, ...] = DIRECTIONS
+    level_min: float = 0.05
+    level_ratio: float = 1.2
+    level_max: float = 5.0
+    precision: float = 0.01
     hold_s: float = 6.0
     steady_frac: float = 0.5
-    reach_tol: float = 0.05
-    bisect_iters: int = 4
+    reach_tol: float = 0.01
     spot_omega: float = 2.0
     load_threshold: float = 1.0
     gains: PIGains = field(default_factory=PIGains)
 
     def __post_init__(self) -> None:
-        for name in ("radius", "hold_s", "spot_omega", "load_threshold"):
+        for name in (
+            "level_min",
+            "level_max",
+            "precision",
+            "hold_s",
+            "spot_omega",
+            "load_threshold",
+            "reach_tol",
+        ):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
                 raise InputError(f"BoundaryParams.{name}: must be finite and > 0, got {v}")
-        if not self.mus or any(not (math.isfinite(m) and m > 0) for m in self.mus):
-            raise InputError(f"BoundaryParams.mus: must be finite and > 0, got {self.mus}")
-        lv = self.levels
-        if not lv or any(not (math.isfinite(x) and x > 0) for x in lv):
-            raise InputError(f"BoundaryParams.levels: must be finite and > 0, got {lv}")
-        if any(b <= a for a, b in itertools.pairwise(lv)):
-            raise InputError(f"BoundaryParams.levels: must be strictly increasing, got {lv}")
+        for name in ("mus", "radii"):
+            v = getattr(self, name)
+            if not v or any(not (math.isfinite(x) and x > 0) for x in v):
+                raise InputError(f"BoundaryParams.{name}: must be finite and > 0, got {v}")
+            if any(b <= a for a, b in itertools.pairwise(v)):
+                raise InputError(f"BoundaryParams.{name}: must be strictly increasing, got {v}")
+        if not self.directions or any(d not in DIRECTIONS for d in self.directions):
+            raise InputError(
+                f"BoundaryParams.directions: each must be one of {DIRECTIONS}, "
+                f"got {self.directions}"
+            )
+        if not (math.isfinite(self.level_ratio) and self.level_ratio > 1):
+            raise InputError(f"BoundaryParams.level_ratio: must be > 1, got {self.level_ratio}")
+        if self.level_max <= self.level_min:
+            raise InputError(
+                f"BoundaryParams.level_max: must be > level_min = {self.level_min}, "
+                f"got {self.level_max}"
+            )
         if not 0 < self.steady_frac <= 1:
             raise InputError(
                 f"BoundaryParams.steady_frac: must be in (0, 1], got {self.steady_frac}"
             )
 
-    @classmethod
-    def quick(cls) -> BoundaryParams:
-        """A short version for a smoke run (~1/4 of the work)."""
-        return cls(levels=(0.25, 0.5, 1.0, 1.5), hold_s=3.0, bisect_iters=2)
+    def levels(self) -> tuple[float, ...]:
+        """The sweep's levels level_min ratio^k up to level_max [m/s^2]."""
+        n = math.floor(math.log(self.level_max / self.level_min) / math.log(self.level_ratio))
+        return tuple(self.level_min * self.level_ratio**k for k in range(n + 1))
 
 
 class VelocityPI:
@@ -153,7 +214,7 @@ class VelocityPI:
 
 @dataclass(frozen=True)
 class LevelResult:
-    """One held level (or the turn on the spot). Frames: body; units in brackets.
+    """One hold (or the turn on the spot). Frames: body; units in brackets.
 
     Attributes:
         mu: uniform friction [-].
@@ -162,7 +223,7 @@ class LevelResult:
         level_achieved: mean measured |v_x omega| over the steady window [m/s^2].
         omega_mean, vx_mean: steady means [rad/s], [m/s].
         p_ix_min, p_ix_max: steady range of p_Ix = -v_y / omega [m].
-        left: whether the steady p_Ix left [-a, b].
+        left: whether a steady p_Ix sample left the wheelbase [-b, a].
         vy_max_abs: max |v_y| over the steady window [m/s].
         load_fraction: per wheel (paper order), fraction of steps with N_i > threshold [-].
         saturation_fraction: fraction of steps with the PI at the torque limit [-].
@@ -183,6 +244,11 @@ class LevelResult:
     load_fraction: tuple[float, float, float, float]
     saturation_fraction: float
     reached: bool
+
+    @property
+    def good(self) -> bool:
+        """Reached with p_Ix inside: the sweep goes on above it."""
+        return self.reached and not self.left
 
 
 def hold_level(
@@ -213,8 +279,6 @@ def hold_level(
         j = k - (n - n_steady)
         if j >= 0:
             omega[j], v_x[j], v_y[j] = m.eta
-    if not np.all(np.isfinite(omega)):
-        raise SsmrError(f"stability boundary: non-finite state at mu={mu}, level {v_xd * omega_d}")
     with np.errstate(divide="ignore", invalid="ignore"):
         p_ix = np.where(np.abs(omega) > 1e-3, -v_y / omega, np.nan)
     spot = v_xd == 0.0
@@ -234,7 +298,7 @@ def hold_level(
         vx_mean=float(np.mean(v_x)),
         p_ix_min=p_lo,
         p_ix_max=p_hi,
-        left=bool(p_lo < -geo.a or p_hi > geo.b),
+        left=bool(p_lo < -geo.b or p_hi > geo.a),
         vy_max_abs=float(np.max(np.abs(v_y))),
         load_fraction=tuple(float(x) for x in loaded / n),  # type: ignore[arg-type]
         saturation_fraction=n_sat / n,
@@ -242,9 +306,11 @@ def hold_level(
     )
 
 
-def circle_command(level: float, radius: float) -> tuple[float, float]:
-    """(omega [rad/s], v_x [m/s]) of a left circle of radius [m] with v_x omega = level [m/s^2]."""
-    return math.sqrt(level / radius), math.sqrt(level * radius)
+def circle_command(level: float, radius: float, direction: str = "left") -> tuple[float, float]:
+    """(omega [rad/s], v_x [m/s]) of a forward circle of ``radius`` [m], v_x |omega| = level
+    [m/s^2]; omega > 0 turning left, < 0 turning right."""
+    sign = 1.0 if direction == "left" else -1.0
+    return sign * math.sqrt(level / radius), math.sqrt(level * radius)
 
 
 def fresh(plant: MujocoPlant, mu: float, params: BoundaryParams) -> VelocityPI:
@@ -254,152 +320,422 @@ def fresh(plant: MujocoPlant, mu: float, params: BoundaryParams) -> VelocityPI:
     return VelocityPI(params.gains, 2.0 * plant.geometry.tau_max, plant.dt)
 
 
-def sweep(plant: MujocoPlant, mu: float, params: BoundaryParams) -> list[LevelResult]:
-    """Rising levels at one mu until a level is not reached (the motors' limit) or all are done."""
+def hold(
+    plant: MujocoPlant,
+    mu: float,
+    radius: float,
+    direction: str,
+    level: float,
+    params: BoundaryParams,
+) -> LevelResult:
+    """One hold from rest: the circle (radius [m], direction) at |v_x omega| = level [m/s^2]."""
     pi = fresh(plant, mu, params)
-    out = []
-    for level in params.levels:
-        w, v = circle_command(level, params.radius)
-        r = hold_level(plant, pi, mu, w, v, params)
-        out.append(r)
-        if not r.reached:
-            break
-    return out
+    w, v = circle_command(level, radius, direction)
+    return hold_level(plant, pi, mu, w, v, params)
 
 
-def find_boundary(
-    plant: MujocoPlant, mu: float, results: list[LevelResult], params: BoundaryParams
-) -> dict[str, Any]:
-    """The |v_x omega| where p_Ix leaves [-a, b]: bisected if a swept level left, else a bound."""
-    reached = [r for r in results if r.reached]
-    first_out = next((r for r in reached if r.left), None)
-    max_ach = max((r.level_achieved for r in results), default=float("nan"))
-    if first_out is None:
-        return {
-            "crossed": False,
-            "boundary": None,
-            "lower_bound": max_ach,
-            "note": f"p_Ix stayed in [-a, b] up to the highest achieved v_x omega "
-            f"= {max_ach:.3f} m/s^2 (motor limit)",
-        }
-    inside = [r for r in reached if r.level_cmd < first_out.level_cmd and not r.left]
-    lo = inside[-1].level_cmd if inside else 0.0
-    hi = first_out.level_cmd
-    for _ in range(params.bisect_iters):
-        mid = 0.5 * (lo + hi)
-        pi = fresh(plant, mu, params)
-        w, v = circle_command(mid, params.radius)
-        r = hold_level(plant, pi, mu, w, v, params)
-        if r.left:
-            hi = mid
-        else:
-            lo = mid
-    return {
-        "crossed": True,
-        "boundary": 0.5 * (lo + hi),
-        "bracket": [lo, hi],
-        "note": "bisection, each probe from rest",
-    }
+@dataclass(frozen=True)
+class BoundaryPoint:
+    """The result of one sweep: a row of the table and every hold behind it.
 
+    Attributes:
+        mu, radius, direction: the point [-], [m].
+        status: ``crossed`` or ``motor-limited``.
+        vx_omega, vx_omega_hi, p_ix: the table's columns (``ssmr_mj.icr_boundary``) [m/s^2], [m].
+        holds: every hold of the sweep, in the order run (sweep levels, then bisection probes).
+    """
 
-def run(plant: MujocoPlant, params: BoundaryParams) -> dict[str, Any]:
-    """The whole experiment; returns the JSON-able result."""
-    geo = plant.geometry
-    per_mu = []
-    for mu in params.mus:
-        levels = sweep(plant, mu, params)
-        boundary = find_boundary(plant, mu, levels, params)
-        pi = fresh(plant, mu, params)
-        spot = hold_level(plant, pi, mu, params.spot_omega, 0.0, params)
-        # the corrected bound (13)-(14): sum(mu_i N_i) / m with the static loads N_i
-        bound = float(np.sum(mu * geo.static_loads) / geo.m)
-        per_mu.append(
-            {
-                "mu": mu,
-                "friction_bound_mu_g": bound,
-                "levels": [asdict(r) for r in levels],
-                "boundary": boundary,
-                "spot": asdict(spot),
-            }
+    mu: float
+    radius: float
+    direction: str
+    status: str
+    vx_omega: float
+    vx_omega_hi: float
+    p_ix: float
+    holds: tuple[LevelResult, ...]
+
+    def row(self) -> IcrPoint:
+        """The table row."""
+        return IcrPoint(
+            mu=self.mu,
+            radius=self.radius,
+            direction=self.direction,  # type: ignore[arg-type]
+            status=self.status,  # type: ignore[arg-type]
+            vx_omega=self.vx_omega,
+            vx_omega_hi=self.vx_omega_hi,
+            p_ix=self.p_ix,
         )
+
+
+def sweep(
+    plant: MujocoPlant, mu: float, radius: float, direction: str, params: BoundaryParams
+) -> BoundaryPoint:
+    """Rising levels, then bisection of the first transition (module docstring, step 3).
+
+    Raises:
+        SsmrError: p_Ix is already outside at ``level_min``, or nothing happens up to
+            ``level_max`` (then the grid of levels does not cover this model).
+    """
+    holds: list[LevelResult] = []
+    lo: LevelResult | None = None
+    hi: LevelResult | None = None
+    for level in params.levels():
+        h = hold(plant, mu, radius, direction, level, params)
+        holds.append(h)
+        if not h.good:
+            hi = h
+            break
+        lo = h
+    where = f"mu = {mu}, radius = {radius} m, {direction}"
+    if lo is None:
+        raise SsmrError(f"{where}: p_Ix already outside at level_min = {params.level_min} m/s^2")
+    if hi is None:
+        raise SsmrError(
+            f"{where}: neither outside nor motor-limited up to {params.level_max} m/s^2"
+        )
+    while hi.level_cmd > (1.0 + params.precision) * lo.level_cmd:
+        h = hold(plant, mu, radius, direction, 0.5 * (lo.level_cmd + hi.level_cmd), params)
+        holds.append(h)
+        if h.good:
+            lo = h
+        else:
+            hi = h
+    if hi.left:
+        # the crossing lies between lo (inside) and hi (outside), in achieved levels
+        status, value, value_hi, p = (
+            "crossed",
+            lo.level_achieved,
+            max(hi.level_achieved, lo.level_achieved),
+            lo.p_ix_max,
+        )
+    else:
+        inside = max((h for h in holds if not h.left), key=lambda h: h.level_achieved)
+        status, value, value_hi, p = (
+            "motor-limited",
+            inside.level_achieved,
+            max(hi.level_cmd, inside.level_achieved),
+            inside.p_ix_max,
+        )
+    return BoundaryPoint(mu, radius, direction, status, value, value_hi, p, tuple(holds))
+
+
+def spot_turn(plant: MujocoPlant, mu: float, params: BoundaryParams) -> LevelResult:
+    """A turn on the spot at ``params.spot_omega``, from rest."""
+    pi = fresh(plant, mu, params)
+    return hold_level(plant, pi, mu, params.spot_omega, 0.0, params)
+
+
+# ------------------------------------------------------------------ running the grid
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(scene: str | None) -> None:
+    _WORKER["plant"] = MujocoPlant(scene)
+
+
+def _sweep_task(task: tuple[float, float, str, BoundaryParams]) -> BoundaryPoint:
+    mu, radius, direction, params = task
+    return sweep(_WORKER["plant"], mu, radius, direction, params)
+
+
+def _spot_task(task: tuple[float, BoundaryParams]) -> LevelResult:
+    return spot_turn(_WORKER["plant"], *task)
+
+
+def run(
+    params: BoundaryParams, scene: str | Path | None = None, jobs: int = 1
+) -> tuple[list[BoundaryPoint], list[LevelResult]]:
+    """Every sweep of the grid (mu x radius x direction) and a spot turn per mu.
+
+    The sweeps are independent of each other and run on ``jobs`` processes (results in grid
+    order, bit-identical whatever ``jobs``).
+    """
+    sc = None if scene is None else str(scene)
+    tasks = [
+        (mu, r, d, params)
+        for mu, r, d in itertools.product(params.mus, params.radii, params.directions)
+    ]
+    spots = [(mu, params) for mu in params.mus]
+    if jobs <= 1:
+        _init_worker(sc)
+        return [_sweep_task(t) for t in tasks], [_spot_task(t) for t in spots]
+    with ProcessPoolExecutor(jobs, get_context("spawn"), _init_worker, (sc,)) as ex:
+        points = list(ex.map(_sweep_task, tasks))
+        return points, list(ex.map(_spot_task, spots))
+
+
+def mu_ordering(points: Sequence[BoundaryPoint]) -> dict[str, Any]:
+    """The evidence that the boundary does not fall as mu rises: at every sweep level held with
+    p_Ix inside at two consecutive mu (same radius and direction), the steady p_Ix at the higher mu
+    is not above that at the lower one. Returns the number of comparisons, of violations and the
+    largest rise [m]."""
+    by_series: dict[tuple[float, str], list[BoundaryPoint]] = {}
+    for p in points:
+        by_series.setdefault((p.radius, p.direction), []).append(p)
+    n = bad = 0
+    worst = 0.0
+    for pts in by_series.values():
+        pts = sorted(pts, key=lambda q: q.mu)
+        for a, b in itertools.pairwise(pts):
+            pa = {h.level_cmd: h.p_ix_max for h in a.holds if h.good}
+            pb = {h.level_cmd: h.p_ix_max for h in b.holds if h.good}
+            for level in pa.keys() & pb.keys():
+                n += 1
+                rise = pb[level] - pa[level]
+                if rise > 0:
+                    bad += 1
+                    worst = max(worst, rise)
+    return {"comparisons": n, "violations": bad, "largest_rise_m": worst}
+
+
+# ------------------------------------------------------------------ outputs
+def table_text(result: dict[str, Any]) -> str:
+    """The table file: the header that says what, when and how, then the CSV rows."""
+    p = result["params"]
+    pts = result["points"]
+    secs = result.get("wall_s", float("nan"))
+    lines = [
+        "ICR boundary of the MMS model (mms.xml in scene.xml): the |v_x omega| [m/s^2] at which",
+        "the ICR coordinate p_Ix = -v_y / omega (body frame) leaves the wheelbase [-b, a] on",
+        "steady circles, per uniform friction mu, circle radius and turning direction.",
+        f"Measured: {result['provenance']}, {result['date']}, mujoco {result['mujoco']},"
+        f" {len(pts)} sweeps, {sum(len(x['holds']) for x in pts)} holds, {secs / 60:.1f} min.",
+        "Re-measure: python studies/stability_boundary.py --update-model  (after any change to the",
+        "tyre, the motors, the masses or the time step; writes this file and icr_boundary.png).",
+        f"Method: each hold from rest, {p['hold_s']:g} s, steady window the last"
+        f" {p['steady_frac']:.0%}; outside if any steady",
+        "sample of p_Ix is outside [-b, a]; reached if the mean steady |v_x omega| is within"
+        f" {p['reach_tol']:.0%} of the",
+        f"command. Levels {p['level_min']:g} * {p['level_ratio']:g}^k m/s^2, then bisection to a"
+        f" bracket of {p['precision']:.0%}.",
+        "Columns (ssmr_mj.icr_boundary):",
+        "  mu           uniform friction coefficient of the four wheels [-]",
+        "  radius       circle radius v_x / |omega| [m]",
+        "  direction    left (omega > 0) or right (omega < 0), driving forward",
+        "  status       crossed: p_Ix left [-b, a] between vx_omega and vx_omega_hi;",
+        "               motor-limited: the motors could not hold a level before p_Ix left",
+        "  vx_omega     crossed: highest steady |v_x omega| measured inside [m/s^2];",
+        "               motor-limited: X, the highest steady |v_x omega| held (inside) [m/s^2]",
+        "  vx_omega_hi  crossed: lowest level measured outside [m/s^2];",
+        "               motor-limited: lowest commanded level the motors could not hold [m/s^2]",
+        "  p_ix         steady p_Ix at vx_omega [m]",
+    ]
+    out = ["# " + ln if ln else "#" for ln in lines]
+    out.append(",".join(COLUMNS))
+    for x in pts:
+        out.append(
+            f"{x['mu']:g},{x['radius']:g},{x['direction']},{x['status']},"
+            f"{x['vx_omega']:.4f},{x['vx_omega_hi']:.4f},{x['p_ix']:.5f}"
+        )
+    return "\n".join(out) + "\n"
+
+
+def _rows(result: dict[str, Any]) -> list[IcrPoint]:
+    keys = ("mu", "radius", "direction", "status", "vx_omega", "vx_omega_hi", "p_ix")
+    # the values as the table file rounds them, so the README shows what the loader reads
+    return [
+        IcrPoint(
+            **{k: x[k] for k in keys[:4]},
+            vx_omega=float(f"{x['vx_omega']:.4f}"),
+            vx_omega_hi=float(f"{x['vx_omega_hi']:.4f}"),
+            p_ix=float(f"{x['p_ix']:.5f}"),
+        )
+        for x in result["points"]
+    ]
+
+
+def markdown(result: dict[str, Any]) -> str:
+    """The tables for models/mms/README.md."""
+    rows = _rows(result)
+    mus, limit = conservative_limit(Path(TABLE_NAME), rows)
+    g = result["g"]
+    series = sorted({(r.radius, r.direction) for r in rows}, key=lambda s: (s[0], s[1]))
+    head = " | ".join(f"R {r:g} m {d}" for r, d in series)
+    lines = [
+        f"| mu | mu g [m/s^2] | {head} | a_max(mu) [m/s^2] | a_max / (mu g) |",
+        "| --- " * (len(series) + 4) + "|",
+    ]
+    for mu, lim in zip(mus, limit, strict=True):
+        cells = []
+        for r, d in series:
+            pt = next((x for x in rows if (x.mu, x.radius, x.direction) == (mu, r, d)), None)
+            if pt is None:
+                cells.append("not measured")
+            elif pt.status == "crossed":
+                cells.append(f"{pt.vx_omega:.3f} .. {pt.vx_omega_hi:.3f}")
+            else:
+                cells.append(f"motor-limited at {pt.vx_omega:.3f}")
+        lines.append(
+            f"| {mu:g} | {mu * g:.3f} | {' | '.join(cells)} | {lim:.3f} | {lim / (mu * g):.3f} |"
+        )
+    spot = result["spots"]
+    lines += [
+        "",
+        "| mu | turn on the spot: omega [rad/s] | p_Ix min .. max [m] "
+        "| N_i > 1 N (min over wheels) |",
+        "| --- | --- | --- | --- |",
+    ]
+    for s in spot:
+        lines.append(
+            f"| {s['mu']:g} | {s['omega_mean']:.3f} | {s['p_ix_min']:.2e} .. {s['p_ix_max']:.2e} "
+            f"| {min(s['load_fraction']):.3f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def plot(result: dict[str, Any], path: Path) -> None:
+    """The boundary against mu beside the corrected friction bound mu g (PNG)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    rows = _rows(result)
+    mus, limit = conservative_limit(Path(TABLE_NAME), rows)
+    g = result["g"]
+    radii = sorted({r.radius for r in rows})
+    palette = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
+    colours = {r: palette[i % len(palette)] for i, r in enumerate(radii)}
+    fig = Figure(figsize=(11, 4.6), dpi=110)
+    FigureCanvasAgg(fig)
+    ax, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.25, 1]})
+    mu_fine = np.linspace(mus[0], mus[-1], 100)
+    ax.plot(mu_fine, mu_fine * g, "k--", lw=1.2, label="corrected friction bound (13): mu g")
+    ax.step(
+        mus, limit, where="post", color="k", lw=2, label="a_max(mu): conservative, from the table"
+    )
+    for r in rows:
+        x = r.mu * (0.985 if r.direction == "left" else 1.015)  # left/right side by side
+        if r.status == "crossed":
+            for a in (ax, ax2):
+                y = r.vx_omega if a is ax else r.vx_omega / (r.mu * g)
+                yh = r.vx_omega_hi if a is ax else r.vx_omega_hi / (r.mu * g)
+                a.plot([x, x], [y, yh], color=colours[r.radius], lw=3)
+                a.plot(x, y, "o", color=colours[r.radius], ms=5)
+        else:
+            for a in (ax, ax2):
+                y = r.vx_omega if a is ax else r.vx_omega / (r.mu * g)
+                a.plot(x, y, "^", mfc="none", mec=colours[r.radius], ms=7, mew=1.5)
+    ax.set_yscale("log")
+    ax.set_xlabel("uniform friction mu [-]")
+    ax.set_ylabel("|v_x omega| [m/s^2]")
+    ax.set_title("Where p_Ix leaves the wheelbase [-b, a]")
+    ax.grid(True, which="both", alpha=0.3)
+    handles = [
+        Line2D([], [], color="k", ls="--", label="corrected friction bound mu g"),
+        Line2D(
+            [], [], color="k", lw=2, label="a_max(mu): conservative (min over radii, directions)"
+        ),
+        *(
+            Line2D([], [], color=colours[r], marker="o", lw=3, label=f"crossed, R = {r:g} m")
+            for r in radii
+        ),
+        Line2D(
+            [],
+            [],
+            ls="none",
+            marker="^",
+            mfc="none",
+            mec="grey",
+            ms=7,
+            mew=1.5,
+            label="motor-limited at X (boundary above X)",
+        ),
+    ]
+    ax.legend(handles=handles, fontsize=8, loc="upper left")
+    ax2.step(mus, limit / (mus * g), where="post", color="k", lw=2)
+    ax2.set_xlabel("uniform friction mu [-]")
+    ax2.set_ylabel("|v_x omega| / (mu g) [-]")
+    ax2.set_title("The same, as a fraction of mu g")
+    ax2.set_ylim(0, None)
+    ax2.grid(True, alpha=0.3)
+    fig.text(
+        0.5,
+        0.01,
+        "Each point: left turn drawn just left of its mu, right turn just right; a bar spans the"
+        " bracket (inside .. outside).",
+        ha="center",
+        fontsize=8,
+    )
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.92, bottom=0.16, wspace=0.22)
+    fig.savefig(path)
+
+
+def result_dict(
+    points: list[BoundaryPoint],
+    spots: list[LevelResult],
+    params: BoundaryParams,
+    geo: Geometry,
+    wall_s: float,
+) -> dict[str, Any]:
+    """Everything measured, JSON-able."""
     return {
+        "provenance": provenance(),
+        "date": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "mujoco": mujoco.__version__,
+        "wall_s": wall_s,
         "a": geo.a,
         "b": geo.b,
         "g": geo.g,
-        "dt": plant.dt,
         "params": asdict(params),
-        "results": per_mu,
+        "points": [asdict(p) for p in points],
+        "spots": [asdict(s) for s in spots],
+        "mu_ordering": mu_ordering(points),
     }
 
 
-def _f(x: float | None, nd: int = 3) -> str:
-    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{nd}f}"
-
-
-def markdown(res: dict[str, Any]) -> str:
-    """The tables of one experiment."""
-    p = res["params"]
-    lines = [
-        f"Circles of radius {p['radius']} m (left, forward), uniform mu, each level held "
-        f"{p['hold_s']} s (steady window: last {p['steady_frac']:.0%}), physics dt {res['dt']} s; "
-        f"bounds [-a, b] = [{-res['a']:.4f}, {res['b']:.4f}] m; load-bearing: N_i > "
-        f"{p['load_threshold']} N.",
-        "",
-        "| mu | cmd vx*w [m/s^2] | achieved [m/s^2] | p_Ix min [m] | p_Ix max [m] | left [-a,b] "
-        "| max abs v_y [m/s] | N_i > thr (fl, rl, rr, fr) | torque limited |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
-
-    def row(r: dict[str, Any], cmd: str) -> str:
-        lf = ", ".join(f"{x:.3f}" for x in r["load_fraction"])
-        return (
-            f"| {r['mu']} | {cmd} | {_f(r['level_achieved'])} | {_f(r['p_ix_min'], 4)} "
-            f"| {_f(r['p_ix_max'], 4)} | {'yes' if r['left'] else 'no'} | {_f(r['vy_max_abs'])} "
-            f"| {lf} | {r['saturation_fraction']:.0%} |"
-        )
-
-    for pm in res["results"]:
-        for r in pm["levels"]:
-            lines.append(
-                row(r, f"{r['level_cmd']:.3f}" + ("" if r["reached"] else " (not reached)"))
-            )
-        s = pm["spot"]
-        lines.append(row(s, f"spot, w = {s['omega_cmd']} rad/s"))
-    lines += [
-        "",
-        "| mu | measured boundary vx*w [m/s^2] | corrected bound mu g [m/s^2] | how |",
-        "| --- | --- | --- | --- |",
-    ]
-    for pm in res["results"]:
-        b = pm["boundary"]
-        meas = _f(b["boundary"]) if b["crossed"] else f"> {_f(b['lower_bound'])} (not reached)"
-        note = b["note"].replace("|", "\\|")  # a pipe would split the markdown cell
-        lines.append(f"| {pm['mu']} | {meas} | {pm['friction_bound_mu_g']:.3f} | {note} |")
-    return "\n".join(lines) + "\n"
+def write_outputs(result: dict[str, Any], out: Path, model_dir: Path | None) -> list[Path]:
+    """The table, plot, markdown and JSON in ``out``; the table and plot also in ``model_dir``."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    for d in [out] + ([model_dir] if model_dir is not None else []):
+        (d / TABLE_NAME).write_text(table_text(result), encoding="utf-8")
+        plot(result, d / PLOT_NAME)
+        written += [d / TABLE_NAME, d / PLOT_NAME]
+    (out / "stability_boundary.md").write_text(markdown(result), encoding="utf-8")
+    (out / "stability_boundary.json").write_text(json.dumps(result, indent=1), encoding="utf-8")
+    return [*written, out / "stability_boundary.md", out / "stability_boundary.json"]
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer, shorter levels")
-    ap.add_argument("--out", type=Path, default=Path("runs/stability_boundary"))
+    ap.add_argument("--out", type=Path, default=ROOT / "runs" / "stability_boundary")
     ap.add_argument("--scene", type=Path, default=None, help="scene MJCF (default: scene.xml)")
-    ap.add_argument("--radius", type=float, default=None, help="circle radius [m]")
+    ap.add_argument("--mu", type=float, nargs="+", help="friction values (default: the grid)")
+    ap.add_argument("--radius", type=float, nargs="+", help="circle radii [m]")
+    ap.add_argument("--direction", choices=DIRECTIONS, nargs="+", help="turning directions")
+    ap.add_argument("--jobs", type=int, default=1, help="processes (each runs whole sweeps)")
+    ap.add_argument(
+        "--update-model",
+        action="store_true",
+        help=f"also write {TABLE_NAME} and {PLOT_NAME} beside the robot's MJCF",
+    )
+    ap.add_argument("--from-json", type=Path, help="redo the outputs from an earlier run's JSON")
     args = ap.parse_args(argv)
     try:
-        params = BoundaryParams.quick() if args.quick else BoundaryParams()
-        if args.radius is not None:
-            params = replace(params, radius=args.radius)
-        plant = MujocoPlant(args.scene)
-        res = run(plant, params)
-    except SsmrError as e:
+        if args.from_json is not None:
+            result = json.loads(args.from_json.read_text(encoding="utf-8"))
+        else:
+            params = BoundaryParams()
+            over = {"mus": args.mu, "radii": args.radius, "directions": args.direction}
+            params = replace(params, **{k: tuple(v) for k, v in over.items() if v})
+            import time
+
+            t0 = time.perf_counter()
+            points, spots = run(params, args.scene, args.jobs)
+            geo = MujocoPlant(args.scene).geometry
+            result = result_dict(points, spots, params, geo, time.perf_counter() - t0)
+        model_dir = None
+        if args.update_model:
+            scene = args.scene or default_scene()
+            table = icr_boundary_path(scene)
+            model_dir = table.parent if table is not None else Path(scene).parent
+        written = write_outputs(result, args.out, model_dir)
+    except (SsmrError, OSError, ValueError) as e:
         print(f"stability_boundary: {e}", file=sys.stderr)
-        return 2 if isinstance(e, InputError) else 1
-    md = markdown(res)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "stability_boundary.md").write_text(md, encoding="utf-8")
-    (args.out / "stability_boundary.json").write_text(json.dumps(res, indent=1), encoding="utf-8")
-    print(md)
-    print(f"wrote {args.out / 'stability_boundary.md'} and stability_boundary.json")
+        return 2 if isinstance(e, InputError | ValueError | OSError) else 1
+    print(markdown(result))
+    print("p_Ix against mu (same level, radius, direction):", result["mu_ordering"])
+    print("wrote " + ", ".join(str(p) for p in written))
     return 0
 
 
