@@ -21,17 +21,19 @@ one independent sweep (``sweep``), and every hold in it is an independent run fr
 2. **How p_Ix is judged.** p_Ix is computed at every physics step (1 ms) of the steady window
    from the measured body-frame velocities at the COM. The hold is *outside* if any of those
    samples lies outside the wheelbase [-b, a] (rear axle at x = -b, front axle at x = +a, body
-   frame; a, b read from the compiled model). It is *reached* if the achieved level (the mean
-   |v_x omega| over the window) is within ``reach_tol`` = 1 % of the command: the PI's integrators
-   make the error zero wherever the motors can deliver, so a level not reached is one the motors
-   cannot hold (torque limit or back-EMF).
+   frame; a, b read from the compiled model). It is *held* (reached) if the steady means of omega
+   and v_x are both within ``reach_tol`` = 1 % of their commands, so the robot drives the
+   commanded circle: the PI's integrators make the error zero wherever the motors can deliver, so a
+   level not held is one the motors cannot hold (torque limit or back-EMF).
 3. **The sweep.** Levels rise geometrically, L_k = ``level_min`` ratio^k (0.05 m/s^2, ratio 1.2),
    each a fresh hold, up to the first hold that is outside or not reached. Between the last good
    hold and that one the transition is bisected (each probe a fresh hold) until the bracket's
    upper end is within ``precision`` = 1 % of its lower end. If the upper hold is outside, the
    point is **crossed**: the boundary lies between the bracket's ends. Otherwise it is
-   **motor-limited at X**: X is the highest steady level measured with p_Ix inside, and no level
-   the motors could hold took the ICR out.
+   **motor-limited at X**: X is the highest level held (with p_Ix inside), the motors could not
+   hold the next, and no level they held took the ICR out. The table's ``vx_omega`` is the lower
+   end (the smaller of the commanded and the achieved level of the last good hold), its
+   ``vx_omega_hi`` the commanded level of the upper end.
 4. A turn on the spot (v_x = 0, omega = ``spot_omega``) per mu, as a check of the symmetric case.
 
 Outputs in ``--out`` (default ``runs/stability_boundary``): ``icr_boundary.csv`` (the table, format
@@ -119,7 +121,8 @@ class BoundaryParams:
         precision: bisection until bracket upper end <= (1 + precision) lower end [-].
         hold_s: time each level is held, from rest [s].
         steady_frac: trailing fraction of a hold used as the steady window [-].
-        reach_tol: a level counts as reached if achieved >= (1 - reach_tol) commanded [-].
+        reach_tol: a level counts as reached (held) if the steady means of omega and v_x are
+            within reach_tol of their commands [-].
         spot_omega: yaw rate of the turn on the spot [rad/s].
         load_threshold: a wheel is load-bearing while N_i > load_threshold [N].
         gains: the PI gains.
@@ -227,7 +230,7 @@ class LevelResult:
         vy_max_abs: max |v_y| over the steady window [m/s].
         load_fraction: per wheel (paper order), fraction of steps with N_i > threshold [-].
         saturation_fraction: fraction of steps with the PI at the torque limit [-].
-        reached: level_achieved >= (1 - reach_tol) level_cmd (always True on the spot).
+        reached: steady omega and v_x within reach_tol of their commands (on the spot: omega).
     """
 
     mu: float
@@ -288,6 +291,9 @@ def hold_level(
         p_lo, p_hi = float(np.nanmin(p_ix)), float(np.nanmax(p_ix))
     level_cmd = abs(v_xd * omega_d)
     achieved = float(np.mean(np.abs(v_x * omega)))
+    tol = params.reach_tol
+    w_ok = abs(float(np.mean(omega)) - omega_d) <= tol * abs(omega_d)
+    v_ok = abs(float(np.mean(v_x)) - v_xd) <= tol * abs(v_xd)
     return LevelResult(
         mu=mu,
         omega_cmd=omega_d,
@@ -302,7 +308,7 @@ def hold_level(
         vy_max_abs=float(np.max(np.abs(v_y))),
         load_fraction=tuple(float(x) for x in loaded / n),  # type: ignore[arg-type]
         saturation_fraction=n_sat / n,
-        reached=spot or achieved >= (1.0 - params.reach_tol) * level_cmd,
+        reached=bool(w_ok and (spot or v_ok)),
     )
 
 
@@ -400,23 +406,11 @@ def sweep(
             lo = h
         else:
             hi = h
-    if hi.left:
-        # the crossing lies between lo (inside) and hi (outside), in achieved levels
-        status, value, value_hi, p = (
-            "crossed",
-            lo.level_achieved,
-            max(hi.level_achieved, lo.level_achieved),
-            lo.p_ix_max,
-        )
-    else:
-        inside = max((h for h in holds if not h.left), key=lambda h: h.level_achieved)
-        status, value, value_hi, p = (
-            "motor-limited",
-            inside.level_achieved,
-            max(hi.level_cmd, inside.level_achieved),
-            inside.p_ix_max,
-        )
-    return BoundaryPoint(mu, radius, direction, status, value, value_hi, p, tuple(holds))
+    status = "crossed" if hi.left else "motor-limited"
+    value = min(lo.level_cmd, lo.level_achieved)
+    return BoundaryPoint(
+        mu, radius, direction, status, value, hi.level_cmd, lo.p_ix_max, tuple(holds)
+    )
 
 
 def spot_turn(plant: MujocoPlant, mu: float, params: BoundaryParams) -> LevelResult:
@@ -504,9 +498,9 @@ def table_text(result: dict[str, Any]) -> str:
         "tyre, the motors, the masses or the time step; writes this file and icr_boundary.png).",
         f"Method: each hold from rest, {p['hold_s']:g} s, steady window the last"
         f" {p['steady_frac']:.0%}; outside if any steady",
-        "sample of p_Ix is outside [-b, a]; reached if the mean steady |v_x omega| is within"
-        f" {p['reach_tol']:.0%} of the",
-        f"command. Levels {p['level_min']:g} * {p['level_ratio']:g}^k m/s^2, then bisection to a"
+        "sample of p_Ix is outside [-b, a]; held if the steady omega and v_x are within"
+        f" {p['reach_tol']:.0%} of their",
+        f"commands. Levels {p['level_min']:g} * {p['level_ratio']:g}^k m/s^2, then bisection to a"
         f" bracket of {p['precision']:.0%}.",
         "Columns (ssmr_mj.icr_boundary):",
         "  mu           uniform friction coefficient of the four wheels [-]",
@@ -514,10 +508,10 @@ def table_text(result: dict[str, Any]) -> str:
         "  direction    left (omega > 0) or right (omega < 0), driving forward",
         "  status       crossed: p_Ix left [-b, a] between vx_omega and vx_omega_hi;",
         "               motor-limited: the motors could not hold a level before p_Ix left",
-        "  vx_omega     crossed: highest steady |v_x omega| measured inside [m/s^2];",
+        "  vx_omega     crossed: highest steady |v_x omega| held with p_Ix inside [m/s^2];",
         "               motor-limited: X, the highest steady |v_x omega| held (inside) [m/s^2]",
         "  vx_omega_hi  crossed: lowest level measured outside [m/s^2];",
-        "               motor-limited: lowest commanded level the motors could not hold [m/s^2]",
+        "               motor-limited: lowest level the motors could not hold [m/s^2]",
         "  p_ix         steady p_Ix at vx_omega [m]",
     ]
     out = ["# " + ln if ln else "#" for ln in lines]
