@@ -51,6 +51,7 @@ import itertools
 import json
 import math
 import sys
+import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
@@ -660,11 +661,13 @@ def result_dict(
     params: BoundaryParams,
     geo: Geometry,
     wall_s: float,
+    source: str,
+    date: str,
 ) -> dict[str, Any]:
-    """Everything measured, JSON-able."""
+    """Everything measured, JSON-able; ``source`` and ``date`` as taken when the run started."""
     return {
-        "provenance": provenance(),
-        "date": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "provenance": source,
+        "date": date,
         "mujoco": mujoco.__version__,
         "wall_s": wall_s,
         "a": geo.a,
@@ -712,12 +715,13 @@ def main(argv: list[str] | None = None) -> int:
             params = BoundaryParams()
             over = {"mus": args.mu, "radii": args.radius, "directions": args.direction}
             params = replace(params, **{k: tuple(v) for k, v in over.items() if v})
-            import time
-
+            source = provenance()  # the code as it is when the measurement starts
+            date = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
             t0 = time.perf_counter()
             points, spots = run(params, args.scene, args.jobs)
             geo = MujocoPlant(args.scene).geometry
-            result = result_dict(points, spots, params, geo, time.perf_counter() - t0)
+            wall = time.perf_counter() - t0
+            result = result_dict(points, spots, params, geo, wall, source, date)
         model_dir = None
         if args.update_model:
             scene = args.scene or default_scene()
