@@ -11,7 +11,6 @@ nothing is retyped in Python. The naming contract of a scene (see ``models/mms/m
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +18,7 @@ import mujoco
 import numpy as np
 
 from .errors import ModelError, NameNotFoundError
+from .icr_boundary import PAPER_MU_LOW, icr_boundary_path, load_icr_boundary
 from .paths import default_scene
 from .plant_base import WHEELS, Geometry
 
@@ -286,18 +286,23 @@ def load_geometry(scene: str | Path | None = None) -> Geometry:
     return read_geometry(load_model(scene))
 
 
-def measured_vx_omega_limit(model: mujoco.MjModel) -> float | None:
-    """The model's measured ICR limit on |v_x omega| [m/s^2], or None if the MJCF has none.
+def measured_vx_omega_limit(scene: str | Path | None = None) -> float | None:
+    """The model's measured ICR limit on |v_x omega| [m/s^2], or None if its model has no table.
 
-    Read from ``<custom><numeric name="icr_vx_omega_limit"/>``: the level at which p_Ix leaves
-    [-a, b] on steady circles at the lowest friction of the paper (mu = 0.4), measured by
-    ``studies/stability_boundary.py``. MuJoCo's soft friction is not the ideal Coulomb law, so on
-    the MuJoCo plant this, not the friction bound (13), is what velocity scaling must respect.
+    The conservative boundary at the paper's lowest friction (``PAPER_MU_LOW`` = 0.4) of the
+    robot's ICR boundary table (``ssmr_mj.icr_boundary``: ``icr_boundary.csv`` beside the robot's
+    MJCF, measured by ``studies/stability_boundary.py``): the lowest |v_x omega| over the measured
+    radii and turning directions at which p_Ix leaves the wheelbase [-b, a] on steady circles.
+    MuJoCo's soft friction is not the ideal Coulomb law, so on the MuJoCo plant this, not the
+    friction bound (13), is what velocity scaling must respect.
+
+    Args:
+        scene: the scene file (default ``paths.default_scene()``); its robot's table is found by
+            ``icr_boundary_path``.
+    Raises:
+        ModelError: the table is there but malformed (the message names the file).
     """
-    try:
-        value = float(model.numeric("icr_vx_omega_limit").data[0])
-    except KeyError:
+    table = icr_boundary_path(scene)
+    if table is None:
         return None
-    if not (math.isfinite(value) and value > 0):
-        raise ModelError(f"custom numeric icr_vx_omega_limit must be finite and > 0, got {value}")
-    return value
+    return float(load_icr_boundary(table).a_max(PAPER_MU_LOW))

@@ -139,7 +139,7 @@ def build(scenario: Scenario) -> _Parts:
     terrain = scenario.terrain_model(mu_model)
     mu_low = terrain.bounds[0] if terrain is not None else mu_model
     limits_section = scenario.limits
-    measured = measured_vx_omega_limit(model) if kind == "mujoco" else None
+    measured = measured_vx_omega_limit(scene) if kind == "mujoco" else None
     if limits_section.a_max is None and measured is not None:
         # on contact physics the ICR leaves the wheelbase far below the friction bound (13):
         # scale to the model's measured boundary (models/mms/README.md, "Stability boundary")

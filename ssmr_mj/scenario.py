@@ -522,8 +522,9 @@ class LimitsSection:
             limit [-], in [0, 1): its torque falls linearly to zero at the no-load speed, so a
             wheel at the no-load speed cannot accelerate, brake less hard, or turn the robot.
         a_max: limit on |v_x omega| [m/s^2]; None = on the MuJoCo plant, safety times the
-            model's measured ICR boundary (MJCF custom numeric ``icr_vx_omega_limit``, see
-            models/mms/README.md); on the paper's plants (or a scene without that numeric),
+            model's measured ICR boundary at mu = 0.4 (``ssmr_mj.model.measured_vx_omega_limit``:
+            the table models/mms/icr_boundary.csv, see models/mms/README.md); on the paper's
+            plants (or a scene whose robot has no table),
             safety * (g/2) sum(gamma_i mu_i), the corrected (13) at the lowest mu_i of the
             friction schedules.
         safety: factor in (0, 1] on the friction bound when a_max is None [-].

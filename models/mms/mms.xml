@@ -112,15 +112,6 @@
     <accelerometer name="imu_accel" site="imu"/>
   </sensor>
 
-  <custom>
-    <!-- Measured on this model, not a design input: the |v_x omega| [m/s^2] at which p_Ix leaves
-         [-a, b] on steady circles with mu = 0.4, the lowest friction the paper allows
-         (scenarios/stability_boundary.py; table in README.md, "Stability boundary"). The MuJoCo
-         plant's velocity scaling takes its default a_max from it, times limits.safety. Re-measure
-         it after any change to the tyre, the motors or the masses. -->
-    <numeric name="icr_vx_omega_limit" data="0.836"/>
-  </custom>
-
   <keyframe>
     <!-- at rest on the floor of scene.xml: chassis height 0.08193 m is the settled height (the
          tyres sink 0.57 mm into the soft contact); wheel spin angles 0. -->
