@@ -539,11 +539,9 @@ def _rows(result: dict[str, Any]) -> list[IcrPoint]:
     ]
 
 
-def markdown(result: dict[str, Any]) -> str:
-    """The tables for models/mms/README.md."""
-    rows = _rows(result)
+def boundary_markdown(rows: Sequence[IcrPoint], g: float) -> str:
+    """The boundary table of models/mms/README.md, from the table's rows (g [m/s^2])."""
     mus, limit = conservative_limit(Path(TABLE_NAME), rows)
-    g = result["g"]
     series = sorted({(r.radius, r.direction) for r in rows}, key=lambda s: (s[0], s[1]))
     head = " | ".join(f"R {r:g} m {d}" for r, d in series)
     lines = [
@@ -563,9 +561,14 @@ def markdown(result: dict[str, Any]) -> str:
         lines.append(
             f"| {mu:g} | {mu * g:.3f} | {' | '.join(cells)} | {lim:.3f} | {lim / (mu * g):.3f} |"
         )
+    return "\n".join(lines) + "\n"
+
+
+def markdown(result: dict[str, Any]) -> str:
+    """The boundary table (as the table file rounds it) and the turns on the spot."""
+    lines = [boundary_markdown(_rows(result), result["g"])]
     spot = result["spots"]
     lines += [
-        "",
         "| mu | turn on the spot: omega [rad/s] | p_Ix min .. max [m] "
         "| N_i > 1 N (min over wheels) |",
         "| --- | --- | --- | --- |",
@@ -583,6 +586,7 @@ def plot(result: dict[str, Any], path: Path) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
+    from matplotlib.ticker import FixedLocator, NullLocator, ScalarFormatter
 
     rows = _rows(result)
     mus, limit = conservative_limit(Path(TABLE_NAME), rows)
@@ -590,68 +594,70 @@ def plot(result: dict[str, Any], path: Path) -> None:
     radii = sorted({r.radius for r in rows})
     palette = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown")
     colours = {r: palette[i % len(palette)] for i, r in enumerate(radii)}
-    fig = Figure(figsize=(11, 4.6), dpi=110)
+    fine = np.linspace(mus[0], mus[-1], 500)
+    a_fine = limit[np.searchsorted(mus, fine, side="right") - 1]  # the loader's step
+    fig = Figure(figsize=(12, 6), dpi=100)
     FigureCanvasAgg(fig)
-    ax, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.25, 1]})
-    mu_fine = np.linspace(mus[0], mus[-1], 100)
-    ax.plot(mu_fine, mu_fine * g, "k--", lw=1.2, label="corrected friction bound (13): mu g")
-    ax.step(
-        mus, limit, where="post", color="k", lw=2, label="a_max(mu): conservative, from the table"
-    )
+    ax, ax2 = fig.subplots(1, 2)
+    ax.plot(fine, fine * g, "k--", lw=1.2)
+    for a, scale in ((ax, np.ones_like(fine)), (ax2, 1.0 / (fine * g))):
+        a.plot(fine, a_fine * scale, color="k", lw=2.2, zorder=1)
+    dx = 0.008  # left turns drawn just left of their mu, right turns just right
     for r in rows:
-        x = r.mu * (0.985 if r.direction == "left" else 1.015)  # left/right side by side
-        if r.status == "crossed":
-            for a in (ax, ax2):
-                y = r.vx_omega if a is ax else r.vx_omega / (r.mu * g)
-                yh = r.vx_omega_hi if a is ax else r.vx_omega_hi / (r.mu * g)
-                a.plot([x, x], [y, yh], color=colours[r.radius], lw=3)
-                a.plot(x, y, "o", color=colours[r.radius], ms=5)
-        else:
-            for a in (ax, ax2):
-                y = r.vx_omega if a is ax else r.vx_omega / (r.mu * g)
-                a.plot(x, y, "^", mfc="none", mec=colours[r.radius], ms=7, mew=1.5)
+        x = r.mu + (-dx if r.direction == "left" else dx)
+        style = (
+            {"marker": "o", "color": colours[r.radius], "ms": 6}
+            if r.status == "crossed"
+            else {"marker": "^", "mfc": "none", "mec": colours[r.radius], "ms": 8, "mew": 1.6}
+        )
+        ax.plot(x, r.vx_omega, ls="none", zorder=2, **style)
+        ax2.plot(x, r.vx_omega / (r.mu * g), ls="none", zorder=2, **style)
     ax.set_yscale("log")
-    ax.set_xlabel("uniform friction mu [-]")
+    ticks = [0.2, 0.3, 0.5, 1, 2, 3, 5, 10]
+    ax.yaxis.set_major_locator(FixedLocator(ticks))
+    ax.yaxis.set_minor_locator(NullLocator())
+    ax.yaxis.set_major_formatter(ScalarFormatter())
+    ax.set_ylim(0.15, 12)
     ax.set_ylabel("|v_x omega| [m/s^2]")
-    ax.set_title("Where p_Ix leaves the wheelbase [-b, a]")
-    ax.grid(True, which="both", alpha=0.3)
+    ax.set_title("Where p_Ix leaves the wheelbase [-b, a], steady circles")
+    ax2.set_ylabel("|v_x omega| / (mu g) [-]")
+    ax2.set_title("The same as a fraction of the friction bound mu g")
+    ax2.set_ylim(0, 0.25)
+    for a in (ax, ax2):
+        a.set_xlabel("uniform friction mu [-]")
+        a.set_xticks(mus)
+        a.set_xticklabels([f"{m:g}" for m in mus], fontsize=8)
+        a.grid(True, alpha=0.3)
     handles = [
-        Line2D([], [], color="k", ls="--", label="corrected friction bound mu g"),
-        Line2D(
-            [], [], color="k", lw=2, label="a_max(mu): conservative (min over radii, directions)"
-        ),
+        Line2D([], [], color="k", ls="--", label="corrected friction bound (13): mu g"),
+        Line2D([], [], color="k", lw=2.2, label="a_max(mu): conservative, from the table"),
         *(
-            Line2D([], [], color=colours[r], marker="o", lw=3, label=f"crossed, R = {r:g} m")
+            Line2D([], [], color=colours[r], marker="o", ls="none", label=f"crossed, R = {r:g} m")
             for r in radii
         ),
         Line2D(
             [],
             [],
-            ls="none",
+            color="grey",
             marker="^",
             mfc="none",
-            mec="grey",
-            ms=7,
-            mew=1.5,
+            ls="none",
+            ms=8,
+            mew=1.6,
             label="motor-limited at X (boundary above X)",
         ),
     ]
-    ax.legend(handles=handles, fontsize=8, loc="upper left")
-    ax2.step(mus, limit / (mus * g), where="post", color="k", lw=2)
-    ax2.set_xlabel("uniform friction mu [-]")
-    ax2.set_ylabel("|v_x omega| / (mu g) [-]")
-    ax2.set_title("The same, as a fraction of mu g")
-    ax2.set_ylim(0, None)
-    ax2.grid(True, alpha=0.3)
+    fig.legend(handles=handles, fontsize=9, loc="lower center", ncol=3, bbox_to_anchor=(0.5, 0.06))
     fig.text(
         0.5,
-        0.01,
-        "Each point: left turn drawn just left of its mu, right turn just right; a bar spans the"
-        " bracket (inside .. outside).",
+        0.015,
+        "Colour: circle radius R; each point's left turn is drawn just left of its mu, the right"
+        f" turn just right. Crossings bracketed to {result['params']['precision']:.0%}"
+        " (the point is the bracket's lower end).",
         ha="center",
-        fontsize=8,
+        fontsize=9,
     )
-    fig.subplots_adjust(left=0.07, right=0.98, top=0.92, bottom=0.16, wspace=0.22)
+    fig.subplots_adjust(left=0.06, right=0.985, top=0.94, bottom=0.27, wspace=0.2)
     fig.savefig(path)
 
 
