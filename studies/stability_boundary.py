@@ -622,7 +622,7 @@ def plot(result: dict[str, Any], path: Path) -> None:
     ax.set_title("Where p_Ix leaves the wheelbase [-b, a], steady circles")
     ax2.set_ylabel("|v_x omega| / (mu g) [-]")
     ax2.set_title("The same as a fraction of the friction bound mu g")
-    ax2.set_ylim(0, 0.25)
+    ax2.set_ylim(0, 1.12 * max(r.vx_omega / (r.mu * g) for r in rows))
     for a in (ax, ax2):
         a.set_xlabel("uniform friction mu [-]")
         a.set_xticks(mus)
