@@ -28,7 +28,7 @@ import os
 
 os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")
 
-import numba  # noqa: E402  (after the environment is set)
+import numba  # after the environment is set
 
 __all__ = ["kernel"]
 

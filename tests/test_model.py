@@ -237,7 +237,7 @@ def test_sensors_are_read_outs_only() -> None:
 
 
 def test_contact_sensor_is_the_wheel_normal_force() -> None:
-    """-z of each wheel's contact sensor equals the sum of its contacts' normal forces, every step."""
+    """-z of each wheel's contact sensor is the sum of its contacts' normal forces, every step."""
     model = load_model()
     ids = RobotIds.resolve(model)
     adr = [int(model.sensor_adr[model.sensor(f"{w}_contact").id]) for w in ("fl", "rl", "rr", "fr")]
