@@ -79,9 +79,9 @@ class IcrPoint:
     p_ix: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class IcrBoundary:
-    """A checked table and its conservative boundary a_max(mu).
+    """A checked table and its conservative boundary a_max(mu) (``mu``, ``limit`` read-only).
 
     Attributes:
         path: the table file.
@@ -98,6 +98,8 @@ class IcrBoundary:
     limit: np.ndarray
 
     def __post_init__(self) -> None:
+        self.mu.flags.writeable = False
+        self.limit.flags.writeable = False
         step = interp1d(
             self.mu,
             self.limit,
