@@ -302,6 +302,11 @@ def measured_vx_omega_limit(scene: str | Path | None = None) -> float | None:
     Raises:
         ModelError: the table is there but malformed (the message names the file).
     """
+    if isinstance(scene, mujoco.MjModel):  # the signature before the table: say what changed
+        raise TypeError(
+            "measured_vx_omega_limit takes the scene file, not a compiled model: the ICR "
+            "boundary table sits beside the robot's MJCF"
+        )
     table = icr_boundary_path(scene)
     if table is None:
         return None

@@ -105,8 +105,11 @@ def test_measured_limit_is_the_table_at_the_paper_lowest_mu(table) -> None:
     assert lim == table.a_max(PAPER_MU_LOW) == min(p.vx_omega for p in table.at(PAPER_MU_LOW))
     assert measured_vx_omega_limit(default_scene()) == lim
     # one home: the MJCF no longer carries its own copy of the number
+    model = load_model()
     with pytest.raises(KeyError):
-        load_model().numeric("icr_vx_omega_limit")
+        model.numeric("icr_vx_omega_limit")
+    with pytest.raises(TypeError, match="takes the scene file, not a compiled model"):
+        measured_vx_omega_limit(model)  # type: ignore[arg-type]
 
 
 def test_mujoco_run_scales_to_the_measured_limit() -> None:
