@@ -150,15 +150,6 @@
     <accelerometer name="imu_accel" site="imu"/>
   </sensor>
 
-  <custom>
-    <!-- Measured on this model, not a design input: the |v_x omega| [m/s^2] at which p_Ix leaves
-         [-a, b] on steady circles with mu = 0.4, the lowest friction the paper allows
-         (scenarios/stability_boundary.py; table in README.md, "Stability boundary"). The MuJoCo
-         plant's velocity scaling takes its default a_max from it, times limits.safety. Re-measure
-         it after any change to the tyre, the motors or the masses. -->
-    <numeric name="icr_vx_omega_limit" data="0.836"/>
-  </custom>
-
   <keyframe>
     <!-- at rest on the floor of scene.xml, wheel spin angles 0. No qpos given: MuJoCo takes the
          model's reference pose qpos0, the chassis at its body pos (the settled height). -->
