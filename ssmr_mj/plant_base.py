@@ -1,11 +1,14 @@
-"""What every plant shares: the robot's geometry, one measurement, and the plant interface.
+"""What every plant shares: the robot's geometry, one measurement, and the plant interfaces.
 
-Three plants stand behind this interface:
+Three plants stand behind these interfaces, each for a batch of N robots (``BatchPlant``) and, as
+a thin facade over the batch of one, for a single robot (``Plant``):
 
-- ``ssmr_mj.plant.MujocoPlant`` (input: wheel torques), contact physics in MuJoCo;
-- ``ssmr_mj.ideal.IdealPlant`` (input: body velocities (omega, v_x)), the paper's model:
-  kinematics (1) with the lateral dynamics (12) and Coulomb friction (10);
-- ``ssmr_mj.ideal.UnicyclePlant`` (input: (omega, v_x)), the same with v_y = 0.
+- ``ssmr_mj.plant.MujocoBatchPlant`` / ``MujocoPlant`` (input: wheel torques), contact physics in
+  MuJoCo (``mujoco.batch``);
+- ``ssmr_mj.ideal.IdealBatchPlant`` / ``IdealPlant`` (input: body velocities (omega, v_x)), the
+  paper's model: kinematics (1) with the lateral dynamics (12) and Coulomb friction (10);
+- ``ssmr_mj.ideal.UnicycleBatchPlant`` / ``UnicyclePlant`` (input: (omega, v_x)), the same with
+  v_y = 0.
 
 Frames: ``q = (theta, X, Y)`` is the pose in the world frame (theta continuous, not wrapped);
 ``eta = (omega, v_x, v_y)`` is the body-frame velocity at the centre of mass (the body origin).
@@ -15,12 +18,18 @@ Wheel order everywhere is the paper's: 0 = 1 front-left, 1 = 2 rear-left, 2 = 3 
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 
+from controllers._jit import kernel
 from controllers.reduced_dynamics import static_loads
+
+from .errors import InputError
+from .runlog import SIGNALS
 
 #: Wheel names in the paper's order (M_r): 1 FL, 2 RL, 3 RR, 4 FR.
 WHEELS: tuple[str, ...] = ("fl", "rl", "rr", "fr")
@@ -98,9 +107,86 @@ class Measurement:
     mu: np.ndarray = field(default_factory=lambda: np.zeros(4))
 
 
+#: The per-sample signals ``BatchPlant.measure`` writes (the log's names), every plant kind.
+MEASURED: tuple[str, ...] = (
+    "q",
+    "eta",
+    "p_ix",
+    "wheel_speed",
+    "wheel_slip",
+    "wheel_vy",
+    "wheel_normal",
+    "mu",
+    "wheel_xy",
+)
+#: What torque plants write besides ``MEASURED``: the bodies' poses for the 3D view.
+MEASURED_BODIES: tuple[str, ...] = ("body_pos", "body_quat")
+
+
+@kernel
 def icr_x(omega: float, v_y: float) -> float:
-    """p_Ix = -v_y / omega [m] from (5); NaN where |omega| < OMEGA_EPS."""
-    return float(-v_y / omega) if abs(omega) >= OMEGA_EPS else float("nan")
+    """p_Ix = -v_y / omega [m] from (5), body frame; NaN where |omega| < OMEGA_EPS [rad/s].
+
+    A compiled kernel: the plants' measurement kernels call it per robot, Python calls it as a
+    function of two floats.
+    """
+    if abs(omega) >= OMEGA_EPS:
+        return -v_y / omega
+    return math.nan
+
+
+def rows(name: str, value: object, n: int, k: int) -> np.ndarray:
+    """``value`` as a finite, C-contiguous float64 array of shape (n, k), else InputError."""
+    try:
+        arr = np.array(value, dtype=float, order="C")
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be {n} rows of {k} numbers, got {value!r}") from None
+    if arr.shape != (n, k):
+        raise InputError(f"{name} must have shape ({n}, {k}), got shape {arr.shape}")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        i = int(np.argmax(bad.any(axis=1)))
+        raise InputError(f"{name} must be finite, got {arr[i].tolist()} for robot {i}")
+    return arr
+
+
+def active_mask(active: object, n: int) -> np.ndarray:
+    """``active`` as an (n,) bool array, else InputError."""
+    arr = np.asarray(active)
+    if arr.dtype != np.bool_ or arr.shape != (n,):
+        raise InputError(
+            f"active must be an ({n},) bool array, got {arr.dtype} array of shape {arr.shape}"
+        )
+    return arr
+
+
+def friction_rows(mu: object, n: int) -> np.ndarray:
+    """Wheel friction mu_i [-] as an (n, 4) array: a number sets every wheel of every robot, 4
+    numbers every robot's four wheels (paper order), an (n, 4) array each robot's own.
+
+    Raises:
+        InputError: another shape, or a value that is not finite and > 0, named by wheel (and by
+            robot when n > 1).
+    """
+    try:
+        arr = np.array(mu, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"friction mu must be a number or 4 numbers, got {mu!r}") from None
+    if arr.ndim == 0:
+        arr = np.full(4, float(arr))
+    if arr.shape == (4,):
+        arr = np.broadcast_to(arr, (n, 4))
+    if arr.shape != (n, 4):
+        want = "a number or 4 numbers" + (f" or ({n}, 4)" if n > 1 else "")
+        raise InputError(f"friction mu must be {want}, got shape {arr.shape}")
+    bad = ~(np.isfinite(arr) & (arr > 0.0))
+    if bad.any():
+        i, k = (int(v) for v in np.argwhere(bad)[0])
+        robot = f" of robot {i}" if n > 1 else ""
+        raise InputError(
+            f"friction mu[{k}] (wheel {k + 1}){robot} must be finite and > 0, got {arr[i, k]}"
+        )
+    return np.array(arr, order="C")  # a writable copy (arr may be a broadcast view)
 
 
 @runtime_checkable
@@ -131,3 +217,106 @@ class Plant(Protocol):
     def measure(self) -> Measurement:
         """What the plant measures now."""
         ...
+
+
+@runtime_checkable
+class BatchPlant(Protocol):
+    """N robots of one plant kind, stepped together; the interface the batch loop drives.
+
+    Every per-robot array has the robot as its first axis (float64, C-contiguous unless said). A
+    robot that fails (a MuJoCo warning or error, a non-finite state) gets ``failed[i] = True`` and
+    a one-line ``reasons[i]``, keeps the state it had before the failing step, and is never
+    stepped again until ``reset``; the others step on unaffected. ``active`` (an (N,) bool array)
+    selects the robots a call acts on; inactive robots are left untouched.
+
+    Attributes:
+        n: number of robots N.
+        input_kind: ``"torque"`` (``set_side_torques``) or ``"velocity"`` (``set_velocity``).
+        geometry: the robot's parameters (one model for the batch).
+        dt: physics step [s].
+        q: (N, 3) pose (theta [rad], X [m], Y [m]) now, world frame; theta continuous.
+        eta: (N, 3) body velocity (omega [rad/s], v_x [m/s], v_y [m/s]) now, body frame, at the COM.
+        wheel_speed: (N, 4) wheel spin rates [rad/s] now, paper order (kinematic rolling speeds on
+            the velocity plants).
+        failed: (N,) bool, robots stopped by a failure.
+        reasons: one line per failed robot (None for the others).
+    """
+
+    n: int
+    input_kind: Literal["torque", "velocity"]
+    geometry: Geometry
+    dt: float
+    q: np.ndarray
+    eta: np.ndarray
+    wheel_speed: np.ndarray
+    failed: np.ndarray
+    reasons: list[str | None]
+
+    def reset(self, q: np.ndarray, eta: np.ndarray | None = None) -> None:
+        """Every robot to pose q (N, 3) (world) with body velocity eta (N, 3) (default zero)."""
+        ...
+
+    def set_friction(self, mu: np.ndarray) -> None:
+        """(N, 4) friction coefficients mu_i [-], each finite and > 0; act from the next step."""
+        ...
+
+    def wheel_contact_xy(self) -> np.ndarray:
+        """(N, 4, 2) world (X, Y) [m] of each wheel's ground contact, paper order."""
+        ...
+
+    def step(self, active: np.ndarray) -> None:
+        """One physics step of the active, not failed robots; then q, eta, wheel_speed are
+        current."""
+        ...
+
+    def measure(self, out: Mapping[str, np.ndarray], row: int, active: np.ndarray) -> None:
+        """Write sample ``row`` of the active robots into ``out[name][:, row, ...]`` for the names
+        of ``MEASURED`` (and ``MEASURED_BODIES`` on torque plants)."""
+        ...
+
+
+def check_out(out: Mapping[str, np.ndarray], row: int, n: int, n_bodies: int | None = None) -> int:
+    """Check the log arrays a plant's ``measure`` writes into; returns ``row`` as an int.
+
+    Each ``out[name]`` of ``MEASURED`` (and of ``MEASURED_BODIES`` when ``n_bodies`` is given)
+    must be a float64 array of shape (n, S, *trailing) with 0 <= row < S, the trailing shape the
+    log's (``ssmr_mj.runlog.SIGNALS``; per body (3,) and (4,)). The measurement kernels do not
+    check bounds: a wrong shape would write outside the arrays, so it is refused here.
+
+    Raises:
+        InputError: a missing array, a wrong dtype or shape, or row out of range.
+    """
+    shapes = {name: SIGNALS[name][0] for name in MEASURED}
+    if n_bodies is not None:
+        shapes["body_pos"], shapes["body_quat"] = (n_bodies, 3), (n_bodies, 4)
+    if isinstance(row, bool) or not isinstance(row, int | np.integer):
+        raise InputError(f"measure: row must be an integer, got {row!r}")
+    for name, tail in shapes.items():
+        a = out.get(name)
+        if a is None:
+            raise InputError(f"measure: out has no array {name!r}")
+        if (
+            not isinstance(a, np.ndarray)
+            or a.dtype != np.float64
+            or a.shape[:1] != (n,)
+            or a.shape[2:] != tail
+            or a.ndim != 2 + len(tail)
+            or not 0 <= row < a.shape[1]
+        ):
+            want = ", ".join(map(str, (n, "S", *tail)))
+            raise InputError(
+                f"measure: out[{name!r}] must be a float64 array of shape ({want}) with "
+                f"row {row} < S, got {getattr(a, 'dtype', type(a).__name__)} of shape "
+                f"{getattr(a, 'shape', None)}"
+            )
+    return int(row)
+
+
+def measurement_buffers(n: int, samples: int, n_bodies: int | None = None) -> dict[str, np.ndarray]:
+    """Zeroed (n, samples, ...) float64 arrays for the signals of ``MEASURED`` (and of
+    ``MEASURED_BODIES`` when ``n_bodies`` is given): what a plant's ``measure`` writes into."""
+    out = {name: np.zeros((n, samples, *SIGNALS[name][0])) for name in MEASURED}
+    if n_bodies is not None:
+        out["body_pos"] = np.zeros((n, samples, n_bodies, 3))
+        out["body_quat"] = np.zeros((n, samples, n_bodies, 4))
+    return out
