@@ -11,6 +11,10 @@ This module describes such variation, independent of any simulator:
   ``mu(t) -> (4,)``.
 - ``Patch`` / ``Terrain``: axis-aligned floor regions (world frame, metres) with their own mu;
   ``Terrain.mu(t, wheel_xy)`` gives a wheel on a patch the patch's mu, otherwise its schedule.
+- ``TerrainBatch``: the terrains of N robots (each its own schedules and patches, or the model's
+  constant mu), evaluated at once: ``mu(t, wheel_xy, out)`` (N, 4, 2) -> (N, 4). The scalar
+  ``WheelFriction.mu`` and ``Terrain.mu`` are facades over it, so every value comes from one
+  formulation per schedule kind (``evaluate`` over times uses the same one).
 - ``wheel_points(q, geometry)``: world (X, Y) of the four wheel contacts from the pose, so the
   paper's idealised plants can use terrain patches too (the MuJoCo plant measures them).
 
@@ -38,10 +42,13 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+from controllers._jit import kernel
 
 from .errors import InputError, ScenarioError
 from .plant_base import WHEELS
@@ -54,6 +61,7 @@ __all__ = [
     "SmoothRandom",
     "Steps",
     "Terrain",
+    "TerrainBatch",
     "WheelFriction",
     "patch_from_dict",
     "schedule_from_dict",
@@ -90,6 +98,49 @@ def _times(t: ArrayLike) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise InputError(f"friction schedule: time t must be finite, got {t!r}")
     return arr
+
+
+def _time(t: float) -> float:
+    """One time [s] as a float; NaN/inf (or not a number) is an InputError."""
+    try:
+        v = float(t)
+    except (TypeError, ValueError):
+        raise InputError(f"friction schedule: time t must be a number, got {t!r}") from None
+    if not math.isfinite(v):
+        raise InputError(f"friction schedule: time t must be finite, got {t!r}")
+    return v
+
+
+# --------------------------------------------------------------------------------------------
+# the formulas, one per schedule kind; each broadcasts over times or over stacked schedules
+
+
+def _steps_index(t: np.ndarray | float, times: np.ndarray) -> np.ndarray:
+    """Index of the value in force at t: the number of switch times <= t, minus 1, at least 0.
+
+    ``times`` (..., J) strictly increasing along the last axis (padded with +inf); t broadcasts
+    against times[..., 0]."""
+    k = np.sum(times <= np.asarray(t)[..., None], axis=-1) - 1
+    return np.maximum(k, 0)
+
+
+def _sinusoid(t: np.ndarray | float, mean, amplitude, period, phase) -> np.ndarray:
+    """mean + amplitude sin(2 pi t / period + phase), broadcast."""
+    return mean + amplitude * np.sin(2.0 * np.pi * t / period + phase)
+
+
+def _mode_sums(t: np.ndarray | float, w: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """Running sums over modes of cos(w_k t + phi_k), along the last axis of w, phi (..., K).
+
+    The modes are summed sequentially in mode order (``add.accumulate``, not the pairwise sum of
+    ``np.sum``): bit-identical to a loop over modes, and the sum of the first K' modes is column
+    K' - 1 whatever follows (so schedules with fewer modes can be padded)."""
+    return np.add.accumulate(np.cos(np.asarray(t)[..., None] * w + phi), axis=-1)
+
+
+def _squash(x: np.ndarray, mid, half) -> np.ndarray:
+    """mid + half tanh(x): the random signal squashed into (mid - half, mid + half)."""
+    return mid + half * np.tanh(x)
 
 
 # --------------------------------------------------------------------------------------------
@@ -181,8 +232,7 @@ class Steps(_ScheduleBase):
     def evaluate(self, t: ArrayLike) -> np.ndarray:
         """mu at each time in t [s]; same shape as t."""
         tt = _times(t)
-        k = np.searchsorted(np.asarray(self.times), tt, side="right") - 1
-        return np.asarray(self.values)[np.clip(k, 0, None)]
+        return np.asarray(self.values)[_steps_index(tt, np.asarray(self.times))]
 
     @property
     def bounds(self) -> tuple[float, float]:
@@ -221,8 +271,7 @@ class Sinusoid(_ScheduleBase):
 
     def evaluate(self, t: ArrayLike) -> np.ndarray:
         """mu at each time in t [s]; same shape as t."""
-        tt = _times(t)
-        return self.mean + self.amplitude * np.sin(2.0 * np.pi * tt / self.period + self.phase)
+        return _sinusoid(_times(t), self.mean, self.amplitude, self.period, self.phase)
 
     @property
     def bounds(self) -> tuple[float, float]:
@@ -301,19 +350,34 @@ class SmoothRandom(_ScheduleBase):
         """The K angular frequencies w_k [rad/s] (read-only)."""
         return self._w
 
+    @property
+    def phases(self) -> np.ndarray:
+        """The K phases phi_k [rad] (read-only)."""
+        return self._phi
+
+    @property
+    def scale(self) -> float:
+        """sqrt(2 / K) [-]: x(t) = scale sum_k cos(w_k t + phi_k) has unit variance."""
+        return math.sqrt(2.0 / self.modes)
+
+    @property
+    def mid(self) -> float:
+        """(lo + hi) / 2 [-]."""
+        return 0.5 * (self.lo + self.hi)
+
+    @property
+    def half(self) -> float:
+        """(hi - lo) / 2 [-]."""
+        return 0.5 * (self.hi - self.lo)
+
     def unsquashed(self, t: ArrayLike) -> np.ndarray:
         """x(t) before squashing [-]: zero mean, unit variance; same shape as t [s]."""
-        tt = _times(t)
-        # all modes in one array op; the sum over modes runs sequentially in mode order
-        # (add.accumulate, not the pairwise sum of np.sum): bit-identical to a loop over modes
-        terms = np.cos(tt[..., None] * self._w + self._phi)
-        acc = np.add.accumulate(terms, axis=-1)[..., -1]
-        return math.sqrt(2.0 / self.modes) * acc
+        acc = _mode_sums(_times(t), self._w, self._phi)[..., -1]
+        return self.scale * acc
 
     def evaluate(self, t: ArrayLike) -> np.ndarray:
         """mu at each time in t [s]; same shape as t."""
-        x = self.unsquashed(t)
-        return 0.5 * (self.lo + self.hi) + 0.5 * (self.hi - self.lo) * np.tanh(x)
+        return _squash(self.unsquashed(t), self.mid, self.half)
 
     @property
     def bounds(self) -> tuple[float, float]:
@@ -349,7 +413,6 @@ class WheelFriction:
     """
 
     schedules: tuple[Schedule, Schedule, Schedule, Schedule]
-    _batch: Any = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
         s = tuple(self.schedules)
@@ -362,17 +425,10 @@ class WheelFriction:
                     f"got {type(sch).__name__}"
                 )
         object.__setattr__(self, "schedules", s)
-        # four SmoothRandom draws with one mode count: mu(t) evaluates them in one array op
-        batch = None
-        if all(isinstance(x, SmoothRandom) for x in s) and len({x.modes for x in s}) == 1:
-            batch = (
-                np.stack([x._w for x in s]),
-                np.stack([x._phi for x in s]),
-                math.sqrt(2.0 / s[0].modes),
-                np.array([0.5 * (x.lo + x.hi) for x in s]),
-                np.array([0.5 * (x.hi - x.lo) for x in s]),
-            )
-        object.__setattr__(self, "_batch", batch)
+
+    @cached_property
+    def _stack(self) -> _ScheduleStack:
+        return _ScheduleStack(self.schedules)
 
     @classmethod
     def uniform(cls, schedule: Schedule, independent: bool = True) -> WheelFriction:
@@ -393,15 +449,9 @@ class WheelFriction:
         return cls.uniform(Constant(mu))
 
     def mu(self, t: float) -> np.ndarray:
-        """Each wheel's mu at time t [s], shape (4,), paper order."""
-        b = self._batch
-        if b is not None and type(t) is float and math.isfinite(t):
-            # SmoothRandom.evaluate for the four wheels at once, same operations in the same
-            # order (so the same bits as the per-wheel calls): modes summed in mode order
-            w, phi, scale, mid, half = b
-            acc = np.add.accumulate(np.cos(t * w + phi), axis=-1)[:, -1]
-            return mid + half * np.tanh(scale * acc)
-        return np.array([s(t) for s in self.schedules])
+        """Each wheel's mu at time t [s], shape (4,), paper order (the four schedules at once,
+        as ``TerrainBatch``)."""
+        return self._stack.values(_time(t))
 
     def evaluate(self, t: ArrayLike) -> np.ndarray:
         """mu at each time in t [s]: shape t.shape + (4,)."""
@@ -486,15 +536,18 @@ class Terrain:
                 raise InputError(f"Terrain.patches[{k}]: must be a Patch, got {type(pa).__name__}")
         object.__setattr__(self, "patches", p)
 
+    @cached_property
+    def _batch(self) -> TerrainBatch:
+        return TerrainBatch([self], 1.0)  # the model's mu is not used: there is a terrain
+
     def mu(self, t: float, wheel_xy: ArrayLike) -> np.ndarray:
         """Each wheel's mu [-] at time t [s] with contacts at wheel_xy (4, 2) world [m]."""
         p = _points(wheel_xy)
         if p.shape != (4, 2):
             raise InputError(f"wheel_xy: must have shape (4, 2), got {p.shape}")
-        mu = self.base.mu(t)
-        for patch in self.patches:  # later patches overwrite earlier ones
-            mu = np.where(patch.contains(p), patch.mu, mu)
-        return mu
+        out = np.empty((1, 4))
+        self._batch.mu(t, p[None], out)
+        return out[0]
 
     @property
     def bounds(self) -> tuple[float, float]:
@@ -503,6 +556,189 @@ class Terrain:
         for p in self.patches:
             lo, hi = min(lo, p.mu), max(hi, p.mu)
         return (lo, hi)
+
+
+# --------------------------------------------------------------------------------------------
+# many schedules at once
+
+
+class _ScheduleStack:
+    """S schedules of any kinds evaluated at one time with one array operation per kind.
+
+    Each kind's stacked parameters go through the same formula as its ``evaluate``
+    (``_steps_index``, ``_sinusoid``, ``_mode_sums``, ``_squash``), elementwise, so every value is
+    bit-identical to the schedule's own ``s(t)``. A schedule of another class (any ``Schedule``)
+    is called alone.
+    """
+
+    def __init__(self, schedules: Sequence[Schedule]) -> None:
+        self.size = len(schedules)
+        kinds: dict[type, list[int]] = {}
+        for j, sch in enumerate(schedules):
+            kinds.setdefault(type(sch) if type(sch) in _STACKED else object, []).append(j)
+        self._const = self._index(kinds, Constant)
+        self._const_mu = np.array([schedules[j].mu for j in self._const.tolist()])
+        self._steps = self._index(kinds, Steps)
+        steps = [schedules[j] for j in self._steps.tolist()]
+        width = max((len(x.times) for x in steps), default=1)
+        self._times = np.full((len(steps), width), np.inf)
+        self._values = np.zeros((len(steps), width))
+        for r, x in enumerate(steps):
+            self._times[r, : len(x.times)] = x.times
+            self._values[r, : len(x.values)] = x.values
+        self._sin = self._index(kinds, Sinusoid)
+        sins = [schedules[j] for j in self._sin.tolist()]
+        self._sin_par = [
+            np.array([getattr(x, a) for x in sins])
+            for a in ("mean", "amplitude", "period", "phase")
+        ]
+        self._rand = self._index(kinds, SmoothRandom)
+        rands = [schedules[j] for j in self._rand.tolist()]
+        modes = max((x.modes for x in rands), default=1)
+        self._w = np.zeros((len(rands), modes))
+        self._phi = np.zeros((len(rands), modes))
+        for r, x in enumerate(rands):
+            self._w[r, : x.modes] = x.frequencies
+            self._phi[r, : x.modes] = x.phases
+        self._last = np.array([x.modes - 1 for x in rands], dtype=np.intp)
+        self._scale = np.array([x.scale for x in rands])
+        self._mid = np.array([x.mid for x in rands])
+        self._half = np.array([x.half for x in rands])
+        self._other = [(j, schedules[j]) for j in self._index(kinds, object).tolist()]
+
+    @staticmethod
+    def _index(kinds: dict[type, list[int]], kind: type) -> np.ndarray:
+        return np.array(kinds.get(kind, []), dtype=np.intp)
+
+    def values(self, t: float, out: np.ndarray | None = None) -> np.ndarray:
+        """(S,) each schedule's mu at time t [s] (a finite float)."""
+        out = np.empty(self.size) if out is None else out
+        out[self._const] = self._const_mu
+        if self._steps.size:
+            k = _steps_index(t, self._times)
+            out[self._steps] = self._values[np.arange(self._steps.size), k]
+        if self._sin.size:
+            out[self._sin] = _sinusoid(t, *self._sin_par)
+        if self._rand.size:
+            acc = _mode_sums(t, self._w, self._phi)[np.arange(self._rand.size), self._last]
+            out[self._rand] = _squash(self._scale * acc, self._mid, self._half)
+        for j, sch in self._other:
+            out[j] = sch(t)
+        return out
+
+
+_STACKED = (Constant, Steps, Sinusoid, SmoothRandom)
+
+
+class TerrainBatch:
+    """The wheel friction of N robots: each robot's schedules and patches, evaluated at once.
+
+    Robot i's terrain ``terrains[i]`` gives its four wheels' mu_i(t) off the patches and its
+    patches (a wheel on a patch gets the patch's mu; the later patch wins on overlap); a robot
+    without terrain (None) keeps the model's constant ``mu_model[i]`` on every wheel. All robots'
+    schedules are evaluated together (one array operation per schedule kind: the SmoothRandom modes
+    of every robot and wheel in one ``cos`` and one ``add.accumulate``) and all robots' patches
+    together (padded to the most patches of any robot); the values are bit-identical to each
+    robot's ``Terrain.mu``.
+
+    Args:
+        terrains: one ``Terrain`` or None per robot.
+        mu_model: the model's wheel friction [-] for the robots without terrain: one number or one
+            per robot, finite and > 0.
+
+    Attributes:
+        n: number of robots N.
+        bounds: (N, 2) (min, max) of each robot's mu [-] anywhere, any time.
+    """
+
+    def __init__(
+        self, terrains: Sequence[Terrain | None], mu_model: float | Sequence[float]
+    ) -> None:
+        terrains = list(terrains)
+        self.n = n = len(terrains)
+        if n < 1:
+            raise InputError("TerrainBatch.terrains: needs at least one robot")
+        if isinstance(mu_model, Sequence | np.ndarray):
+            mus = [_positive(f"TerrainBatch.mu_model[{i}]", v) for i, v in enumerate(mu_model)]
+            if len(mus) != n:
+                raise InputError(
+                    f"TerrainBatch.mu_model: needs one value per robot ({n}), got {len(mus)}"
+                )
+        else:
+            mus = [_positive("TerrainBatch.mu_model", mu_model)] * n
+        for i, terr in enumerate(terrains):
+            if terr is not None and not isinstance(terr, Terrain):
+                got = type(terr).__name__
+                raise InputError(
+                    f"TerrainBatch.terrains[{i}]: must be a Terrain or None, got {got}"
+                )
+        schedules: list[Schedule] = []
+        bounds = np.zeros((n, 2))
+        n_patches = max((len(x.patches) for x in terrains if x is not None), default=0)
+        self._patch = np.zeros((5, n, n_patches))  # x_min, x_max, y_min, y_max, mu
+        self._has = np.zeros((n, n_patches), dtype=bool)
+        for i, terr in enumerate(terrains):
+            if terr is None:
+                schedules += [Constant(mus[i])] * 4
+                bounds[i] = mus[i]
+                continue
+            schedules += list(terr.base.schedules)
+            bounds[i] = terr.bounds
+            for k, pa in enumerate(terr.patches):
+                self._patch[:, i, k] = (pa.x_min, pa.x_max, pa.y_min, pa.y_max, pa.mu)
+                self._has[i, k] = True
+        self._stack = _ScheduleStack(schedules)
+        self._flat = np.empty(4 * n)
+        bounds.setflags(write=False)
+        self.bounds = bounds
+
+    def mu(self, t: float, wheel_xy: np.ndarray, out: np.ndarray) -> None:
+        """Each robot's wheel friction at simulation time t [s] with its contacts at wheel_xy.
+
+        Args:
+            t: the simulation time [s], shared by the batch.
+            wheel_xy: (N, 4, 2) world (X, Y) [m] of each robot's wheel contacts, paper order.
+            out: (N, 4) written with mu_i [-].
+
+        Raises:
+            InputError: t or wheel_xy not finite, or a wrong shape.
+        """
+        t = _time(t)
+        p = _points(wheel_xy)
+        if p.shape != (self.n, 4, 2):
+            raise InputError(f"wheel_xy: must have shape ({self.n}, 4, 2), got {p.shape}")
+        if np.shape(out) != (self.n, 4):
+            raise InputError(f"TerrainBatch.mu: out must have shape ({self.n}, 4)")
+        mu = self._stack.values(t, self._flat).reshape(self.n, 4)
+        x, y = p[..., 0], p[..., 1]
+        x_min, x_max, y_min, y_max, pmu = self._patch
+        for k in range(self._has.shape[1]):  # later patches overwrite earlier ones
+            on = (
+                self._has[:, k, None]
+                & (x >= x_min[:, k, None])
+                & (x <= x_max[:, k, None])
+                & (y >= y_min[:, k, None])
+                & (y <= y_max[:, k, None])
+            )
+            mu = np.where(on, pmu[:, k, None], mu)
+        out[...] = mu
+
+
+@kernel
+def wheel_point(theta, x, y, wheel_x, wheel_y, out):
+    """World (X, Y) [m] of the wheel contacts of a robot at pose (theta [rad], X [m], Y [m]) into
+    out (k, 2), from their body-frame coordinates wheel_x, wheel_y (k,) [m]: the rigid layout."""
+    c, s = math.cos(theta), math.sin(theta)
+    for k in range(wheel_x.shape[0]):
+        out[k, 0] = x + c * wheel_x[k] - s * wheel_y[k]
+        out[k, 1] = y + s * wheel_x[k] + c * wheel_y[k]
+
+
+@kernel
+def wheel_points_batch(q, wheel_x, wheel_y, out):
+    """``wheel_point`` for N poses q (N, 3) world into out (N, k, 2) [m]."""
+    for i in range(q.shape[0]):
+        wheel_point(q[i, 0], q[i, 1], q[i, 2], wheel_x, wheel_y, out[i])
 
 
 def wheel_points(q: ArrayLike, geometry: Any) -> np.ndarray:
@@ -516,10 +752,11 @@ def wheel_points(q: ArrayLike, geometry: Any) -> np.ndarray:
     qq = np.asarray(q, dtype=float)
     if qq.shape != (3,) or not np.all(np.isfinite(qq)):
         raise InputError(f"wheel_points: q must be 3 finite numbers (theta, X, Y), got {q!r}")
-    th, x, y = qq
-    bx, by = np.asarray(geometry.wheel_x, float), np.asarray(geometry.wheel_y, float)
-    c, s = math.cos(th), math.sin(th)
-    return np.stack([x + c * bx - s * by, y + s * bx + c * by], axis=-1)
+    bx = np.ascontiguousarray(geometry.wheel_x, dtype=float)
+    by = np.ascontiguousarray(geometry.wheel_y, dtype=float)
+    out = np.empty((bx.shape[0], 2))
+    wheel_point(float(qq[0]), float(qq[1]), float(qq[2]), bx, by, out)
+    return out
 
 
 # --------------------------------------------------------------------------------------------

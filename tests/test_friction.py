@@ -16,6 +16,7 @@ from ssmr_mj.friction import (
     SmoothRandom,
     Steps,
     Terrain,
+    TerrainBatch,
     WheelFriction,
     patch_from_dict,
     schedule_from_dict,
@@ -304,26 +305,128 @@ def test_bad_input_raises_input_error(make, fragment: str) -> None:
     assert fragment in str(e.value)
 
 
-def test_vectorised_modes_and_four_wheel_batch_equal_the_per_mode_sum_bit_for_bit() -> None:
+def test_vectorised_modes_equal_the_per_mode_sum_bit_for_bit() -> None:
     """x(t) = sqrt(2/K) sum_k cos(w_k t + phi_k), summed mode by mode in order (the definition),
-    and WheelFriction.mu's one-call batch of four draws equal to four per-wheel calls."""
+    and WheelFriction.mu (the four schedules at once) equal to the four per-wheel calls."""
     t = np.linspace(-3.0, 250.0, 2001)
     for modes in (1, 5, 32):
         s = SmoothRandom(LO, HI, seed=9, correlation_time=1.3, modes=modes)
         acc = np.zeros_like(t)
-        for wk, pk in zip(s.frequencies, s._phi, strict=True):
+        for wk, pk in zip(s.frequencies, s.phases, strict=True):
             acc += np.cos(wk * t + pk)
         assert np.array_equal(s.unsquashed(t), math.sqrt(2.0 / modes) * acc)
         wf = WheelFriction.uniform(s)
-        assert wf._batch is not None  # four random draws of one mode count: the batch path
         for tk in t[::20].tolist():
-            batch = wf.mu(tk)
-            assert batch.shape == (4,)
-            assert np.array_equal(batch, [sch(tk) for sch in wf.schedules])
-            assert np.array_equal(batch, wf.evaluate(np.array([tk]))[0])
+            four = wf.mu(tk)
+            assert four.shape == (4,)
+            assert np.array_equal(four, [sch(tk) for sch in wf.schedules])
+            assert np.array_equal(four, wf.evaluate(np.array([tk]))[0])
     mixed = WheelFriction(
         (SmoothRandom(LO, HI, 1, 2.0), Constant(0.5), Constant(0.6), Constant(0.7))
     )
-    assert mixed._batch is None and mixed.mu(1.0)[1:].tolist() == [0.5, 0.6, 0.7]
+    assert mixed.mu(1.0)[1:].tolist() == [0.5, 0.6, 0.7]
     with pytest.raises(InputError, match="finite"):
         WheelFriction.uniform(SmoothRandom(LO, HI, 1, 2.0)).mu(math.nan)
+
+
+class _Ramp:
+    """A schedule of the user's own (not one of the four kinds): mu = 0.5 + 0.01 t, clipped."""
+
+    bounds = (0.5, 0.9)
+
+    def evaluate(self, t):
+        return np.clip(0.5 + 0.01 * np.asarray(t, dtype=float), 0.5, 0.9)
+
+    def __call__(self, t: float) -> float:
+        return float(self.evaluate(t))
+
+
+def _terrains() -> list[Terrain | None]:
+    """Eight robots: every schedule kind, mixed per wheel, different mode counts and patches."""
+    rnd = WheelFriction.uniform(SmoothRandom(LO, HI, seed=3, correlation_time=1.0))
+    few = WheelFriction.uniform(SmoothRandom(0.3, 0.9, seed=8, correlation_time=0.5, modes=5))
+    mixed = WheelFriction(
+        (
+            Steps((0.0, 2.0, 5.5), (0.7, 0.4, 0.9)),
+            Sinusoid(0.7, 0.2, 3.0, 0.4),
+            SmoothRandom(LO, HI, seed=4, correlation_time=2.0, stream=7, modes=11),
+            _Ramp(),
+        )
+    )
+    steps = WheelFriction.uniform(Steps((1.0, 3.0), (0.5, 0.8)))
+    sins = WheelFriction((Sinusoid(0.6, 0.1, 2.0), Sinusoid(0.7, 0.3, 5.0, 1.0)) * 2)
+    p1 = (Patch(-1.0, 0.5, -1.0, 1.0, 0.3),)
+    p3 = (
+        Patch(0.0, 2.0, -0.5, 0.5, 0.2),
+        Patch(0.3, 0.6, -2.0, 2.0, 1.1),
+        Patch(-9, 9, 1, 9, 0.45),
+    )
+    return [
+        Terrain(rnd, p3),
+        None,
+        Terrain(mixed, p1),
+        Terrain(few),
+        Terrain(WheelFriction.constant(0.55), p3),
+        Terrain(steps, p1),
+        None,
+        Terrain(sins, p3[::-1]),
+    ]
+
+
+def _scalar_mu(terr: Terrain | None, mu_model: float, t: float, xy: np.ndarray) -> np.ndarray:
+    """The definition, robot by robot and wheel by wheel: each schedule's own mu(t), then each
+    patch in order (the later one wins) over the wheels it contains."""
+    if terr is None:
+        return np.full(4, mu_model)
+    mu = np.array([sch(t) for sch in terr.base.schedules])
+    for patch in terr.patches:
+        for k in range(4):
+            if patch.contains(xy[k]):
+                mu[k] = patch.mu
+    return mu
+
+
+def test_terrain_batch_equals_each_robots_scalar_terrain_bit_for_bit() -> None:
+    terrains = _terrains()
+    mu_model = [0.7, 0.35, 0.7, 0.7, 0.7, 0.7, 0.95, 0.7]
+    batch = TerrainBatch(terrains, mu_model)
+    rng = np.random.default_rng(11)
+    out = np.empty((8, 4))
+    on_patch = 0
+    for t in np.concatenate([np.linspace(0.0, 30.0, 301), [1.0, 2.0, 3.0, 5.5]]).tolist():
+        xy = rng.uniform(-1.0, 2.5, (8, 4, 2))
+        xy[:, 0] = [0.3, 0.0]  # on some patches' edges and corners (closed regions)
+        xy[:, 1] = [2.0, 0.5]
+        batch.mu(t, xy, out)
+        for i, terr in enumerate(terrains):
+            want = _scalar_mu(terr, mu_model[i], t, xy[i])
+            assert out[i].tobytes() == want.tobytes(), (t, i)
+            if terr is not None:
+                assert out[i].tobytes() == terr.mu(t, xy[i]).tobytes()  # the facade
+                on_patch += int(np.sum(out[i] != [s(t) for s in terr.base.schedules]))
+        # the batch is one formulation: a robot's values do not depend on the others
+        alone = np.empty((1, 4))
+        TerrainBatch([terrains[2]], 0.7).mu(t, xy[2:3], alone)
+        assert alone.tobytes() == out[2:3].tobytes()
+    assert on_patch > 100  # the patches were exercised
+    for i, terr in enumerate(terrains):
+        want = terr.bounds if terr is not None else (mu_model[i], mu_model[i])
+        assert tuple(batch.bounds[i]) == want
+
+
+def test_terrain_batch_bad_input() -> None:
+    terr = Terrain(WheelFriction.constant(0.5))
+    batch = TerrainBatch([terr, None], 0.7)
+    out = np.empty((2, 4))
+    with pytest.raises(InputError, match="time t must be finite"):
+        batch.mu(math.nan, np.zeros((2, 4, 2)), out)
+    with pytest.raises(InputError, match=r"shape \(2, 4, 2\)"):
+        batch.mu(0.0, np.zeros((4, 2)), out)
+    with pytest.raises(InputError, match="wheel_xy: must be finite"):
+        batch.mu(0.0, np.full((2, 4, 2), np.inf), out)
+    with pytest.raises(InputError, match=r"mu_model\[1\]: must be > 0"):
+        TerrainBatch([terr, None], [0.7, 0.0])
+    with pytest.raises(InputError, match="one value per robot"):
+        TerrainBatch([terr, None], [0.7])
+    with pytest.raises(InputError, match=r"terrains\[0\]: must be a Terrain or None"):
+        TerrainBatch([WheelFriction.constant(0.5)], 0.7)
