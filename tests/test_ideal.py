@@ -16,8 +16,15 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ssmr_mj.errors import InputError
-from ssmr_mj.ideal import IdealPlant, UnicyclePlant, lateral_step, se2_step
-from ssmr_mj.plant_base import Geometry, Plant
+from ssmr_mj.ideal import (
+    IdealBatchPlant,
+    IdealPlant,
+    UnicycleBatchPlant,
+    UnicyclePlant,
+    lateral_step,
+    se2_step,
+)
+from ssmr_mj.plant_base import BatchPlant, Geometry, Plant, measurement_buffers
 
 # The paper's a = b = 0.075 m, m = 14 kg, g = 9.81 m/s^2 (Sec. IV); c, r as in DESIGN.md.
 GEO = Geometry(
@@ -495,3 +502,206 @@ def test_defaults_come_from_the_mjcf():
     plant = IdealPlant(GEO, dt=2e-3, mu=0.4)
     assert plant.geometry == GEO and plant.dt == 2e-3
     np.testing.assert_array_equal(plant.mu, 0.4)
+
+
+# --------------------------------------------------------------------------------------------
+# N robots at once: IdealBatchPlant, UnicycleBatchPlant
+# --------------------------------------------------------------------------------------------
+
+N_BATCH = 5
+MU_ROWS = np.array(
+    [
+        [0.7, 0.5, 0.9, 0.6],
+        [0.4, 0.4, 0.4, 0.4],
+        [1.0, 0.8, 0.6, 0.9],
+        [0.55, 0.7, 0.7, 0.55],
+        MU_VAR,
+    ]
+)
+Q0_ROWS = np.array(
+    [[0.3, 0.1, -0.2], [-2.0, 4.0, 1.0], [7.0, -1.0, 0.5], [0.0, 0.0, 0.0], [3.1, 2.0, -3.0]]
+)
+
+
+def batch_inputs(t: float) -> np.ndarray:
+    """(5, 2) commands (omega, v_x): each robot its own, several crossing the friction limit."""
+    k = np.arange(N_BATCH)
+    return np.column_stack(
+        [(0.5 + 0.4 * k) * np.sin((0.7 + 0.3 * k) * t) + 0.3 * k, 1.5 - 0.2 * k + np.cos(0.9 * t)]
+    )
+
+
+def run_batch(plant, t_end: float, active=None):
+    """Drive every robot with batch_inputs at mid-step; per step (q, eta, lateral force)."""
+    h = plant.dt
+    active = np.ones(plant.n, dtype=bool) if active is None else active
+    eta0 = np.zeros((plant.n, 3))
+    if plant.input_kind == "velocity" and isinstance(plant, IdealBatchPlant):
+        eta0[:, 2] = np.linspace(-0.3, 0.3, plant.n)
+    plant.reset(Q0_ROWS[: plant.n], eta0)
+    n = round(t_end / h)
+    q, eta, f = np.empty((n, plant.n, 3)), np.empty((n, plant.n, 3)), np.empty((n, plant.n, 4))
+    for k in range(n):
+        plant.set_velocity(batch_inputs((k + 0.5) * h)[: plant.n], active)
+        plant.step(active)
+        q[k], eta[k], f[k] = plant.q, plant.eta, plant.lateral_force
+    return q, eta, f
+
+
+def test_ideal_batch_is_the_scalar_kernels_robot_by_robot_and_any_position():
+    plant = IdealBatchPlant(GEO_ASYM, dt=2e-3, mu=MU_ROWS, n=N_BATCH)
+    q, eta, f = run_batch(plant, 1.5)
+    h, loads = plant.dt, GEO_ASYM.static_loads
+    for i in range(N_BATCH):
+        # the scalar functions, one robot at a time: the same bits
+        qi, vy = Q0_ROWS[i].copy(), np.linspace(-0.3, 0.3, N_BATCH)[i]
+        for k in range(q.shape[0]):
+            om, vx = batch_inputs((k + 0.5) * h)[i]
+            vy, fi = lateral_step(vy, om, vx, h, GEO_ASYM.m, GEO_ASYM.wheel_x, MU_ROWS[i] * loads)
+            qi = se2_step(qi, np.array([om, vx, vy]), h)
+            assert qi.tobytes() == q[k, i].tobytes() and fi.tobytes() == f[k, i].tobytes()
+            assert eta[k, i].tobytes() == np.array([om, vx, vy]).tobytes()
+    # robot 2 alone, and robot 2 at the end of a batch whose other robots differ: the same bits
+    alone = IdealBatchPlant(GEO_ASYM, dt=2e-3, mu=MU_ROWS[2:3], n=1)
+    alone.reset(Q0_ROWS[2:3], [[0.0, 0.0, 0.0]])
+    order = [4, 0, 3, 1, 2]
+    perm = IdealBatchPlant(GEO_ASYM, dt=2e-3, mu=MU_ROWS[order], n=N_BATCH)
+    eta0 = np.zeros((N_BATCH, 3))
+    eta0[:, 2] = np.linspace(-0.3, 0.3, N_BATCH)[order]
+    perm.reset(Q0_ROWS[order], eta0)
+    alone.reset(Q0_ROWS[2:3], eta0[4:5])
+    one = np.ones(1, dtype=bool)
+    for k in range(q.shape[0]):
+        cmd = batch_inputs((k + 0.5) * h)
+        perm.set_velocity(cmd[order], np.ones(N_BATCH, dtype=bool))
+        perm.step(np.ones(N_BATCH, dtype=bool))
+        alone.set_velocity(cmd[2:3], one)
+        alone.step(one)
+        assert perm.q[4].tobytes() == q[k, 2].tobytes() == alone.q[0].tobytes()
+        assert perm.eta[4].tobytes() == eta[k, 2].tobytes() == alone.eta[0].tobytes()
+
+
+def test_ideal_batch_friction_never_does_work_and_sticks_at_the_axles():
+    plant = IdealBatchPlant(GEO, dt=1e-3, mu=MU_ROWS, n=N_BATCH)
+    _, eta, f = run_batch(plant, 2.0)
+    v_yi = eta[..., 2:3] + eta[..., 0:1] * GEO.wheel_x  # (steps, N, 4)
+    power = np.sum(f * v_yi, axis=-1)  # friction power of each robot at every step [W]
+    assert np.all(power <= 0.0)
+    assert np.all(np.min(power, axis=0) < -0.1)  # every robot dissipates
+    assert np.all(np.abs(f) <= MU_ROWS * GEO.static_loads * (1 + 1e-12))
+    # Coulomb (10) wheel by wheel: a sliding wheel takes -mu N sgn(v_yi)
+    slide = np.abs(v_yi) > 1e-12
+    np.testing.assert_array_equal(
+        f[slide],
+        -(MU_ROWS * GEO.static_loads)[None].repeat(len(f), 0)[slide] * np.sign(v_yi[slide]),
+    )
+    assert np.any(~slide) and np.any(slide)  # both regimes, in the batch
+
+
+def test_unicycle_batch_constant_commands_are_exact_circles():
+    plant = UnicycleBatchPlant(GEO, dt=1e-2, mu=0.7, n=4)
+    q0 = Q0_ROWS[:4]
+    cmd = np.array([[0.8, 0.5], [-1.3, 0.2], [2.0, -0.7], [0.05, 1.0]])
+    plant.reset(q0, np.column_stack([cmd, np.zeros(4)]))
+    rad = cmd[:, 1] / cmd[:, 0]
+    centre = q0[:, 1:] + rad[:, None] * np.column_stack([-np.sin(q0[:, 0]), np.cos(q0[:, 0])])
+    every = np.ones(4, dtype=bool)
+    for k in range(1, 1001):
+        plant.step(every)
+        th = q0[:, 0] + cmd[:, 0] * k * plant.dt
+        exact = centre + rad[:, None] * np.column_stack([np.sin(th), -np.cos(th)])
+        assert np.max(np.abs(plant.q[:, 0] - th)) <= 1e-9
+        assert np.max(np.abs(plant.q[:, 1:] - exact)) <= 1e-11
+        np.testing.assert_array_equal(plant.eta[:, 2], 0.0)
+    # the lateral constraint force is m v_x omega, shared by the static loads
+    np.testing.assert_allclose(plant.lateral_force.sum(axis=1), GEO.m * cmd[:, 0] * cmd[:, 1])
+
+
+def test_batch_non_finite_robot_stops_alone_and_inactive_robots_stay():
+    plant = IdealBatchPlant(GEO, dt=1e-3, mu=0.7, n=3)
+    ref = IdealBatchPlant(GEO, dt=1e-3, mu=0.7, n=3)
+    q0 = Q0_ROWS[:3]
+    for p in (plant, ref):
+        p.reset(q0, [[1.0, 0.5, 0.0]] * 3)
+    every = np.ones(3, dtype=bool)
+    plant.step(every)
+    ref.step(every)
+    before = plant.q[1].copy(), plant.eta[1].copy()
+    plant.set_velocity(np.array([[1.0, 0.5], [1e200, 1e200], [1.0, 0.5]]), every)  # v_x omega = inf
+    for _ in range(20):
+        plant.step(every)
+        ref.step(every)
+    assert plant.failed.tolist() == [False, True, False]
+    assert plant.reasons[1].startswith("state became non-finite at t = 0.002 s (v_y = ")
+    assert plant.reasons[0] is None and plant.reasons[2] is None
+    # the failed robot keeps its last finite state (its command aside), the others step on
+    assert plant.q[1].tobytes() == before[0].tobytes() and plant.eta[1, 2] == before[1][2]
+    for i in (0, 2):
+        assert plant.q[i].tobytes() == ref.q[i].tobytes()
+    # an inactive robot is not stepped, not commanded and not measured
+    idle = np.array([True, False, True])
+    q_idle = plant.q[0].copy()
+    out = measurement_buffers(3, 2)
+    plant.measure(out, 1, every)
+    q_all = plant.q.copy()
+    plant.set_velocity(np.array([[9.0, 9.0]] * 3), ~idle)
+    plant.step(~idle)
+    plant.measure(out, 0, ~idle)
+    assert plant.q[0].tobytes() == q_idle.tobytes() and plant.eta[0, 0] == 1.0
+    np.testing.assert_array_equal(out["q"][[0, 2], 0], 0.0)  # row 0 of the idle robots untouched
+    np.testing.assert_array_equal(out["q"][:, 1], q_all)
+    plant.reset(q0)  # a reset clears the failure
+    assert not plant.failed.any() and plant.reasons == [None] * 3
+
+
+def test_batch_measure_writes_the_kinematic_signals():
+    plant = IdealBatchPlant(GEO_ASYM, dt=1e-3, mu=MU_ROWS, n=N_BATCH)
+    run_batch(plant, 0.2)
+    out = measurement_buffers(N_BATCH, 3)
+    plant.measure(out, 2, np.ones(N_BATCH, dtype=bool))
+    om, vx, vy = plant.eta.T
+    np.testing.assert_array_equal(out["q"][:, 2], plant.q)
+    np.testing.assert_array_equal(out["eta"][:, 2], plant.eta)
+    np.testing.assert_allclose(out["p_ix"][:, 2], -vy / om, rtol=1e-15)
+    np.testing.assert_allclose(out["wheel_vy"][:, 2], vy[:, None] + om[:, None] * GEO_ASYM.wheel_x)
+    side = np.array([-1.0, -1.0, 1.0, 1.0])
+    np.testing.assert_allclose(
+        out["wheel_speed"][:, 2] * GEO_ASYM.r, vx[:, None] + side * GEO_ASYM.c * om[:, None]
+    )
+    np.testing.assert_array_equal(out["wheel_slip"][:, 2], 0.0)
+    np.testing.assert_allclose(out["wheel_normal"][:, 2].sum(axis=1), GEO_ASYM.m * GEO_ASYM.g)
+    np.testing.assert_array_equal(out["mu"][:, 2], MU_ROWS)
+    xy = plant.wheel_contact_xy()
+    np.testing.assert_array_equal(out["wheel_xy"][:, 2], xy)
+    for i in range(N_BATCH):  # each contact at its body offset from the COM, rotated by theta
+        th = plant.q[i, 0]
+        rot = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
+        body = (xy[i] - plant.q[i, 1:]) @ rot
+        np.testing.assert_allclose(body[:, 0], GEO_ASYM.wheel_x, atol=1e-14)
+        np.testing.assert_allclose(body[:, 1], GEO_ASYM.wheel_y, atol=1e-14)
+    np.testing.assert_array_equal(out["q"][:, :2], 0.0)  # the other rows untouched
+    assert isinstance(plant, BatchPlant)
+    with pytest.raises(InputError, match=r"out\['mu'\] must be a float64 array of shape"):
+        plant.measure({**out, "mu": np.zeros((N_BATCH, 3, 3))}, 0, np.ones(N_BATCH, dtype=bool))
+    with pytest.raises(InputError, match="row 3 < S"):
+        plant.measure(out, 3, np.ones(N_BATCH, dtype=bool))
+
+
+def test_batch_bad_input_names_the_robot():
+    plant = IdealBatchPlant(GEO, dt=1e-3, mu=0.7, n=3)
+    every = np.ones(3, dtype=bool)
+    with pytest.raises(InputError, match=r"mu\[2\] \(wheel 3\) of robot 1 must be finite and > 0"):
+        plant.set_friction([[0.7] * 4, [0.7, 0.7, 0.0, 0.7], [0.7] * 4])
+    with pytest.raises(InputError, match=r"of robot 2 must be finite, got \[nan, 1.0\]"):
+        plant.set_velocity(np.array([[1.0, 1.0], [1.0, 1.0], [np.nan, 1.0]]), every)
+    np.testing.assert_array_equal(plant.eta[:, :2], 0.0)  # nothing applied
+    with pytest.raises(InputError, match=r"shape \(3, 2\)"):
+        plant.set_velocity(np.zeros((2, 2)), every)
+    with pytest.raises(InputError, match=r"active must be an \(3,\) bool array"):
+        plant.step(np.ones(3))
+    with pytest.raises(InputError, match=r"pose q must have shape \(3, 3\)"):
+        plant.reset(np.zeros((2, 3)))
+    with pytest.raises(InputError, match=r"eta\[2\] = 0.1 of robot 1"):
+        UnicycleBatchPlant(GEO, dt=1e-3, mu=0.7, n=2).reset(
+            np.zeros((2, 3)), [[0, 0, 0], [0, 0, 0.1]]
+        )
