@@ -51,7 +51,9 @@ from .plant_base import (
     check_out,
     friction_rows,
     icr_x,
+    log_arrays,
     measurement_buffers,
+    out_ok,
     rows,
 )
 
@@ -335,11 +337,27 @@ def _measure(
     o_mu,
     o_xy,
 ):
-    """Sample ``row`` of every active robot (see ``IdealBatchPlant.measure``)."""
+    """Sample ``row`` of every active robot (see ``IdealBatchPlant.measure``); False, writing
+    nothing, unless every log array is (N, S, ...) with row < S and active is (N,)."""
+    n = q.shape[0]
+    ok = (
+        active.shape[0] == n
+        and out_ok(o_q, n, row, (3,))
+        and out_ok(o_eta, n, row, (3,))
+        and out_ok(o_pix, n, row, ())
+        and out_ok(o_ws, n, row, (4,))
+        and out_ok(o_slip, n, row, (4,))
+        and out_ok(o_vy, n, row, (4,))
+        and out_ok(o_nf, n, row, (4,))
+        and out_ok(o_mu, n, row, (4,))
+        and out_ok(o_xy, n, row, (4, 2))
+    )
+    if not ok:
+        return False
     wheel_x = par[_P_WX : _P_WX + 4]
     wheel_y = par[_P_WY : _P_WY + 4]
     loads = par[_P_LOADS : _P_LOADS + 4]
-    for i in range(q.shape[0]):
+    for i in range(n):
         if not active[i]:
             continue
         omega, v_y = eta[i, 0], eta[i, 2]
@@ -354,6 +372,7 @@ def _measure(
             o_nf[i, row, k] = loads[k]
             o_mu[i, row, k] = mu[i, k]
         wheel_point(q[i, 0], q[i, 1], q[i, 2], wheel_x, wheel_y, o_xy[i, row])
+    return True
 
 
 # --------------------------------------------------------------------------------------------
@@ -581,17 +600,17 @@ class _VelocityBatch:
         ``wheel_normal`` the static loads gamma_i m g / 2; ``mu``; ``wheel_xy`` the contact points
         (world). Shapes as ``MujocoBatchPlant.measure``; no ``body_pos``/``body_quat``.
         """
-        row = check_out(out, row, self.n)
-        _measure(
-            self._par,
-            self.q,
-            self.eta,
-            self.wheel_speed,
-            self.mu,
-            active_mask(active, self.n),
-            row,
-            *(out[name] for name in MEASURED),
-        )
+        arrays = log_arrays(out, MEASURED)
+        if type(active) is not np.ndarray:
+            active = active_mask(active, self.n)
+        if not (
+            arrays
+            and _measure(
+                self._par, self.q, self.eta, self.wheel_speed, self.mu, active, int(row), *arrays
+            )
+        ):
+            active_mask(active, self.n)
+            check_out(out, row, self.n)  # raises the error
 
 
 class IdealBatchPlant(_VelocityBatch):
@@ -654,6 +673,7 @@ class _VelocityPlant:
         self._one = np.ones(1, dtype=bool)
         self._cmd = np.zeros((1, 2))
         self._out = measurement_buffers(1, 1)
+        self._sample = {name: a[0, 0] for name, a in self._out.items() if a.ndim > 2}  # views
 
     @classmethod
     def from_model(cls, mj_model: object, mu: object | None = None) -> Self:
@@ -739,18 +759,18 @@ class _VelocityPlant:
         (v_x + c omega)/r on the right, and ``slip`` is zero: this model has no longitudinal wheel
         dynamics, so these two are kinematic values, not measured ones.
         """
-        o = self._out
-        self.batch_plant.measure(o, 0, self._one)
+        self.batch_plant.measure(self._out, 0, self._one)
+        r = self._sample
         return Measurement(
             t=self.time,
-            q=o["q"][0, 0].copy(),
-            eta=o["eta"][0, 0].copy(),
-            p_ix=float(o["p_ix"][0, 0]),
-            wheel_speed=o["wheel_speed"][0, 0].copy(),
-            slip=o["wheel_slip"][0, 0].copy(),
-            v_yi=o["wheel_vy"][0, 0].copy(),
-            normal_force=o["wheel_normal"][0, 0].copy(),
-            mu=o["mu"][0, 0].copy(),
+            q=r["q"].copy(),
+            eta=r["eta"].copy(),
+            p_ix=float(self._out["p_ix"][0, 0]),  # a scalar: not a view in _sample
+            wheel_speed=r["wheel_speed"].copy(),
+            slip=r["wheel_slip"].copy(),
+            v_yi=r["wheel_vy"].copy(),
+            normal_force=r["wheel_normal"].copy(),
+            mu=r["mu"].copy(),
         )
 
     def wheel_contact_xy(self) -> np.ndarray:

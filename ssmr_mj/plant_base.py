@@ -162,12 +162,19 @@ def active_mask(active: object, n: int) -> np.ndarray:
 
 def friction_rows(mu: object, n: int) -> np.ndarray:
     """Wheel friction mu_i [-] as an (n, 4) array: a number sets every wheel of every robot, 4
-    numbers every robot's four wheels (paper order), an (n, 4) array each robot's own.
+    numbers every robot's four wheels (paper order), an (n, 4) array each robot's own. A valid
+    (n, 4) float64 array is returned as it is (checked by one kernel call), anything else as a new
+    array.
 
     Raises:
         InputError: another shape, or a value that is not finite and > 0, named by wheel (and by
             robot when n > 1).
     """
+    if type(mu) is np.ndarray and mu.dtype == np.float64:
+        if n == 1 and mu.shape == (4,):
+            mu = mu.reshape(1, 4)
+        if mu.shape == (n, 4) and _first_bad_mu(mu) < 0:  # the per-tick path: no copy
+            return mu
     try:
         arr = np.array(mu, dtype=float)
     except (TypeError, ValueError):
@@ -187,6 +194,23 @@ def friction_rows(mu: object, n: int) -> np.ndarray:
             f"friction mu[{k}] (wheel {k + 1}){robot} must be finite and > 0, got {arr[i, k]}"
         )
     return np.array(arr, order="C")  # a writable copy (arr may be a broadcast view)
+
+
+@kernel
+def _first_bad_mu(mu):
+    """Flat index of the first mu that is not finite and > 0, or -1."""
+    flat = mu.ravel()
+    for j in range(flat.shape[0]):
+        if not (math.isfinite(flat[j]) and flat[j] > 0.0):
+            return j
+    return -1
+
+
+@kernel
+def out_ok(a, n, row, tail):
+    """Whether log array a is (n, S, *tail) with 0 <= row < S (the measurement kernels' own
+    bounds check: they write a[i, row, ...] for i < n)."""
+    return a.shape[0] == n and 0 <= row < a.shape[1] and a.shape[2:] == tail
 
 
 @runtime_checkable
@@ -273,6 +297,19 @@ class BatchPlant(Protocol):
         """Write sample ``row`` of the active robots into ``out[name][:, row, ...]`` for the names
         of ``MEASURED`` (and ``MEASURED_BODIES`` on torque plants)."""
         ...
+
+
+_F64 = np.dtype(np.float64)
+
+
+def log_arrays(out: Mapping[str, np.ndarray], names: tuple[str, ...]) -> list[np.ndarray] | None:
+    """``[out[name] for name in names]`` if each is a float64 ndarray, else None (then
+    ``check_out`` says what is wrong); the shapes are the measurement kernel's own check."""
+    arrays = [out.get(name) for name in names]
+    for a in arrays:
+        if type(a) is not np.ndarray or a.dtype is not _F64:
+            return None
+    return arrays
 
 
 def check_out(out: Mapping[str, np.ndarray], row: int, n: int, n_bodies: int | None = None) -> int:

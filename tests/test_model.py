@@ -37,7 +37,7 @@ def test_scene_steps_under_random_torques_without_warning(scene: Path) -> None:
     for _ in range(40):  # 2 s, a new random torque every 50 ms
         plant.set_wheel_torques(rng.uniform(-lim, lim, 4))
         plant.step(50)  # raises SimulationError on any MuJoCo warning
-    assert all(w.number == 0 for w in plant.data.warning)
+    assert not plant.data.warning[:, 1].any()  # (lastinfo, number) of each warning kind
     assert abs(plant.time - 2.0) < 1e-9
 
 
@@ -120,8 +120,9 @@ def test_motor_torque_falls_linearly_to_zero_at_wheel_speed_max(geometry) -> Non
 
 
 def test_free_wheels_spin_up_to_wheel_speed_max_and_never_beyond(geometry) -> None:
-    plant = MujocoPlant()
-    plant.model.opt.gravity[:] = 0.0
+    model = load_model()
+    model.opt.gravity[:] = 0.0
+    plant = MujocoPlant(model)  # the plant's simulation is a copy of the model, made here
     plant.data.qpos[plant.ids.root_qpos + 2] = 1.0  # in the air: the wheels spin freely
     plant.set_wheel_torques(np.full(4, geometry.tau_max))
     speeds = []
@@ -139,7 +140,7 @@ def test_wheel_friction_wins_over_floor() -> None:
     assert plant.model.geom_friction[floor, 0] != pytest.approx(0.35)
     plant.set_friction([0.35, 0.5, 0.6, 0.9])
     plant.step(2)
-    d = plant.data
+    d = plant.mjdata()
     got = {}
     for i in range(d.ncon):
         g1, g2 = d.contact.geom[i]
@@ -237,7 +238,7 @@ def test_sensors_are_read_outs_only() -> None:
 
 
 def test_contact_sensor_is_the_wheel_normal_force() -> None:
-    """-z of each wheel's contact sensor equals the sum of its contacts' normal forces, every step."""
+    """-z of each wheel's contact sensor is the sum of its contacts' normal forces, every step."""
     model = load_model()
     ids = RobotIds.resolve(model)
     adr = [int(model.sensor_adr[model.sensor(f"{w}_contact").id]) for w in ("fl", "rl", "rr", "fr")]

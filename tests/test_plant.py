@@ -8,9 +8,11 @@ import mujoco
 import numpy as np
 import pytest
 
+from controllers.se2 import wrap_angle
 from ssmr_mj.errors import InputError, SimulationError
-from ssmr_mj.plant import MujocoPlant
-from ssmr_mj.plant_base import Plant
+from ssmr_mj.friction import wheel_points
+from ssmr_mj.plant import MujocoBatchPlant, MujocoPlant, yaw_increment
+from ssmr_mj.plant_base import BatchPlant, Plant, measurement_buffers
 
 
 def _hold_wheel_speeds(plant: MujocoPlant, w_left: float, w_right: float, steps: int):
@@ -98,10 +100,11 @@ def test_theta_is_continuous_and_matches_mujoco_yaw(plant: MujocoPlant) -> None:
 def test_constraint_5_and_contact_velocities_along_a_turning_run(geometry) -> None:
     """A(q, p_Ix) q-dot = 0 with MuJoCo's q-dot; v_yi and slip equal MuJoCo's point velocities."""
     plant = MujocoPlant()
-    m, d, ids = plant.model, plant.data, plant.ids
+    m, ids = plant.model, plant.ids
     jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
     n_checked = 0
     for k, me in enumerate(_hold_wheel_speeds(plant, 4.0, 12.0, 2000)):
+        d = plant.mjdata()  # the robot's full MjData (contacts, frames) after the step
         theta = me.q[0]
         if math.isnan(me.p_ix):  # omega ~ 0 only while starting
             assert k < 5
@@ -301,3 +304,233 @@ def test_side_torques_of_other_number_types_take_the_checked_path(plant: MujocoP
         plant.set_torques(np.float64("nan"), 1.0)
     with pytest.raises(InputError, match=r"must be finite, got \[1.0, nan\]"):
         plant.set_torques(1.0, math.nan)
+
+
+# ---------------------------------------------------------------- N robots: MujocoBatchPlant
+def test_yaw_increment_is_wrap_angle_exactly() -> None:
+    """The unwrapping increment equals controllers.se2.wrap_angle bit for bit (the one wrap)."""
+    rng = np.random.default_rng(2)
+    a = rng.uniform(-math.pi, math.pi, (20000, 2))
+    edges = [math.pi, -math.pi, 0.0, -0.0, math.nextafter(math.pi, 0), math.nextafter(-math.pi, 0)]
+    pairs = [*map(tuple, a.tolist()), *((x, y) for x in edges for y in edges)]
+    for yaw, prev in pairs:
+        assert yaw_increment(yaw, prev) == wrap_angle(yaw - prev), (yaw, prev)
+
+
+def _robots(n: int = 5):
+    """n robots' poses, velocities, frictions and side-torque schedules, all different."""
+    rng = np.random.default_rng(17)
+    q = np.column_stack([rng.uniform(-3, 3, n), rng.uniform(-2, 2, n), rng.uniform(-2, 2, n)])
+    eta = np.column_stack([rng.uniform(-0.5, 0.5, n), rng.uniform(-0.3, 0.3, n), np.zeros(n)])
+    mu = rng.uniform(0.4, 1.0, (n, 4))
+    tau = rng.uniform(-6.0, 6.0, (8, n, 2))  # a new pair every 100 steps
+    tau[:, 0] = [-3.0, 5.0]  # robot 0 turns hard
+    return q, eta, mu, tau
+
+
+def _drive(plant, robots, order, steps: int = 800):
+    """Run ``plant`` with robots[order]; per step the state rows, q, eta, wheel speeds, normals."""
+    q, eta, mu, tau = robots
+    plant.reset(q[order], eta[order])
+    plant.set_friction(mu[order])
+    every = np.ones(plant.n, dtype=bool)
+    state = plant.batch.state
+    out = []
+    for k in range(steps):
+        plant.set_side_torques(tau[k // 100][order], every)
+        plant.step(every)
+        out.append(
+            (state.copy(), plant.q.copy(), plant.eta.copy(), plant.wheel_speed.copy(),
+             plant.normal_forces())
+        )  # fmt: skip
+    return out
+
+
+def test_batch_steps_bit_identical_to_mj_step_on_one_mjdata() -> None:
+    """Robot 0 of a batch against mujoco.mj_step on one MjData: qpos, qvel, xpos every step of a
+    turning run with a friction change, from a pose with velocity."""
+    plant = MujocoBatchPlant(n=2, nthread=1)
+    m, ids = plant.model, plant.ids
+    d = mujoco.MjData(m)
+    q0, eta0 = np.array([[0.4, 0.3, -0.2], [0, 0, 0]]), np.array([[0.3, 0.2, 0.0], [0, 0, 0]])
+    plant.reset(q0, eta0)
+    # the same placement by hand on the MjData (the former MujocoPlant.reset)
+    mujoco.mj_resetDataKeyframe(m, d, ids.home_key)
+    qa, va, (th, x, y), (om, vx, vy) = ids.root_qpos, ids.root_dof, q0[0], eta0[0]
+    d.qpos[qa : qa + 2] = x, y
+    d.qpos[qa + 3 : qa + 7] = (math.cos(th / 2), 0.0, 0.0, math.sin(th / 2))
+    ct, st = math.cos(th), math.sin(th)
+    d.qvel[va : va + 3] = (ct * vx - st * vy, st * vx + ct * vy, 0.0)
+    d.qvel[va + 3 : va + 6] = (0.0, 0.0, om)
+    g = plant.geometry
+    w_l, w_r = (vx - g.c * om) / g.r, (vx + g.c * om) / g.r
+    d.qvel[ids.wheel_dofs] = (w_l, w_l, w_r, w_r)
+    mujoco.mj_forward(m, d)
+    qpos, qvel, xpos = plant.batch.bind("qpos"), plant.batch.bind("qvel"), plant.batch.bind("xpos")
+    assert qpos[0].tobytes() == d.qpos.tobytes() and qvel[0].tobytes() == d.qvel.tobytes()
+    rng = np.random.default_rng(5)
+    tau = np.zeros((2, 2))
+    every = np.ones(2, dtype=bool)
+    yaw_turned = 0.0
+    for k in range(1500):
+        if k % 150 == 0:
+            tau[0] = rng.uniform(-7.0, 7.0, 2)
+            d.ctrl[ids.ctrl] = np.repeat(0.5 * tau[0], 2)
+        if k == 700:
+            plant.set_friction([[0.45, 0.8, 0.6, 0.5], [0.7] * 4])
+            m.geom_friction[ids.wheel_geoms, 0] = (0.45, 0.8, 0.6, 0.5)
+        plant.set_side_torques(tau, every)
+        plant.step(every)
+        mujoco.mj_step(m, d)
+        mujoco.mj_kinematics(m, d)  # the batch's positions are current after a step
+        assert qpos[0].tobytes() == d.qpos.tobytes(), k
+        assert qvel[0].tobytes() == d.qvel.tobytes(), k
+        assert xpos[0].tobytes() == d.xpos.tobytes(), k
+        yaw_turned = max(yaw_turned, abs(plant.q[0, 0] - q0[0, 0]))
+    assert yaw_turned > 0.3 and not plant.failed.any()  # it really turned
+
+
+def test_batch_robot_is_the_same_alone_anywhere_in_the_batch_and_any_nthread() -> None:
+    robots = _robots(5)
+    runs = {
+        "batch nthread 1": (MujocoBatchPlant(n=5, nthread=1), [0, 1, 2, 3, 4]),
+        "batch nthread 2": (MujocoBatchPlant(n=5, nthread=2), [0, 1, 2, 3, 4]),
+        "permuted": (MujocoBatchPlant(n=5, nthread=2), [3, 2, 4, 0, 1]),
+    }
+    result = {name: (_drive(p, robots, order), order) for name, (p, order) in runs.items()}
+    for i in range(5):
+        alone = _drive(MujocoBatchPlant(n=1, nthread=1), robots, [i])
+        for name, (res, order) in result.items():
+            j = order.index(i)
+            for k, (a, b) in enumerate(zip(alone, res, strict=True)):
+                for x, y in zip(a, b, strict=True):
+                    assert x[0].tobytes() == y[j].tobytes(), (name, i, k)
+    # and the robots did differ from each other
+    last = result["batch nthread 1"][0][-1][1]
+    assert len({row.tobytes() for row in last}) == 5
+
+
+def test_failed_robot_stops_alone_with_its_reason() -> None:
+    robots = _robots(5)
+    ref = _drive(MujocoBatchPlant(n=5, nthread=2), robots, [0, 1, 2, 3, 4], 600)
+    plant = MujocoBatchPlant(n=5, nthread=2)
+    q, eta, mu, tau = robots
+    plant.reset(q, eta)
+    plant.set_friction(mu)
+    every = np.ones(5, dtype=bool)
+    qvel = plant.batch.bind("qvel")
+    for k in range(600):
+        if k == 300:  # robot 2's state goes bad: MuJoCo warns (and resets its data)
+            qvel[2, plant.ids.root_dof] = math.nan
+            before = plant.q[2].copy(), plant.eta[2].copy()
+        plant.set_side_torques(tau[k // 100], every)
+        plant.step(every)
+        for i in (0, 1, 3, 4):
+            assert plant.q[i].tobytes() == ref[k][1][i].tobytes(), (i, k)
+            assert plant.batch.state[i].tobytes() == ref[k][0][i].tobytes(), (i, k)
+    assert plant.failed.tolist() == [False, False, True, False, False]
+    assert plant.reasons[2] == "MuJoCo warning at t = 0.3010 s: mjWARN_BADQVEL"
+    assert [plant.reasons[i] for i in (0, 1, 3, 4)] == [None] * 4
+    assert plant.status[2] == 1 << int(mujoco.mjtWarning.mjWARN_BADQVEL)
+    assert plant.describe(int(plant.status[2]), 2) == plant.reasons[2]
+    # it kept the pose and velocity it had before the failing step, and is not stepped again
+    assert (
+        plant.q[2].tobytes() == before[0].tobytes()
+        and plant.eta[2].tobytes() == before[1].tobytes()
+    )
+    frozen = plant.batch.state[2].copy()
+    plant.step(every)
+    assert plant.batch.state[2].tobytes() == frozen.tobytes()
+    plant.reset(q, eta)  # a reset brings it back
+    assert not plant.failed.any() and plant.reasons == [None] * 5
+
+
+def test_inactive_robots_are_not_stepped_torqued_or_measured() -> None:
+    plant = MujocoBatchPlant(n=3, nthread=1)
+    plant.reset(np.zeros((3, 3)), [[0.5, 0.2, 0.0]] * 3)
+    active = np.array([True, False, True])
+    state1 = plant.batch.state[1].copy()
+    out = measurement_buffers(3, 2, len(plant.body_names))
+    for _ in range(50):
+        plant.set_side_torques(np.full((3, 2), 2.0), active)
+        plant.step(active)
+    plant.measure(out, 1, active)
+    assert plant.batch.state[1].tobytes() == state1.tobytes()
+    np.testing.assert_array_equal(out["q"][1], 0.0)
+    np.testing.assert_array_equal(out["q"][[0, 2], 1], plant.q[[0, 2]])
+    np.testing.assert_array_equal(out["q"][:, 0], 0.0)
+    assert plant.q[0, 1] > 0.01  # the active ones drove
+    every = np.ones(3, dtype=bool)
+    plant.step(every)  # the inactive one steps again once active
+    assert plant.batch.state[1].tobytes() != state1.tobytes()
+
+
+def test_per_robot_friction_acts_low_mu_skids_more() -> None:
+    """Robots with the same pose and torques (a skid turn), different wheel friction: the low-mu
+    robot's wheels slip and skid sideways more (it spins instead of driving round); equal mu gives
+    equal bits."""
+    plant = MujocoBatchPlant(n=3, nthread=2)
+    plant.reset(np.zeros((3, 3)))
+    plant.set_friction([[0.3] * 4, [1.0] * 4, [1.0] * 4])
+    every = np.ones(3, dtype=bool)
+    out = measurement_buffers(3, 1500, len(plant.body_names))
+    tau = np.array([[-2.0, 5.0]] * 3)
+    for k in range(1500):
+        plant.set_side_torques(tau, every)
+        plant.step(every)
+        plant.measure(out, k, every)
+    slip = np.mean(np.abs(out["wheel_slip"][:, 500:]), axis=(1, 2))  # longitudinal [m/s]
+    skid = np.mean(np.abs(out["wheel_vy"][:, 500:]), axis=(1, 2))  # lateral, at the contacts
+    assert slip[0] > 2.0 * slip[1] and skid[0] > 2.0 * skid[1], (slip, skid)
+    np.testing.assert_array_equal(out["mu"][0], 0.3)
+    np.testing.assert_array_equal(out["mu"][1:], 1.0)
+    assert out["q"][1].tobytes() == out["q"][2].tobytes()
+
+
+def test_normal_forces_carry_each_robots_weight_at_rest() -> None:
+    plant = MujocoBatchPlant(n=4, nthread=2)
+    q = np.array([[0.0, 0.0, 0.0], [1.2, 3.0, -1.0], [-2.5, -4.0, 2.0], [3.0, 0.5, 0.5]])
+    plant.reset(q)
+    plant.set_friction([[0.7] * 4, [0.4] * 4, [1.0] * 4, [0.5, 0.6, 0.7, 0.8]])
+    every = np.ones(4, dtype=bool)
+    g = plant.geometry
+    for _ in range(1000):
+        plant.step(every)
+    out = measurement_buffers(4, 1, len(plant.body_names))
+    plant.measure(out, 0, every)
+    normal = out["wheel_normal"][:, 0]
+    np.testing.assert_allclose(normal.sum(axis=1), g.m * g.g, rtol=1e-6)
+    np.testing.assert_allclose(normal, np.broadcast_to(g.static_loads, (4, 4)), rtol=0.01)
+    np.testing.assert_allclose(plant.q, q, atol=1e-6)  # and nobody crept
+    # the wheel contacts are the wheel centres below the rigid layout
+    for i in range(4):
+        assert out["wheel_xy"][i, 0] == pytest.approx(wheel_points(plant.q[i], g), abs=1e-6)
+    np.testing.assert_array_equal(out["wheel_xy"][:, 0], plant.wheel_contact_xy())
+    np.testing.assert_allclose(np.linalg.norm(out["body_quat"][:, 0], axis=-1), 1.0, atol=1e-12)
+
+
+def test_batch_bad_input_names_the_robot_and_applies_nothing() -> None:
+    plant = MujocoBatchPlant(n=3, nthread=1)
+    every = np.ones(3, dtype=bool)
+    ctrl = plant.batch.bind("ctrl")
+    with pytest.raises(InputError, match=r"^robot 1: tau_R = -8.5 N m is beyond the side limit"):
+        plant.set_side_torques(np.array([[1.0, 1.0], [0.0, -8.5], [1.0, 1.0]]), every)
+    with pytest.raises(InputError, match=r"^robot 2: \(tau_L, tau_R\) must be finite"):
+        plant.set_side_torques(np.array([[1.0, 1.0], [1.0, 1.0], [np.nan, 1.0]]), every)
+    np.testing.assert_array_equal(ctrl, 0.0)
+    plant.set_side_torques(
+        np.array([[1.0, 1.0], [0.0, -8.5], [1.0, 1.0]]), ~np.eye(3, dtype=bool)[1]
+    )
+    np.testing.assert_array_equal(ctrl[1], 0.0)  # the inactive robot's torques are not checked
+    np.testing.assert_array_equal(ctrl[[0, 2]][:, plant.ids.ctrl], 0.5)
+    with pytest.raises(InputError, match=r"shape \(3, 2\)"):
+        plant.set_side_torques(np.zeros((2, 2)), every)
+    with pytest.raises(InputError, match=r"active must be an \(3,\) bool array"):
+        plant.step(np.ones(2, dtype=bool))
+    with pytest.raises(InputError, match=r"mu\[0\] \(wheel 1\) of robot 2 must be finite and > 0"):
+        plant.set_friction([[0.7] * 4, [0.7] * 4, [-1.0, 0.7, 0.7, 0.7]])
+    with pytest.raises(InputError, match=r"q must have shape \(3, 3\)"):
+        plant.reset(np.zeros(3))
+    with pytest.raises(InputError, match=r"out has no array 'body_pos'"):
+        plant.measure(measurement_buffers(3, 1), 0, every)
+    assert isinstance(plant, BatchPlant)
