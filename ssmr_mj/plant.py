@@ -100,16 +100,15 @@ def _quat_yaw(state, i, qa):
 
 
 @kernel
-def _read(state, xmat, lay, i, q, eta, wheel_speed, t):
-    """Robot i's eta (body velocity at the COM, heading frame), wheel speeds, X, Y and time from
-    its MuJoCo state and chassis frame; q[i, 0] (theta) and the yaw are the caller's."""
+def _read(state, xmat, lay, i, yaw, q, eta, wheel_speed, t):
+    """Robot i's eta (body velocity at the COM, in the heading frame of yaw [rad]), wheel speeds,
+    X, Y and time from its MuJoCo state and chassis frame; q[i, 0] (theta) is the caller's."""
     qp, qv = lay[_L_QPOS], lay[_L_QVEL]
     qa, va = qp + lay[_L_QA], qv + lay[_L_VA]
     vw0, vw1 = state[i, va], state[i, va + 1]  # linear velocity, world frame
     a0, a1, a2 = state[i, va + 3], state[i, va + 4], state[i, va + 5]  # angular, body frame
     rot = xmat[i, lay[_L_CHASSIS]]  # row-major 3x3, body -> world
     eta[i, 0] = rot[6] * a0 + rot[7] * a1 + rot[8] * a2  # world z of the angular velocity
-    yaw = _quat_yaw(state, i, qa + 3)
     c, s = math.cos(yaw), math.sin(yaw)
     eta[i, 1] = c * vw0 + s * vw1
     eta[i, 2] = -s * vw0 + c * vw1
@@ -118,11 +117,32 @@ def _read(state, xmat, lay, i, q, eta, wheel_speed, t):
     for k in range(4):
         wheel_speed[i, k] = state[i, qv + lay[_L_WDOF + k]]
     t[i] = state[i, lay[_L_TIME]]
-    return yaw
 
 
 @kernel
-def _after_step(state, xmat, warning, stepped, lay, q, eta, wheel_speed, t, yaw, seen, status):
+def _unpack(f, w, n, nw):
+    """The plant's per-robot arrays, views of its two flat buffers (fewer kernel arguments: each
+    costs ~0.1 us per call): q (n, 3), eta (n, 3), wheel_speed (n, 4), t (n,), yaw (n,) of f
+    (float64) and seen (n, nw), status (n,) of w (int32); the layout of ``_buffers``."""
+    q = f[0 : 3 * n].reshape((n, 3))
+    eta = f[3 * n : 6 * n].reshape((n, 3))
+    wheel_speed = f[6 * n : 10 * n].reshape((n, 4))
+    t = f[10 * n : 11 * n]
+    yaw = f[11 * n : 12 * n]
+    seen = w[0 : nw * n].reshape((n, nw))
+    status = w[nw * n : (nw + 1) * n]
+    return q, eta, wheel_speed, t, yaw, seen, status
+
+
+def _buffers(n: int, nw: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """The two flat buffers of ``_unpack`` (zeroed) and their named views (C-contiguous)."""
+    f, w = np.zeros(12 * n), np.zeros((nw + 1) * n, dtype=np.int32)
+    names = ("q", "eta", "wheel_speed", "t", "yaw", "seen", "status")
+    return f, w, dict(zip(names, _unpack(f, w, n, nw), strict=True))
+
+
+@kernel
+def _after_step(state, xmat, warning, stepped, lay, f, w):
     """After ``Batch.step``: check, unwrap theta and read eta and the wheel speeds of each robot
     stepped. Returns the number of robots that failed in this step.
 
@@ -130,14 +150,16 @@ def _after_step(state, xmat, warning, stepped, lay, q, eta, wheel_speed, t, yaw,
     reset its data) or its qpos, qvel are not finite (``NONFINITE``); a failed robot's q, eta,
     wheel_speed, t and yaw keep their values from before the step.
     """
+    n, nw = stepped.shape[0], warning.shape[1]
+    q, eta, wheel_speed, t, yaw, seen, status = _unpack(f, w, n, nw)
     nfail = 0
     qp, qv, nq, nv = lay[_L_QPOS], lay[_L_QVEL], lay[_L_NQ], lay[_L_NV]
     qa = qp + lay[_L_QA]
-    for i in range(stepped.shape[0]):
+    for i in range(n):
         if not stepped[i]:
             continue
         code = 0
-        for k in range(seen.shape[1]):
+        for k in range(nw):
             num = warning[i, k, 1]
             if num > seen[i, k]:
                 code |= 1 << k
@@ -155,17 +177,21 @@ def _after_step(state, xmat, warning, stepped, lay, q, eta, wheel_speed, t, yaw,
             continue
         new_yaw = _quat_yaw(state, i, qa + 3)
         q[i, 0] += yaw_increment(new_yaw, yaw[i])
-        yaw[i] = _read(state, xmat, lay, i, q, eta, wheel_speed, t)
+        yaw[i] = new_yaw
+        _read(state, xmat, lay, i, new_yaw, q, eta, wheel_speed, t)
     return nfail
 
 
 @kernel
-def _after_reset(state, xmat, warning, lay, theta, q, eta, wheel_speed, t, yaw, seen, status):
+def _after_reset(state, xmat, warning, lay, theta, f, w):
     """After a reset: theta from the caller, the rest read from the state as after a step."""
-    for i in range(theta.shape[0]):
+    n, nw = theta.shape[0], warning.shape[1]
+    q, eta, wheel_speed, t, yaw, seen, status = _unpack(f, w, n, nw)
+    for i in range(n):
         q[i, 0] = theta[i]
-        yaw[i] = _read(state, xmat, lay, i, q, eta, wheel_speed, t)
-        for k in range(seen.shape[1]):
+        yaw[i] = _quat_yaw(state, i, lay[_L_QPOS] + lay[_L_QA] + 3)
+        _read(state, xmat, lay, i, yaw[i], q, eta, wheel_speed, t)
+        for k in range(nw):
             seen[i, k] = warning[i, k, 1]
         status[i] = 0
 
@@ -322,11 +348,6 @@ def _measure(
     return True
 
 
-def _carve(dtype: type, parts: Mapping[str, tuple[int, ...]]) -> dict[str, np.ndarray]:
-    """C-contiguous arrays of the given shapes, zeroed."""
-    return {name: np.zeros(shape, dtype=dtype) for name, shape in parts.items()}
-
-
 def _contact_sensors(model: mujoco.MjModel, ids: RobotIds) -> list[int]:
     """sensordata address of each wheel's contact-force sensor (paper order), checked."""
     adr = []
@@ -421,14 +442,14 @@ class MujocoBatchPlant:
         self._wheel_y = np.ascontiguousarray(g.wheel_y)
         self._side_limit = 2.0 * g.tau_max  # each side drives two motors of +-tau_max
         n_ = self.n
-        f = _carve(float, {"q": (n_, 3), "eta": (n_, 3), "ws": (n_, 4), "t": (n_,), "yaw": (n_,)})
-        self.q: np.ndarray = f["q"]
-        self.eta: np.ndarray = f["eta"]
-        self.wheel_speed: np.ndarray = f["ws"]
-        self.t: np.ndarray = f["t"]
-        self._yaw = f["yaw"]
-        self._seen = np.zeros((n_, self._warning.shape[1]), dtype=np.int32)
-        self.status = np.zeros(n_, dtype=np.int32)
+        self._f, self._w, v = _buffers(n_, self._warning.shape[1])
+        self.q: np.ndarray = v["q"]
+        self.eta: np.ndarray = v["eta"]
+        self.wheel_speed: np.ndarray = v["wheel_speed"]
+        self.t: np.ndarray = v["t"]
+        self._yaw = v["yaw"]
+        self._seen = v["seen"]
+        self.status: np.ndarray = v["status"]
         self.failed = np.zeros(n_, dtype=bool)
         self.reasons: list[str | None] = [None] * n_
         self._errors: dict[int, str] = {}
@@ -447,13 +468,8 @@ class MujocoBatchPlant:
             self._warning,
             self._stepped,
             self._lay,
-            self.q,
-            self.eta,
-            self.wheel_speed,
-            self.t,
-            self._yaw,
-            self._seen,
-            self.status,
+            self._f,
+            self._w,
         )
         self.reset(np.zeros((n_, 3)))
 
@@ -492,26 +508,27 @@ class MujocoBatchPlant:
                 right.
         Raises:
             InputError: q or eta is not (N, 3) finite numbers.
+            SimulationError: MuJoCo raised an error in the forward computation of a robot.
         """
         q = rows("q", q, self.n, 3)
         eta = np.zeros((self.n, 3)) if eta is None else rows("eta", eta, self.n, 3)
         b, g = self.batch, self.geometry
         b.reset(keyframe=self.ids.home_key, stage=_NONE)
         _place(self._state, self._lay, self.model.nu, q, eta, g.c, g.r)
-        b.forward()
+        try:
+            b.forward()
+        except mujoco.batch.SimulationError as exc:
+            i = int(exc.ids[0])
+            text = " ".join(b.error(i).split())
+            raise SimulationError(f"MuJoCo error at the reset of robot {i}: {text}") from None
         _after_reset(
             self._state,
             self._xmat,
             self._warning,
             self._lay,
             np.ascontiguousarray(q[:, 0]),
-            self.q,
-            self.eta,
-            self.wheel_speed,
-            self.t,
-            self._yaw,
-            self._seen,
-            self.status,
+            self._f,
+            self._w,
         )
         self.failed[:] = False
         self.reasons = [None] * self.n
@@ -598,7 +615,7 @@ class MujocoBatchPlant:
             for i in exc.ids.tolist():
                 self._stepped[i] = False
                 self.status[i] = MJ_ERROR
-                self._errors[i] = self.batch.error(i)
+                self._errors[i] = " ".join(self.batch.error(i).split())  # one line
             self._collect(active)
         if _after_step(*self._step_args):
             self._collect(active)

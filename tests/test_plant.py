@@ -11,6 +11,7 @@ import pytest
 from controllers.se2 import wrap_angle
 from ssmr_mj.errors import InputError, SimulationError
 from ssmr_mj.friction import wheel_points
+from ssmr_mj.paths import default_scene
 from ssmr_mj.plant import MujocoBatchPlant, MujocoPlant, yaw_increment
 from ssmr_mj.plant_base import BatchPlant, Plant, measurement_buffers
 
@@ -443,6 +444,35 @@ def test_failed_robot_stops_alone_with_its_reason() -> None:
     assert plant.batch.state[2].tobytes() == frozen.tobytes()
     plant.reset(q, eta)  # a reset brings it back
     assert not plant.failed.any() and plant.reasons == [None] * 5
+
+
+def test_mujoco_error_in_one_robot_stops_it_alone() -> None:
+    """A robot for which MuJoCo raises (here: its constraint solver overflows a small arena, as a
+    robot sunk into the floor has twice the contacts) is failed with MuJoCo's message on one line;
+    the others step on, bit-identical to a batch without it."""
+    spec = mujoco.MjSpec.from_file(str(default_scene()))
+    spec.memory = 16000  # enough for four wheel contacts, not for eight
+    model = spec.compile()
+    plant, ref = MujocoBatchPlant(model, n=3, nthread=2), MujocoBatchPlant(model, n=3, nthread=2)
+    every = np.ones(3, dtype=bool)
+    tau = np.array([[1.0, 2.0], [1.0, 2.0], [-2.0, 3.0]])
+    for p in (plant, ref):
+        p.set_side_torques(tau, every)
+        for _ in range(100):
+            p.step(every)
+    plant.batch.bind("qpos")[1, plant.ids.root_qpos + 2] = 0.03  # the chassis box in the floor
+    q1 = plant.q[1].copy()
+    for _ in range(200):
+        plant.step(every)
+        ref.step(every)
+        for i in (0, 2):
+            assert plant.batch.state[i].tobytes() == ref.batch.state[i].tobytes()
+            assert plant.eta[i].tobytes() == ref.eta[i].tobytes()
+    assert plant.failed.tolist() == [False, True, False]
+    reason = plant.reasons[1]
+    assert reason.startswith("MuJoCo error at t = 0.1010 s: mj_stackAlloc: out of memory")
+    assert "\n" not in reason
+    assert plant.q[1].tobytes() == q1.tobytes()  # its state before the failing step is kept
 
 
 def test_inactive_robots_are_not_stepped_torqued_or_measured() -> None:
