@@ -241,13 +241,14 @@ _P_SIZE = 17
 
 
 @kernel
-def _velocity_step(model, par, active, q, eta, lateral, mu, steps, status, bad):
+def _velocity_step(lateral_model, par, active, q, eta, lateral, mu, steps, status, bad):
     """One step of dt = par[_P_H] of each active robot with status 0; returns the new failures.
 
     eta[i, :2] is the held command; eta[i, 2] (v_y) follows the Moreau step of (12) with (10)
-    (``model`` _COULOMB) or stays 0 with the constraint force m v_x omega shared in proportion to
-    the static loads (_UNICYCLE); the pose follows the SE(2) exponential. A robot whose new state
-    is not finite keeps its state, gets status NONFINITE and bad[i] = (v_y, theta, X, Y) tried.
+    (``lateral_model`` _COULOMB) or stays 0 with the constraint force m v_x omega shared in
+    proportion to the static loads (_UNICYCLE); the pose follows the SE(2) exponential. A robot
+    whose new state is not finite keeps its state, gets status NONFINITE and bad[i] = (v_y, theta,
+    X, Y) tried.
     """
     m, h, loads_sum = par[_P_M], par[_P_H], par[_P_LOADSUM]
     wheel_x = par[_P_WX : _P_WX + 4]
@@ -260,7 +261,7 @@ def _velocity_step(model, par, active, q, eta, lateral, mu, steps, status, bad):
         if not active[i] or status[i] != 0:
             continue
         omega, v_x = eta[i, 0], eta[i, 1]
-        if model == _UNICYCLE:
+        if lateral_model == _UNICYCLE:
             v_plus = 0.0
             for k in range(4):
                 f[k] = m * v_x * omega * loads[k] / loads_sum
@@ -452,7 +453,7 @@ class _VelocityBatch:
     """
 
     input_kind: Literal["torque", "velocity"] = "velocity"
-    _model: int = _COULOMB
+    _lateral: int = _COULOMB  # the lateral model of the batch kernel
 
     def __init__(
         self,
@@ -471,7 +472,7 @@ class _VelocityBatch:
         self.mu: np.ndarray = friction_rows(mu, self.n)
         g = self.geometry
         loads = g.static_loads
-        par = np.zeros(17)
+        par = np.zeros(_P_SIZE)
         par[_P_M], par[_P_H], par[_P_C], par[_P_R] = g.m, self.dt, g.c, g.r
         par[_P_LOADSUM] = loads.sum()
         par[_P_WX : _P_WX + 4] = g.wheel_x
@@ -561,7 +562,7 @@ class _VelocityBatch:
         if type(active) is not np.ndarray or active.shape != (self.n,) or active.dtype != bool:
             active = active_mask(active, self.n)
         nfail = _velocity_step(
-            self._model,
+            self._lateral,
             self._par,
             active,
             self.q,
@@ -629,7 +630,7 @@ class IdealBatchPlant(_VelocityBatch):
         n: number of robots N.
     """
 
-    _model = _COULOMB
+    _lateral = _COULOMB
 
 
 class UnicycleBatchPlant(_VelocityBatch):
@@ -641,7 +642,7 @@ class UnicycleBatchPlant(_VelocityBatch):
     in :meth:`reset` is an InputError.
     """
 
-    _model = _UNICYCLE
+    _lateral = _UNICYCLE
 
     def _check_initial_vy(self, v_y: np.ndarray) -> None:
         bad = np.flatnonzero(v_y != 0.0)
