@@ -284,17 +284,28 @@ def test_mujoco_warning_is_simulation_error(plant: MujocoPlant) -> None:
         plant.step()
 
 
-def test_body_velocity_is_measure_eta_along_a_turning_run(plant: MujocoPlant) -> None:
-    """The runner's per-step read: the same floats as measure().eta at every step of a skid turn."""
+def test_body_velocity_is_mujocos_com_velocity_in_the_heading_frame(plant: MujocoPlant) -> None:
+    """eta, refreshed by every step, is MuJoCo's own velocity of the robot's COM (the chassis
+    origin): cvel, the world yaw rate and the world linear velocity at the subtree COM, turned into
+    the heading frame."""
     plant.reset(np.array([0.7, 0.2, -0.1]), np.array([0.3, 0.2, 0.0]))
+    chassis = plant.ids.chassis
     moved = 0.0
     for k in range(400):
         plant.set_torques(-2.5 + 0.01 * k, 3.0)
         plant.step()
-        fast = plant.body_velocity()
-        assert all(type(v) is float for v in fast)
-        assert np.array_equal(np.array(fast), plant.measure().eta), k
-        moved = max(moved, abs(fast[0]))
+        eta = plant.body_velocity()
+        assert all(type(v) is float for v in eta)
+        np.testing.assert_array_equal(eta, plant.measure().eta)
+        d = plant.mjdata()
+        np.testing.assert_allclose(d.subtree_com[chassis], d.xpos[chassis], atol=1e-15)
+        ang, lin = d.cvel[chassis, :3], d.cvel[chassis, 3:]  # world frame, at the subtree COM
+        th = plant.measure().q[0]
+        c, s_ = math.cos(th), math.sin(th)
+        assert eta[0] == pytest.approx(ang[2], abs=1e-12)
+        assert eta[1] == pytest.approx(c * lin[0] + s_ * lin[1], abs=1e-12)
+        assert eta[2] == pytest.approx(-s_ * lin[0] + c * lin[1], abs=1e-12)
+        moved = max(moved, abs(eta[0]), abs(eta[2]))
     assert moved > 0.1  # it turned
 
 
