@@ -3,8 +3,9 @@
 Run: ``python benchmarks/bench_plant.py [--steps N] [--repeats R] [--sizes 64,256] [--scene FILE]``.
 
 Every loop uses the same compiled scene from the ``home`` keyframe with constant wheel torques (a
-gentle left turn, so the four wheel contacts are active). Printed, in one run (the variants of a
-block interleaved within each repeat, so they see the same machine load; best of R repeats):
+gentle left turn, so the four wheel contacts are active). Printed, in one run: the best of R short
+blocks of steps, the variants of a table interleaved block by block (so they see the same machine
+load, and a burst of load on a shared machine spoils a few blocks, not a variant):
 
 - N = 1, microseconds per physics step: ``mujoco.mj_step(model, data)`` in a Python loop;
   ``Batch.step()`` of a ``mujoco.batch.Batch`` of one (the same physics, through the batch);
@@ -131,8 +132,8 @@ def bench_many(
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=5000, help="physics steps per repeat at N = 1")
-    ap.add_argument("--repeats", type=int, default=5, help="repeats (the best is reported)")
+    ap.add_argument("--steps", type=int, default=500, help="physics steps per block at N = 1")
+    ap.add_argument("--repeats", type=int, default=100, help="blocks (the best is reported)")
     ap.add_argument("--sizes", default="64,256", help="batch sizes N, comma-separated")
     ap.add_argument("--scene", type=Path, default=None, help="scene MJCF (default: scene.xml)")
     args = ap.parse_args(argv)
@@ -150,10 +151,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     ids = RobotIds.resolve(model)
     dt = float(model.opt.timestep)
-    print(f"model: {model.nv} dofs, dt = {dt} s; best of {args.repeats} repeats")
+    print(f"model: {model.nv} dofs, dt = {dt} s; best of {args.repeats} blocks")
     one = bench_one(model, ids, args.steps, args.repeats)
     base = one["mj_step (bare)"]
-    print(f"\nN = 1, {args.steps} steps per repeat")
+    print(f"\nN = 1, {args.steps} steps per block")
     print(f"{'loop':<32} {'us/step':>9} {'/ mj_step':>10} {'x real time':>12}")
     for name, sec in one.items():
         print(f"{name:<32} {sec * 1e6:9.2f} {sec / base:10.2f} {dt / sec:12.1f}")
@@ -165,10 +166,10 @@ def main(argv: list[str] | None = None) -> int:
         f"set_side_torques + step {over_both:.2f} us"
     )
     for n in sizes:
-        steps = max(20, args.steps // n)
+        steps = max(5, 5 * args.steps // n)
         many = bench_many(model, ids, n, steps, args.repeats)
         raw = many["Batch.step (raw)"]
-        print(f"\nN = {n} on all cores, {steps} steps per repeat")
+        print(f"\nN = {n} on all cores, {steps} steps per block")
         print(f"{'loop':<32} {'us/robot-step':>14} {'/ Batch.step':>13}")
         for name, sec in many.items():
             print(f"{name:<32} {sec * 1e6:14.2f} {sec / raw:13.2f}")
