@@ -593,7 +593,8 @@ class _VelocityBatch:
         return out
 
     def measure(self, out: Mapping[str, np.ndarray], row: int, active: np.ndarray) -> None:
-        """Write sample ``row`` of the active robots into ``out[name][:, row, ...]``; one kernel.
+        """Write sample ``row`` of the active, not failed robots into ``out[name][:, row, ...]``;
+        one kernel.
 
         The kinematic values of the paper's model: ``q``, ``eta`` (commanded omega, commanded v_x,
         integrated v_y); ``p_ix`` = -v_y / omega; ``wheel_speed`` the rolling speeds; ``wheel_slip``
@@ -604,6 +605,8 @@ class _VelocityBatch:
         arrays = log_arrays(out, MEASURED)
         if type(active) is not np.ndarray:
             active = active_mask(active, self.n)
+        if self.failed.any() and active.shape == self.failed.shape:
+            active = active & ~self.failed  # a failed robot's last good sample is logged already
         if not (
             arrays
             and _measure(
@@ -760,7 +763,10 @@ class _VelocityPlant:
         (v_x + c omega)/r on the right, and ``slip`` is zero: this model has no longitudinal wheel
         dynamics, so these two are kinematic values, not measured ones.
         """
-        self.batch_plant.measure(self._out, 0, self._one)
+        bp = self.batch_plant
+        if bp.failed[0]:
+            raise SimulationError(f"no measurement after the failure: {bp.reasons[0]}")
+        bp.measure(self._out, 0, self._one)
         r = self._sample
         return Measurement(
             t=self.time,

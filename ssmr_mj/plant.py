@@ -648,7 +648,8 @@ class MujocoBatchPlant:
         return out
 
     def measure(self, out: Mapping[str, np.ndarray], row: int, active: np.ndarray) -> None:
-        """Write sample ``row`` of the active robots into ``out[name][:, row, ...]``; one kernel.
+        """Write sample ``row`` of the active, not failed robots into ``out[name][:, row, ...]``
+        (a failed robot's MuJoCo data may have been reset by MuJoCo); one kernel.
 
         Signals (frames and units as ``ssmr_mj.runlog.SIGNALS``): ``q`` (N, S, 3) world;
         ``eta`` (N, S, 3) body; ``p_ix`` (N, S) ICR -v_y / omega [m] (NaN where |omega| is ~0);
@@ -662,6 +663,8 @@ class MujocoBatchPlant:
         arrays = log_arrays(out, self._out_names)
         if type(active) is not np.ndarray:
             active = active_mask(active, self.n)
+        if self.failed.any() and active.shape == self.failed.shape:
+            active = active & ~self.failed  # a failed robot's last good sample is logged already
         if not (
             arrays
             and _measure(
@@ -862,7 +865,10 @@ class MujocoPlant:
 
     def measure(self) -> Measurement:
         """The current Measurement (see ssmr_mj.plant_base.Measurement for frames and units)."""
-        self.batch_plant.measure(self._out, 0, self._one)
+        bp = self.batch_plant
+        if bp.failed[0]:
+            raise SimulationError(f"no measurement after the failure: {bp.reasons[0]}")
+        bp.measure(self._out, 0, self._one)
         r = self._sample
         return Measurement(
             t=self.time,

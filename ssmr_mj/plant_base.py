@@ -294,8 +294,8 @@ class BatchPlant(Protocol):
         ...
 
     def measure(self, out: Mapping[str, np.ndarray], row: int, active: np.ndarray) -> None:
-        """Write sample ``row`` of the active robots into ``out[name][:, row, ...]`` for the names
-        of ``MEASURED`` (and ``MEASURED_BODIES`` on torque plants)."""
+        """Write sample ``row`` of the active, not failed robots into ``out[name][:, row, ...]``
+        for the names of ``MEASURED`` (and ``MEASURED_BODIES`` on torque plants)."""
         ...
 
 

@@ -649,7 +649,8 @@ def test_batch_non_finite_robot_stops_alone_and_inactive_robots_stay():
     plant.measure(out, 0, ~idle)
     assert plant.q[0].tobytes() == q_idle.tobytes() and plant.eta[0, 0] == 1.0
     np.testing.assert_array_equal(out["q"][[0, 2], 0], 0.0)  # row 0 of the idle robots untouched
-    np.testing.assert_array_equal(out["q"][:, 1], q_all)
+    np.testing.assert_array_equal(out["q"][[0, 2], 1], q_all[[0, 2]])
+    np.testing.assert_array_equal(out["q"][1], 0.0)  # a failed robot is not measured
     plant.reset(q0)  # a reset clears the failure
     assert not plant.failed.any() and plant.reasons == [None] * 3
 

@@ -453,6 +453,10 @@ def test_failed_robot_stops_alone_with_its_reason() -> None:
     frozen = plant.batch.state[2].copy()
     plant.step(every)
     assert plant.batch.state[2].tobytes() == frozen.tobytes()
+    out = measurement_buffers(5, 1, len(plant.body_names))
+    plant.measure(out, 0, every)  # MuJoCo reset its data: a failed robot is not measured
+    np.testing.assert_array_equal(out["q"][2], 0.0)
+    np.testing.assert_array_equal(out["q"][[0, 1, 3, 4], 0], plant.q[[0, 1, 3, 4]])
     plant.reset(q, eta)  # a reset brings it back
     assert not plant.failed.any() and plant.reasons == [None] * 5
 
