@@ -469,7 +469,7 @@ class _VelocityBatch:
             raise InputError(f"n must be an integer >= 1, got {n!r}")
         self.n = int(n)
         self.geometry, self.dt, mu = _model_defaults(geometry, dt, mu)
-        self.mu: np.ndarray = friction_rows(mu, self.n)
+        self.mu: np.ndarray = np.array(friction_rows(mu, self.n))  # its own copy
         g = self.geometry
         loads = g.static_loads
         par = np.zeros(_P_SIZE)
