@@ -448,6 +448,7 @@ class _VelocityBatch:
         mu: (N, 4) friction coefficient of each wheel [-].
         steps: (N,) steps taken since the reset (the time is steps * dt, no round-off).
         failed: (N,) bool, robots stopped by a non-finite state.
+        n_failed: how many (an int: a loop can test it after every step for free).
         status: (N,) int32 failure code (0: none, NONFINITE), see ``describe``.
         reasons: one line per failed robot (None for the others).
     """
@@ -489,6 +490,7 @@ class _VelocityBatch:
         self.steps = np.zeros(n_, dtype=np.int64)
         self.status = np.zeros(n_, dtype=np.int32)
         self.failed = np.zeros(n_, dtype=bool)
+        self.n_failed = 0
         self.reasons: list[str | None] = [None] * n_
         self._bad = np.zeros((n_, 4))
         self._all = np.ones(n_, dtype=bool)
@@ -524,6 +526,7 @@ class _VelocityBatch:
         self.steps[:] = 0
         self.status[:] = 0
         self.failed[:] = False
+        self.n_failed = 0
         self.reasons = [None] * self.n
         _command(eta[:, :2].copy(), self._all, self._par, self.eta, self.wheel_speed)
 
@@ -577,6 +580,7 @@ class _VelocityBatch:
             for i in np.flatnonzero((self.status != 0) & ~self.failed).tolist():
                 self.failed[i] = True
                 self.reasons[i] = self.describe(int(self.status[i]), i)
+            self.n_failed = int(self.failed.sum())
 
     def describe(self, code: int, i: int) -> str:
         """The one-line reason for failure ``code`` of robot i."""

@@ -396,6 +396,7 @@ class MujocoBatchPlant:
         wheel_speed: (N, 4) wheel spin rates [rad/s] now, positive rolls the robot forward.
         t: (N,) simulation time [s] of each robot's last good step.
         failed: (N,) bool, robots stopped by a failure.
+        n_failed: how many (an int: a loop can test it after every step for free).
         status: (N,) int32 failure code of each robot (0: none), see ``describe``.
         reasons: one line per failed robot (None for the others).
     """
@@ -451,6 +452,7 @@ class MujocoBatchPlant:
         self._seen = v["seen"]
         self.status: np.ndarray = v["status"]
         self.failed = np.zeros(n_, dtype=bool)
+        self.n_failed = 0
         self.reasons: list[str | None] = [None] * n_
         self._errors: dict[int, str] = {}
         self._all = np.ones(n_, dtype=bool)
@@ -531,6 +533,7 @@ class MujocoBatchPlant:
             self._w,
         )
         self.failed[:] = False
+        self.n_failed = 0
         self.reasons = [None] * self.n
         self._errors.clear()
         self._select(self._all)
@@ -625,6 +628,7 @@ class MujocoBatchPlant:
         for i in np.flatnonzero((self.status != 0) & ~self.failed).tolist():
             self.failed[i] = True
             self.reasons[i] = self.describe(int(self.status[i]), i)
+        self.n_failed = int(self.failed.sum())
         self._select(active)
 
     def describe(self, code: int, i: int) -> str:

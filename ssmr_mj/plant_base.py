@@ -263,6 +263,7 @@ class BatchPlant(Protocol):
         wheel_speed: (N, 4) wheel spin rates [rad/s] now, paper order (kinematic rolling speeds on
             the velocity plants).
         failed: (N,) bool, robots stopped by a failure.
+        n_failed: the number of failed robots (an int, cheap to test after every step).
         reasons: one line per failed robot (None for the others).
     """
 
@@ -274,6 +275,7 @@ class BatchPlant(Protocol):
     eta: np.ndarray
     wheel_speed: np.ndarray
     failed: np.ndarray
+    n_failed: int
     reasons: list[str | None]
 
     def reset(self, q: np.ndarray, eta: np.ndarray | None = None) -> None:

@@ -631,7 +631,7 @@ def test_batch_non_finite_robot_stops_alone_and_inactive_robots_stay():
     for _ in range(20):
         plant.step(every)
         ref.step(every)
-    assert plant.failed.tolist() == [False, True, False]
+    assert plant.failed.tolist() == [False, True, False] and plant.n_failed == 1
     assert plant.reasons[1].startswith("state became non-finite at t = 0.002 s (v_y = ")
     assert plant.reasons[0] is None and plant.reasons[2] is None
     # the failed robot keeps its last finite state (its command aside), the others step on

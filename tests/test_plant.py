@@ -440,7 +440,7 @@ def test_failed_robot_stops_alone_with_its_reason() -> None:
         for i in (0, 1, 3, 4):
             assert plant.q[i].tobytes() == ref[k][1][i].tobytes(), (i, k)
             assert plant.batch.state[i].tobytes() == ref[k][0][i].tobytes(), (i, k)
-    assert plant.failed.tolist() == [False, False, True, False, False]
+    assert plant.failed.tolist() == [False, False, True, False, False] and plant.n_failed == 1
     assert plant.reasons[2] == "MuJoCo warning at t = 0.3010 s: mjWARN_BADQVEL"
     assert [plant.reasons[i] for i in (0, 1, 3, 4)] == [None] * 4
     assert plant.status[2] == 1 << int(mujoco.mjtWarning.mjWARN_BADQVEL)
@@ -458,7 +458,7 @@ def test_failed_robot_stops_alone_with_its_reason() -> None:
     np.testing.assert_array_equal(out["q"][2], 0.0)
     np.testing.assert_array_equal(out["q"][[0, 1, 3, 4], 0], plant.q[[0, 1, 3, 4]])
     plant.reset(q, eta)  # a reset brings it back
-    assert not plant.failed.any() and plant.reasons == [None] * 5
+    assert not plant.failed.any() and plant.n_failed == 0 and plant.reasons == [None] * 5
 
 
 def test_mujoco_error_in_one_robot_stops_it_alone() -> None:
