@@ -10,20 +10,33 @@ With V = (e_x^2 + e_y^2)/2 + (1 - cos e_theta)/ky the closed loop of the unicycl
 V' = -kx e_x^2 - (ktheta/ky) v_r sin^2 e_theta <= 0 (for v_r >= 0): it tracks a moving reference
 (v_r > 0) but cannot stabilise a fixed point (v_r = 0). No oscillator: Omega = 0, advance is a
 no-op, and the transverse diagnostics are NaN.
+
+One formulation: the compiled per-robot ``_compute_one`` looped by :class:`KanayamaBatch`;
+:class:`KanayamaController` is the single-robot API over a batch of one.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from controllers._jit import kernel
+from controllers._pymath import py_remainder
 from controllers.errors import ControllerError
-from controllers.references import RefSample
-from controllers.transverse import KinematicCommand, pose3
+from controllers.laws import N_CMD, STATUS_OK
+from controllers.references import RefArrays, RefSample
+from controllers.transverse import (
+    STATUS_NONFINITE_COMMAND,
+    KinematicCommand,
+    check_batch_array,
+    check_ref_arrays,
+    pose3,
+)
 
-__all__ = ["KanayamaController", "KanayamaParams"]
+__all__ = ["STATUS_NONFINITE_COMMAND", "KanayamaBatch", "KanayamaController", "KanayamaParams"]
 
 _NAN = math.nan
 
@@ -55,13 +68,161 @@ class KanayamaParams:
             object.__setattr__(self, name, f)
 
 
+@kernel
+def _compute_one(i, q, rq, rv, romega, prm, out, info):  # type: ignore[no-untyped-def]
+    """Kanayama's law for robot i: writes out[i] (columns CMD); returns the status."""
+    th, X, Y = q[i, 0], q[i, 1], q[i, 2]
+    thr, Xr, Yr = rq[i, 0], rq[i, 1], rq[i, 2]
+    kx, ky, ktheta = prm[i, 0], prm[i, 1], prm[i, 2]
+    et = py_remainder(thr - th, 2.0 * math.pi)
+    c, s = math.cos(th), math.sin(th)
+    dx, dy = Xr - X, Yr - Y
+    ex = c * dx + s * dy
+    ey = -s * dx + c * dy
+    vr, wr = rv[i], romega[i]
+    set_ = math.sin(et)
+    v_x = vr * math.cos(et) + kx * ex
+    omega = wr + vr * (ky * ey + ktheta * set_)
+    cr, sr = math.cos(thr), math.sin(thr)
+    o = out[i]
+    o[0], o[1], o[2] = omega, v_x, 0.0
+    o[3], o[4], o[5] = -et, cr * (X - Xr) + sr * (Y - Yr), -sr * (X - Xr) + cr * (Y - Yr)
+    o[6], o[7], o[8] = o[3], o[4], o[5]
+    for k in range(9, 20):
+        o[k] = _NAN
+    o[20], o[21] = -set_ / ky, -ex
+    if not math.isfinite(omega + v_x):
+        info[i, 0], info[i, 1] = omega, v_x
+        return STATUS_NONFINITE_COMMAND
+    return STATUS_OK
+
+
+@kernel
+def _compute_batch(q, rq, rv, romega, active, out, status, prm, info):  # type: ignore[no-untyped-def]
+    """_compute_one for every active robot; returns (-1, 0), or (robot, 1) for a non-finite q,
+    (robot, 2) for a non-finite ref.q, (robot, 3) for non-finite ref.v, ref.omega (nothing is
+    computed then)."""
+    n = q.shape[0]
+    for i in range(n):
+        if active[i]:
+            if not math.isfinite(q[i, 0] + q[i, 1] + q[i, 2]):
+                return i, 1
+            if not math.isfinite(rq[i, 0] + rq[i, 1] + rq[i, 2]):
+                return i, 2
+            if not math.isfinite(rv[i] + romega[i]):
+                return i, 3
+    for i in range(n):
+        if active[i]:
+            status[i] = _compute_one(i, q, rq, rv, romega, prm, out, info)
+    return -1, 0
+
+
+@kernel
+def _check_dtau(dtau, active):  # type: ignore[no-untyped-def]
+    """The first active robot whose dtau is not finite and >= 0, -1 if none."""
+    for i in range(dtau.shape[0]):
+        if active[i] and not (dtau[i] >= 0.0 and dtau[i] < math.inf):
+            return i
+    return -1
+
+
+class KanayamaBatch:
+    """Kanayama's law for N robots, each with its own gains (no internal state).
+
+    Attributes:
+        n: number of robots.
+        prm: (n, 3) kx [1/s], ky [1/m^2], ktheta [1/m].
+        info: (n, 2) the command of a robot whose command was not finite (for :meth:`describe`).
+    """
+
+    def __init__(self, params: Sequence[KanayamaParams]) -> None:
+        params = tuple(params)
+        if not params:
+            raise ControllerError("params must hold at least one KanayamaParams")
+        for i, p in enumerate(params):
+            if not isinstance(p, KanayamaParams):
+                raise ControllerError(f"params[{i}] must be KanayamaParams, got {type(p).__name__}")
+        self.n = len(params)
+        self.params = params
+        self.prm = np.array([[p.kx, p.ky, p.ktheta] for p in params], dtype=float)
+        self.info = np.full((self.n, 2), np.nan)
+
+    def reset(self) -> None:
+        """Nothing to reset (the law has no internal state)."""
+
+    def compute(
+        self,
+        q: np.ndarray,
+        ref: RefArrays,
+        active: np.ndarray,
+        out: np.ndarray,
+        status: np.ndarray,
+    ) -> None:
+        """Commands of the active robots (see ``controllers.laws.KinematicLawBatch.compute``).
+
+        q (n, 3) world poses; ref uses q, v and omega; out (n, N_CMD): ``z`` and ``q_tilde`` are
+        q~ = Theta^T(theta_r)(q - q_r) (reference frame, q~_1 wrapped), ``cross`` the coupling
+        of Kanayama's V, (-sin(e_theta)/ky, -e_x); the transverse columns are NaN. status (n,)
+        int32: STATUS_OK or STATUS_NONFINITE_COMMAND.
+
+        Raises:
+            ControllerError: an argument of the wrong shape or dtype, or non-finite inputs of an
+                active robot (naming the robot; nothing is computed then).
+        """
+        n = self.n
+        check_batch_array("q", q, (n, 3))
+        check_ref_arrays(ref, n)
+        check_batch_array("active", active, (n,), np.bool_)
+        check_batch_array("out", out, (n, N_CMD))
+        check_batch_array("status", status, (n,), np.int32)
+        i, code = _compute_batch(
+            q, ref.q, ref.v, ref.omega, active, out, status, self.prm, self.info
+        )
+        if i >= 0:
+            if code == 1:
+                raise ControllerError(f"robot {i}: q must be finite, got {q[i].tolist()}")
+            if code == 2:
+                raise ControllerError(f"robot {i}: ref.q must be finite, got {ref.q[i].tolist()}")
+            raise ControllerError(
+                f"robot {i}: ref.v = {float(ref.v[i])!r}, ref.omega = {float(ref.omega[i])!r} "
+                "must be finite"
+            )
+
+    def advance(self, dtau: np.ndarray, active: np.ndarray) -> None:
+        """No internal state to integrate; dtau (n,) [s] is still checked (finite, >= 0)."""
+        check_batch_array("dtau", dtau, (self.n,))
+        check_batch_array("active", active, (self.n,), np.bool_)
+        i = _check_dtau(dtau, active)
+        if i >= 0:
+            who = "" if self.n == 1 else f"robot {i}: "
+            raise ControllerError(f"{who}dtau must be finite and >= 0, got {float(dtau[i])!r}")
+
+    def describe(self, code: int, i: int) -> str:
+        """The one-line message of status ``code`` of robot i."""
+        if code == STATUS_OK:
+            return "ok"
+        if code == STATUS_NONFINITE_COMMAND:
+            return f"the kinematic law gave {np.array(self.info[i])}"
+        return f"unknown status {code}"
+
+
 class KanayamaController:
-    """Kanayama's law with the interface of :class:`controllers.transverse.TransverseController`."""
+    """Kanayama's law for one robot, with the interface of
+    :class:`controllers.transverse.TransverseController` (a :class:`KanayamaBatch` of one)."""
 
     def __init__(self, params: KanayamaParams | None = None) -> None:
         self.params = KanayamaParams() if params is None else params
         if not isinstance(self.params, KanayamaParams):
             raise ControllerError(f"params must be KanayamaParams, got {type(params).__name__}")
+        self.batch = KanayamaBatch([self.params])
+        self._q = np.zeros((1, 3))
+        self._ref = RefArrays.empty(1)
+        self._active = np.ones(1, dtype=bool)
+        self._out = np.zeros((1, N_CMD))
+        self._status = np.zeros(1, dtype=np.int32)
+        r = self._ref
+        self._args = (self._q, r.q, r.v, r.omega, self._active, self._out, self._status,
+                      self.batch.prm, self.batch.info)  # fmt: skip
 
     def reset(self) -> None:
         """Nothing to reset (the law has no internal state)."""
@@ -82,32 +243,11 @@ class KanayamaController:
         ``z`` and ``q_tilde`` are q~ = Theta^T(theta_r)(q - q_r) (reference frame, q~_1 wrapped);
         ``cross`` is the coupling of Kanayama's V: (-sin(e_theta)/ky, -e_x).
         """
-        th, X, Y = pose3(q, "q")
-        thr, Xr, Yr = pose3(ref.q, "ref.q")
+        self._q[0] = pose3(q, "q")
+        self._ref.q[0] = pose3(ref.q, "ref.q")
         if not math.isfinite(ref.v + ref.omega):
             raise ControllerError(f"ref.v = {ref.v!r}, ref.omega = {ref.omega!r} must be finite")
-        p = self.params
-        et = math.remainder(thr - th, 2.0 * math.pi)
-        c, s = math.cos(th), math.sin(th)
-        dx, dy = Xr - X, Yr - Y
-        ex = c * dx + s * dy
-        ey = -s * dx + c * dy
-        vr, wr = ref.v, ref.omega
-        set_ = math.sin(et)
-        v_x = vr * math.cos(et) + p.kx * ex
-        omega = wr + vr * (p.ky * ey + p.ktheta * set_)
-        cr, sr = math.cos(thr), math.sin(thr)
-        qt = (-et, cr * (X - Xr) + sr * (Y - Yr), -sr * (X - Xr) + cr * (Y - Yr))
-        return KinematicCommand(
-            omega=omega,
-            v_x=v_x,
-            Omega=0.0,
-            q_tilde=qt,
-            z=qt,
-            x_d=(_NAN, _NAN, _NAN),
-            xi=(_NAN, _NAN),
-            z_s=_NAN,
-            z_s_dot=_NAN,
-            phi=(_NAN, _NAN, _NAN, _NAN),
-            cross=(-set_ / p.ky, -ex),
-        )
+        self._ref.v[0] = ref.v
+        self._ref.omega[0] = ref.omega
+        _compute_batch(*self._args)
+        return KinematicCommand.from_row(self._out[0])

@@ -6,6 +6,11 @@ wrapped) and the signed forward speed v_r satisfies (X_r', Y_r') = v_r (cos thet
 
 Implemented: :class:`FigureEight` (the paper's (49)), :class:`Circle`, :class:`Line`,
 :class:`FixedPoint` (point stabilisation).
+
+One formulation: each kind is one compiled per-robot function (``_sample_one``).
+:class:`ReferenceBatch` samples N references of any kinds at their own times in one kernel call
+(:class:`RefArrays`, one row per robot); ``FigureEight.sample(t)`` and the others are facades over
+the same function, so a robot's reference has the same bits alone and in a batch.
 """
 
 from __future__ import annotations
@@ -19,9 +24,31 @@ import numpy as np
 
 from controllers._checks import finite as _finite
 from controllers._checks import positive as _positive
+from controllers._jit import kernel
 from controllers.errors import ControllerError
 
-__all__ = ["Circle", "FigureEight", "FixedPoint", "Line", "RefSample", "Reference"]
+__all__ = [
+    "Circle",
+    "FigureEight",
+    "FixedPoint",
+    "Line",
+    "RefArrays",
+    "RefSample",
+    "Reference",
+    "ReferenceBatch",
+]
+
+#: Reference kinds in the packed parameter rows (column 0 of ReferenceBatch.kind).
+KIND_FIGURE_EIGHT, KIND_CIRCLE, KIND_LINE, KIND_FIXED_POINT = 0, 1, 2, 3
+#: Parameters per reference row: figure-eight (ax, ay, wx, wy, -), circle (radius, speed, cx, cy,
+#: phase), line (speed, heading, x0, y0, -), fixed point (theta, X, Y, -, -).
+N_REF_PRM = 5
+#: The figure-eight's 2 pi branch indices are tabulated for intervals m in [-J - 1, J]; beyond,
+#: the kernel sums the crossings from the table's end (the same integers, only slower).
+BRANCH_J = 1024
+#: Status of a sample: ok, or the figure-eight stops (v_r = 0) at a crossing beyond the checked
+#: range (its heading is undefined there).
+REF_OK, REF_STOPS = 0, 1
 
 
 @dataclass(frozen=True)
@@ -49,6 +76,67 @@ class RefSample:
     domega: float
 
 
+@dataclass
+class RefArrays:
+    """N samples of references, one row per robot (world frame; the fields of :class:`RefSample`).
+
+    Attributes:
+        q: (N, 3) theta_r [rad] (continuous), X_r, Y_r [m].
+        dq: (N, 3) omega_r [rad/s], X_r', Y_r' [m/s].
+        ddq: (N, 3) omega_r' [rad/s^2], X_r'', Y_r'' [m/s^2].
+        v: (N,) signed forward speed v_r [m/s].
+        omega: (N,) omega_r [rad/s].
+        dv: (N,) v_r' [m/s^2].
+        domega: (N,) omega_r' [rad/s^2].
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    dv: np.ndarray
+    domega: np.ndarray
+
+    @classmethod
+    def empty(cls, n: int) -> RefArrays:
+        """Arrays for n robots, filled with NaN."""
+        return cls(
+            *(np.full((n, 3), np.nan) for _ in range(3)), *(np.full(n, np.nan) for _ in range(4))
+        )
+
+    @classmethod
+    def of(cls, samples: Sequence[RefSample]) -> RefArrays:
+        """The rows of ``samples`` stacked (robot i is samples[i])."""
+        return cls(
+            np.array([s.q for s in samples], dtype=float).reshape(-1, 3),
+            np.array([s.dq for s in samples], dtype=float).reshape(-1, 3),
+            np.array([s.ddq for s in samples], dtype=float).reshape(-1, 3),
+            np.array([s.v for s in samples], dtype=float),
+            np.array([s.omega for s in samples], dtype=float),
+            np.array([s.dv for s in samples], dtype=float),
+            np.array([s.domega for s in samples], dtype=float),
+        )
+
+    @property
+    def n(self) -> int:
+        """Number of robots."""
+        return len(self.v)
+
+    def row(self, i: int, t: float = math.nan) -> RefSample:
+        """Robot i's sample (copies), stamped with time t [s]."""
+        return RefSample(
+            t=t,
+            q=self.q[i].copy(),
+            dq=self.dq[i].copy(),
+            ddq=self.ddq[i].copy(),
+            v=float(self.v[i]),
+            omega=float(self.omega[i]),
+            dv=float(self.dv[i]),
+            domega=float(self.domega[i]),
+        )
+
+
 @runtime_checkable
 class Reference(Protocol):
     """Anything that maps a time [s] to a :class:`RefSample`."""
@@ -71,29 +159,172 @@ def _check_t(t: float) -> float:
     return _finite("t", t)
 
 
-def _make(t: float, th: float, x: float, y: float, w: float, xd: float, yd: float, dw: float,
-          xdd: float, ydd: float, v: float, dv: float) -> RefSample:  # fmt: skip
-    return RefSample(
-        t=t,
-        q=np.array([th, x, y]),
-        dq=np.array([w, xd, yd]),
-        ddq=np.array([dw, xdd, ydd]),
-        v=v,
-        omega=w,
-        dv=dv,
-        domega=dw,
-    )
+# ------------------------------------------------------------------------------------------------
+# The kernels: one per-robot function for every kind
+# ------------------------------------------------------------------------------------------------
+
+_STOP = 99  # _crossing's answer where X_r' and Y_r' vanish together
+
+
+@kernel
+def _crossing(j: int, ay: float, wx: float, wy: float) -> int:
+    """Change of the 2 pi branch index at the j-th zero of X_r', s_j = (pi/2 + j pi)/wx."""
+    s_j = (0.5 * math.pi + j * math.pi) / wx
+    yd = -ay * wy * math.sin(wy * s_j)
+    if abs(yd) < 1e-12 * ay * wy:
+        return _STOP
+    if yd > 0.0:
+        return 0  # X' changes sign on the positive Y' axis: the branch cut is not crossed
+    # after s_j, X' < 0 for even j (branch pi + atan2(-Y', -X')), X' > 0 for odd j
+    return -1 if j % 2 == 0 else 1
+
+
+@kernel
+def _branch_table(ay: float, wx: float, wy: float, J: int) -> np.ndarray:
+    """Branch index of the intervals m = -J - 1 .. J (entry m + J + 1); -1 contains t = 0."""
+    tab = np.zeros(2 * J + 2, dtype=np.int64)
+    for m in range(J + 1):
+        c = _crossing(m, ay, wx, wy)
+        tab[J + 1 + m] = tab[J + m] + (0 if c == _STOP else c)
+    for m in range(-2, -J - 2, -1):
+        c = _crossing(m + 1, ay, wx, wy)
+        tab[J + 1 + m] = tab[J + 2 + m] - (0 if c == _STOP else c)
+    return tab
+
+
+@kernel
+def _branch(m: int, ay: float, wx: float, wy: float, tab: np.ndarray) -> tuple[int, int]:
+    """(2 pi branch index on [s_m, s_{m+1}), or 0 with the j where the figure stops; -1)."""
+    J = (len(tab) - 2) // 2
+    if -J - 1 <= m <= J:
+        return tab[m + J + 1], -1
+    if m > J:
+        b = tab[2 * J + 1]
+        for j in range(J + 1, m + 1):
+            c = _crossing(j, ay, wx, wy)
+            if c == _STOP:
+                return 0, j
+            b += c
+        return b, -1
+    b = tab[0]
+    for j in range(m + 1, -J):
+        c = _crossing(j, ay, wx, wy)
+        if c == _STOP:
+            return 0, j
+        b -= c
+    return b, -1
+
+
+@kernel
+def _sample_one(kind, p0, p1, p2, p3, p4, tab, t):
+    """One reference at time t [s]: (status, j_stop, theta, X, Y, omega, X', Y', omega', X'', Y'',
+    v, v'), world frame; j_stop is the crossing where a figure-eight stops (status REF_STOPS)."""
+    if kind == KIND_FIGURE_EIGHT:  # (49), theta made continuous analytically (FigureEight)
+        ax, ay, wx, wy = p0, p1, p2, p3
+        sx, cx = math.sin(wx * t), math.cos(wx * t)
+        sy, cy = math.sin(wy * t), math.cos(wy * t)
+        x, y = ax * sx, ay * cy
+        xd, yd = ax * wx * cx, -ay * wy * sy
+        xdd, ydd = -ax * wx * wx * sx, -ay * wy * wy * cy
+        xddd, yddd = -ax * math.pow(wx, 3.0) * cx, ay * math.pow(wy, 3.0) * sy
+        m = math.floor((wx * t - 0.5 * math.pi) / math.pi)
+        if m % 2 == 0:  # X' < 0 on this interval: a branch continuous across the negative X axis
+            th = math.pi + math.atan2(-yd, -xd)
+        else:
+            th = math.atan2(yd, xd)
+        b, j_stop = _branch(m, ay, wx, wy, tab)
+        th += 2.0 * math.pi * b
+        v2 = xd * xd + yd * yd
+        v = math.sqrt(v2)
+        num = xd * ydd - yd * xdd
+        w = num / v2
+        dnum = xd * yddd - yd * xddd
+        dv2 = 2.0 * (xd * xdd + yd * ydd)
+        dw = (dnum * v2 - num * dv2) / (v2 * v2)
+        dv = 0.5 * dv2 / v
+        status = REF_OK if j_stop < 0 else REF_STOPS
+        return status, j_stop, th, x, y, w, xd, yd, dw, xdd, ydd, v, dv
+    if kind == KIND_CIRCLE:
+        radius, speed, c_x, c_y, phase = p0, p1, p2, p3, p4
+        w = speed / radius
+        phi = phase + w * t
+        c, s = math.cos(phi), math.sin(phi)
+        r = radius
+        x, y = c_x + r * c, c_y + r * s
+        xd, yd = -r * w * s, r * w * c
+        xdd, ydd = -r * w * w * c, -r * w * w * s
+        return REF_OK, -1, phi + 0.5 * math.pi, x, y, w, xd, yd, 0.0, xdd, ydd, speed, 0.0
+    if kind == KIND_LINE:
+        v, heading, x0, y0 = p0, p1, p2, p3
+        c, s = math.cos(heading), math.sin(heading)
+        x, y = x0 + v * t * c, y0 + v * t * s
+        return REF_OK, -1, heading, x, y, 0.0, v * c, v * s, 0.0, 0.0, 0.0, v, 0.0
+    return REF_OK, -1, p0, p1, p2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0  # fixed point
+
+
+@kernel
+def _sample_batch(kind, prm, tab, tau, q, dq, ddq, v, omega, dv, domega):
+    """Every robot's reference at its own tau [s]; returns (-1, 0, 0) or (robot, status, j_stop)
+    of the first robot whose tau is not finite (status -1) or whose figure-eight stops."""
+    for i in range(len(tau)):
+        t = tau[i]
+        if not math.isfinite(t):
+            return i, -1, 0
+        r = _sample_one(kind[i], prm[i, 0], prm[i, 1], prm[i, 2], prm[i, 3], prm[i, 4], tab[i], t)
+        q[i, 0], q[i, 1], q[i, 2] = r[2], r[3], r[4]
+        dq[i, 0], dq[i, 1], dq[i, 2] = r[5], r[6], r[7]
+        ddq[i, 0], ddq[i, 1], ddq[i, 2] = r[8], r[9], r[10]
+        v[i], omega[i], dv[i], domega[i] = r[11], r[5], r[12], r[8]
+        if r[0] != REF_OK:
+            return i, r[0], r[1]
+    return -1, 0, 0
+
+
+_NO_TABLE = np.zeros(2, dtype=np.int64)
+
+
+def _stop_message(wx: float, j: int) -> str:
+    return f"FigureEight stops (v_r = 0) at t = {(0.5 * math.pi + j * math.pi) / wx:.6g} s"
+
+
+class _Sampled:
+    """The facade every reference kind shares: ``sample(t)`` through ``_sample_one``."""
+
+    def _row(self) -> tuple[int, tuple[float, float, float, float, float]]:
+        raise NotImplementedError
+
+    def _table(self) -> np.ndarray:
+        return _NO_TABLE
+
+    def sample(self, t: float) -> RefSample:
+        """The reference at time ``t`` [s] (world frame)."""
+        t = _check_t(t)
+        kind, p = self._row()
+        r = _sample_one(kind, *p, self._table(), t)
+        if r[0] != REF_OK:
+            raise ControllerError(_stop_message(p[2], r[1]))
+        return RefSample(
+            t=t,
+            q=np.array(r[2:5]),
+            dq=np.array(r[5:8]),
+            ddq=np.array(r[8:11]),
+            v=r[11],
+            omega=r[5],
+            dv=r[12],
+            domega=r[8],
+        )
 
 
 @dataclass(frozen=True)
-class FigureEight:
+class FigureEight(_Sampled):
     """The paper's figure-eight (49): X_r = ax sin(wx t), Y_r = ay cos(wy t).
 
     theta_r = atan2(Y_r', X_r') made continuous analytically: the branch of atan2 is chosen from
     the analytic zero crossings of X_r' (no numerical unwrapping, so sample(t) is a pure function
-    of t). v_r = |(X_r', Y_r')| > 0. A figure whose velocity vanishes (a cusp, where the heading is
-    undefined) is refused at construction; for the paper's wx = 2 wy it never vanishes: X_r' = 0 at
-    wx t = pi/2 + k pi, where Y_r' = -ay wy sin(pi/4 + k pi/2) != 0.
+    of t; the branch indices are tabulated at construction). v_r = |(X_r', Y_r')| > 0. A figure
+    whose velocity vanishes (a cusp, where the heading is undefined) is refused at construction;
+    for the paper's wx = 2 wy it never vanishes: X_r' = 0 at wx t = pi/2 + k pi, where
+    Y_r' = -ay wy sin(pi/4 + k pi/2) != 0.
 
     Attributes:
         ax: X amplitude [m] (> 0).
@@ -106,12 +337,7 @@ class FigureEight:
     ay: float = 0.7
     wx: float = 0.4
     wy: float = 0.2
-    _branch_pos: list[int] = field(
-        default_factory=lambda: [0], init=False, repr=False, compare=False, hash=False
-    )
-    _branch_neg: list[int] = field(
-        default_factory=lambda: [0], init=False, repr=False, compare=False, hash=False
-    )
+    _tab: np.ndarray = field(init=False, repr=False, compare=False, hash=False)
 
     #: Number of X_r'-zero crossings checked for a cusp at construction (each side of t = 0).
     CUSP_CHECK_CROSSINGS = 4096
@@ -129,61 +355,19 @@ class FigureEight:
                 f"FigureEight(wx={self.wx}, wy={self.wy}) stops (v_r = 0) at t = {s[k]:.6g} s, "
                 "where its heading is undefined; choose wx/wy so that the velocity never vanishes"
             )
+        tab = _branch_table(self.ay, self.wx, self.wy, BRANCH_J)
+        tab.setflags(write=False)
+        object.__setattr__(self, "_tab", tab)
 
-    def _crossing(self, j: int) -> int:
-        """Change of the 2 pi branch index at the j-th zero of X_r', s_j = (pi/2 + j pi)/wx."""
-        s_j = (0.5 * math.pi + j * math.pi) / self.wx
-        yd = -self.ay * self.wy * math.sin(self.wy * s_j)
-        if abs(yd) < 1e-12 * self.ay * self.wy:
-            raise ControllerError(f"FigureEight stops (v_r = 0) at t = {s_j:.6g} s")
-        if yd > 0.0:
-            return 0  # X' changes sign on the positive Y' axis: the branch cut is not crossed
-        # after s_j, X' < 0 for even j (branch pi + atan2(-Y', -X')), X' > 0 for odd j
-        return -1 if j % 2 == 0 else 1
+    def _row(self) -> tuple[int, tuple[float, float, float, float, float]]:
+        return KIND_FIGURE_EIGHT, (self.ax, self.ay, self.wx, self.wy, 0.0)
 
-    def _branch(self, m: int) -> int:
-        """2 pi branch index on the interval [s_m, s_{m+1}); m = -1 contains t = 0."""
-        if m >= -1:
-            cache = self._branch_pos  # cache[i] is the index for interval m = i - 1
-            while len(cache) <= m + 1:
-                i = len(cache)
-                cache.append(cache[-1] + self._crossing(i - 1))
-            return cache[m + 1]
-        cache = self._branch_neg  # cache[i] is the index for interval m = -1 - i
-        while len(cache) <= -1 - m:
-            i = len(cache)
-            cache.append(cache[-1] - self._crossing(-i))
-        return cache[-1 - m]
-
-    def sample(self, t: float) -> RefSample:
-        """The figure-eight at time ``t`` [s] (world frame)."""
-        t = _check_t(t)
-        ax, ay, wx, wy = self.ax, self.ay, self.wx, self.wy
-        sx, cx = math.sin(wx * t), math.cos(wx * t)
-        sy, cy = math.sin(wy * t), math.cos(wy * t)
-        x, y = ax * sx, ay * cy
-        xd, yd = ax * wx * cx, -ay * wy * sy
-        xdd, ydd = -ax * wx * wx * sx, -ay * wy * wy * cy
-        xddd, yddd = -ax * wx**3 * cx, ay * wy**3 * sy
-        m = math.floor((wx * t - 0.5 * math.pi) / math.pi)
-        if m % 2 == 0:  # X' < 0 on this interval: a branch continuous across the negative X axis
-            th = math.pi + math.atan2(-yd, -xd)
-        else:
-            th = math.atan2(yd, xd)
-        th += 2.0 * math.pi * self._branch(m)
-        v2 = xd * xd + yd * yd
-        v = math.sqrt(v2)
-        num = xd * ydd - yd * xdd
-        w = num / v2
-        dnum = xd * yddd - yd * xddd
-        dv2 = 2.0 * (xd * xdd + yd * ydd)
-        dw = (dnum * v2 - num * dv2) / (v2 * v2)
-        dv = 0.5 * dv2 / v
-        return _make(t, th, x, y, w, xd, yd, dw, xdd, ydd, v, dv)
+    def _table(self) -> np.ndarray:
+        return self._tab
 
 
 @dataclass(frozen=True)
-class Circle:
+class Circle(_Sampled):
     """A circle traversed at constant signed speed.
 
     X_r = cx + radius cos(phi), Y_r = cy + radius sin(phi), phi = phase + (speed/radius) t,
@@ -208,21 +392,12 @@ class Circle:
         object.__setattr__(self, "center", _vec("center", self.center, 2))
         object.__setattr__(self, "phase", _finite("phase", self.phase))
 
-    def sample(self, t: float) -> RefSample:
-        """The circle at time ``t`` [s] (world frame)."""
-        t = _check_t(t)
-        w = self.speed / self.radius
-        phi = self.phase + w * t
-        c, s = math.cos(phi), math.sin(phi)
-        r = self.radius
-        x, y = self.center[0] + r * c, self.center[1] + r * s
-        xd, yd = -r * w * s, r * w * c
-        xdd, ydd = -r * w * w * c, -r * w * w * s
-        return _make(t, phi + 0.5 * math.pi, x, y, w, xd, yd, 0.0, xdd, ydd, self.speed, 0.0)
+    def _row(self) -> tuple[int, tuple[float, float, float, float, float]]:
+        return KIND_CIRCLE, (self.radius, self.speed, *self.center, self.phase)
 
 
 @dataclass(frozen=True)
-class Line:
+class Line(_Sampled):
     """A straight line at constant signed speed: (X_r, Y_r) = start + speed t (cos h, sin h).
 
     Attributes:
@@ -240,17 +415,12 @@ class Line:
         object.__setattr__(self, "heading", _finite("heading", self.heading))
         object.__setattr__(self, "start", _vec("start", self.start, 2))
 
-    def sample(self, t: float) -> RefSample:
-        """The line at time ``t`` [s] (world frame)."""
-        t = _check_t(t)
-        c, s = math.cos(self.heading), math.sin(self.heading)
-        v = self.speed
-        x, y = self.start[0] + v * t * c, self.start[1] + v * t * s
-        return _make(t, self.heading, x, y, 0.0, v * c, v * s, 0.0, 0.0, 0.0, v, 0.0)
+    def _row(self) -> tuple[int, tuple[float, float, float, float, float]]:
+        return KIND_LINE, (self.speed, self.heading, *self.start, 0.0)
 
 
 @dataclass(frozen=True)
-class FixedPoint:
+class FixedPoint(_Sampled):
     """A constant pose (point stabilisation): every derivative is zero.
 
     Attributes:
@@ -262,8 +432,72 @@ class FixedPoint:
     def __post_init__(self) -> None:
         object.__setattr__(self, "q", _vec("q", self.q, 3))
 
-    def sample(self, t: float) -> RefSample:
-        """The pose at any time ``t`` [s]."""
-        t = _check_t(t)
-        th, x, y = self.q
-        return _make(t, th, x, y, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    def _row(self) -> tuple[int, tuple[float, float, float, float, float]]:
+        return KIND_FIXED_POINT, (*self.q, 0.0, 0.0)
+
+
+_KINDS = (FigureEight, Circle, Line, FixedPoint)
+
+
+class ReferenceBatch:
+    """N references of any kinds (one per robot), sampled at per-robot times in one kernel call.
+
+    Args:
+        refs: one :class:`FigureEight`, :class:`Circle`, :class:`Line` or :class:`FixedPoint`
+            per robot (already validated by their constructors).
+
+    Robot i's sample equals ``refs[i].sample(tau[i])`` bit for bit (the same compiled function).
+    """
+
+    def __init__(self, refs: Sequence[FigureEight | Circle | Line | FixedPoint]) -> None:
+        refs = tuple(refs)
+        if not refs:
+            raise ControllerError("refs must hold at least one reference")
+        for i, r in enumerate(refs):
+            if type(r) not in _KINDS:
+                raise ControllerError(
+                    f"refs[{i}]: unsupported reference {type(r).__name__} (use one of "
+                    f"{', '.join(k.__name__ for k in _KINDS)})"
+                )
+        self.refs = refs
+        self.n = len(refs)
+        self.kind = np.empty(self.n, dtype=np.int64)
+        self.prm = np.zeros((self.n, N_REF_PRM))
+        self.tab = np.zeros((self.n, 2 * BRANCH_J + 2), dtype=np.int64)
+        for i, r in enumerate(refs):
+            k, p = r._row()
+            self.kind[i] = k
+            self.prm[i] = p
+            if k == KIND_FIGURE_EIGHT:
+                self.tab[i] = r._table()
+        self._last: tuple[np.ndarray, RefArrays] | None = None
+
+    def sample(self, tau: np.ndarray, out: RefArrays | None = None) -> RefArrays:
+        """Every robot's reference at its own time tau[i] [s] (tau (N,)), written into ``out``.
+
+        Raises:
+            ControllerError: tau of the wrong shape or not finite, or a figure-eight that stops
+                (naming the robot).
+        """
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.n,):
+            raise ControllerError(f"tau must have shape ({self.n},), got {tau.shape}")
+        if out is None:
+            out = RefArrays.empty(self.n)
+        i, code, j = _sample_batch(
+            self.kind, self.prm, self.tab, tau, out.q, out.dq, out.ddq, out.v, out.omega, out.dv,
+            out.domega,
+        )  # fmt: skip
+        if i >= 0:
+            if code < 0:
+                raise ControllerError(f"tau[{i}] must be finite, got {float(tau[i])!r}")
+            raise ControllerError(f"robot {i}: {_stop_message(float(self.prm[i, 2]), j)}")
+        self._last = (tau.copy(), out)
+        return out
+
+    def row(self, i: int) -> RefSample:
+        """Robot i's sample from the last :meth:`sample` (copies, stamped with its tau)."""
+        if self._last is None:
+            raise ControllerError("row: nothing sampled yet")
+        tau, out = self._last
+        return out.row(i, float(tau[i]))
