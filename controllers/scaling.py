@@ -10,6 +10,11 @@ A kinematic command (omega, v_x) is multiplied by one factor s in (0, 1], the la
 and the whole closed loop (reference clock, oscillator, filter) runs on the scaled time tau with
 d tau / dt = s. Because every rate of the closed loop is multiplied by the same s, the closed-loop
 path as a function of tau is the unscaled one: the motion is slowed down, not distorted.
+
+One formulation: ``_scale_one`` and ``_rate_one`` are compiled per-robot functions;
+:func:`scale_factors` and :func:`rate_limited_factors` loop them over N robots (limits packed in
+(N, 6) and (N, 2) arrays, columns :data:`LIMITS` and :data:`RATES`), :func:`scale_factor` and
+:func:`rate_limited_factor` call them for one robot.
 """
 
 from __future__ import annotations
@@ -18,16 +23,33 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from controllers._checks import positive as _positive
+from controllers._jit import kernel
+from controllers._pymath import py_max, py_min
 from controllers.errors import ControllerError
+from controllers.transverse import check_batch_array
 
 __all__ = [
+    "LIMITS",
+    "RATES",
     "RateLimits",
     "VelocityLimits",
     "a_max_from_friction",
+    "pack_limits",
+    "pack_rates",
     "rate_limited_factor",
+    "rate_limited_factors",
     "scale_factor",
+    "scale_factors",
 ]
+
+#: Columns of packed velocity limits (N, 6) (the fields of VelocityLimits). a_max may be rewritten
+#: per tick by the caller (a friction-aware limit): it is a plain array.
+LIMITS = ("v_max", "omega_max", "wheel_speed_max", "a_max", "c", "r")
+#: Columns of packed rate limits (N, 2) (the channel order (omega, v_x) of the command).
+RATES = ("alpha_max", "accel_max")
 
 
 @dataclass(frozen=True)
@@ -103,6 +125,52 @@ def a_max_from_friction(
     return 0.5 * g * sum(gi * mi for gi, mi in zip(gam, m, strict=True)) / (a + b) * safety
 
 
+@kernel
+def _scale_one(omega, v_x, v_max, omega_max, wheel_speed_max, a_max, c, r):  # type: ignore[no-untyped-def]
+    """The largest s in (0, 1] with s (omega, v_x) inside the limits (see scale_factor)."""
+    s = 1.0
+    av = abs(v_x)
+    aw = abs(omega)
+    if av * s > v_max:
+        s = v_max / av
+    if aw * s > omega_max:
+        s = omega_max / aw
+    cw = c * aw
+    wheel = (av + cw) / r  # max(|v + c w|, |v - c w|) = |v| + c |w|
+    if wheel * s > wheel_speed_max:
+        s = wheel_speed_max / wheel
+    p = av * aw
+    if p * s * s > a_max:
+        s = math.sqrt(a_max / p)
+    return s
+
+
+@kernel
+def _scale_batch(omega, v_x, limits, active, out):  # type: ignore[no-untyped-def]
+    """_scale_one for every active robot; returns the first active robot with a non-finite
+    command (nothing written then), -1 if none."""
+    n = omega.shape[0]
+    for i in range(n):
+        if active[i] and not math.isfinite(omega[i] + v_x[i]):
+            return i
+    for i in range(n):
+        if active[i]:
+            lim = limits[i]
+            out[i] = _scale_one(omega[i], v_x[i], lim[0], lim[1], lim[2], lim[3], lim[4], lim[5])
+    return -1
+
+
+def pack_limits(limits: Sequence[VelocityLimits]) -> np.ndarray:
+    """The limits of N robots as an (N, 6) array, columns :data:`LIMITS`."""
+    limits = tuple(limits)
+    for i, lim in enumerate(limits):
+        if not isinstance(lim, VelocityLimits):
+            raise ControllerError(f"limits[{i}] must be VelocityLimits, got {type(lim).__name__}")
+    return np.array([[getattr(lim, f) for f in LIMITS] for lim in limits], dtype=float).reshape(
+        -1, len(LIMITS)
+    )
+
+
 def scale_factor(omega: float, v_x: float, limits: VelocityLimits) -> float:
     """The largest s in (0, 1] with s (omega, v_x) inside ``limits``.
 
@@ -120,21 +188,34 @@ def scale_factor(omega: float, v_x: float, limits: VelocityLimits) -> float:
     """
     if not math.isfinite(omega + v_x):
         raise ControllerError(f"scale_factor: omega = {omega!r}, v_x = {v_x!r} must be finite")
-    s = 1.0
-    av = abs(v_x)
-    aw = abs(omega)
-    if av * s > limits.v_max:
-        s = limits.v_max / av
-    if aw * s > limits.omega_max:
-        s = limits.omega_max / aw
-    cw = limits.c * aw
-    wheel = (av + cw) / limits.r  # max(|v + c w|, |v - c w|) = |v| + c |w|
-    if wheel * s > limits.wheel_speed_max:
-        s = limits.wheel_speed_max / wheel
-    p = av * aw
-    if p * s * s > limits.a_max:
-        s = math.sqrt(limits.a_max / p)
-    return s
+    lim = limits
+    return _scale_one(
+        float(omega), float(v_x), lim.v_max, lim.omega_max, lim.wheel_speed_max, lim.a_max,
+        lim.c, lim.r,
+    )  # fmt: skip
+
+
+def scale_factors(
+    omega: np.ndarray, v_x: np.ndarray, limits: np.ndarray, active: np.ndarray, out: np.ndarray
+) -> None:
+    """:func:`scale_factor` of every active robot: omega [rad/s], v_x [m/s] (N,), limits (N, 6)
+    (:func:`pack_limits`), active (N,) bool; writes out (N,) (inactive robots untouched).
+
+    Raises:
+        ControllerError: arrays of the wrong shape, or an active robot's command not finite.
+    """
+    n = len(omega) if isinstance(omega, np.ndarray) else -1
+    check_batch_array("omega", omega, (n,))
+    check_batch_array("v_x", v_x, (n,))
+    check_batch_array("limits", limits, (n, len(LIMITS)))
+    check_batch_array("active", active, (n,), np.bool_)
+    check_batch_array("out", out, (n,))
+    i = _scale_batch(omega, v_x, limits, active, out)
+    if i >= 0:
+        raise ControllerError(
+            f"scale_factor: robot {i}: omega = {float(omega[i])!r}, v_x = {float(v_x[i])!r} "
+            "must be finite"
+        )
 
 
 @dataclass(frozen=True)
@@ -161,6 +242,101 @@ class RateLimits:
     def __post_init__(self) -> None:
         for name in ("accel_max", "alpha_max"):
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
+
+
+@kernel
+def _worst(x, omega, v_x, p0, p1, h0, h1):  # type: ignore[no-untyped-def]
+    """The larger normalised step max_i |x u_i - p_i| / h_i."""
+    return py_max(abs(x * omega - p0) / h0, abs(x * v_x - p1) / h1)
+
+
+@kernel
+def _rate_one(s, omega, v_x, p0, p1, alpha_max, accel_max, dt, d0, d1, has_du):  # type: ignore[no-untyped-def]
+    """(s', met) of rate_limited_factor for one robot (arguments checked by the caller)."""
+    if has_du:  # s^2 |du/dtau| <= limit per channel
+        if abs(d0) * s * s > alpha_max:
+            s = math.sqrt(alpha_max / abs(d0))
+        if abs(d1) * s * s > accel_max:
+            s = math.sqrt(accel_max / abs(d1))
+    h0 = alpha_max * dt
+    h1 = accel_max * dt
+    lo, hi = 0.0, s
+    feasible = True
+    if omega == 0.0:
+        feasible &= abs(p0) <= h0
+    else:
+        a, b = (p0 - h0) / omega, (p0 + h0) / omega
+        if a > b:
+            a, b = b, a
+        lo, hi = py_max(lo, a), py_min(hi, b)
+    if v_x == 0.0:
+        feasible &= abs(p1) <= h1
+    else:
+        a, b = (p1 - h1) / v_x, (p1 + h1) / v_x
+        if a > b:
+            a, b = b, a
+        lo, hi = py_max(lo, a), py_min(hi, b)
+    if feasible and hi > 0.0 and hi >= lo:
+        return hi, True
+    # no s' meets both: minimise the larger normalised step over [s/100, s] at its breakpoints
+    floor = 0.01 * s
+    a0, b0 = omega / h0, p0 / h0
+    a1, b1 = v_x / h1, p1 / h1
+    cands = np.empty(6)
+    cands[0], cands[1] = floor, s
+    nc = 2
+    if a0 != 0.0:
+        cands[nc] = b0 / a0  # this channel's step is zero
+        nc += 1
+    for sign in (1.0, -1.0):  # |a0 x - b0| = |a1 x - b1| at a crossing
+        den = a0 - sign * a1
+        if den != 0.0:
+            cands[nc] = (b0 - sign * b1) / den
+            nc += 1
+    if a1 != 0.0:
+        cands[nc] = b1 / a1
+        nc += 1
+    best = math.nan
+    best_key = math.nan
+    found = False
+    for k in range(nc):  # max over the candidates of (-worst, c), the first maximal one
+        c = cands[k]
+        if not (floor <= c <= s):
+            continue
+        key = -_worst(c, omega, v_x, p0, p1, h0, h1)
+        if not found or key > best_key or (key == best_key and c > best):
+            best, best_key, found = c, key, True
+    return best, False
+
+
+@kernel
+def _rate_batch(s, omega, v_x, prev, rates, dt, du, has_du, active, out_s, out_met):  # type: ignore[no-untyped-def]
+    """_rate_one for every active robot; returns (-1, 0), or (robot, 1) for s outside (0, 1],
+    (robot, 2) for a non-finite du_dtau (nothing written then)."""
+    n = s.shape[0]
+    for i in range(n):
+        if active[i]:
+            if not (0.0 < s[i] <= 1.0):
+                return i, 1
+            if has_du[i] and not (math.isfinite(du[i, 0]) and math.isfinite(du[i, 1])):
+                return i, 2
+    for i in range(n):
+        if active[i]:
+            r = _rate_one(
+                s[i], omega[i], v_x[i], prev[i, 0], prev[i, 1], rates[i, 0], rates[i, 1], dt,
+                du[i, 0], du[i, 1], has_du[i],
+            )  # fmt: skip
+            out_s[i], out_met[i] = r
+    return -1, 0
+
+
+def pack_rates(rates: Sequence[RateLimits]) -> np.ndarray:
+    """The rate limits of N robots as an (N, 2) array, columns :data:`RATES`."""
+    rates = tuple(rates)
+    for i, r in enumerate(rates):
+        if not isinstance(r, RateLimits):
+            raise ControllerError(f"rates[{i}] must be RateLimits, got {type(r).__name__}")
+    return np.array([[r.alpha_max, r.accel_max] for r in rates], dtype=float).reshape(-1, 2)
 
 
 def rate_limited_factor(
@@ -201,44 +377,64 @@ def rate_limited_factor(
     if not (0.0 < s <= 1.0):
         raise ControllerError(f"rate_limited_factor: s must be in (0, 1], got {s!r}")
     dt = _positive("dt", dt)
-    limits = (rates.alpha_max, rates.accel_max)
-    u = (omega, v_x)
-    if du_dtau is not None:
-        for d, lim in zip(du_dtau, limits, strict=True):
-            if not math.isfinite(d):
-                raise ControllerError(f"rate_limited_factor: du_dtau = {du_dtau!r} not finite")
-            if abs(d) * s * s > lim:
-                s = math.sqrt(lim / abs(d))
-    h = (limits[0] * dt, limits[1] * dt)
-    lo, hi = 0.0, s
-    feasible = True
-    for ui, pi, hi_ in zip(u, prev, h, strict=True):
-        if ui == 0.0:
-            feasible &= abs(pi) <= hi_
-            continue
-        a, b = (pi - hi_) / ui, (pi + hi_) / ui
-        if a > b:
-            a, b = b, a
-        lo, hi = max(lo, a), min(hi, b)
-    if feasible and hi > 0.0 and hi >= lo:
-        return hi, True
+    if du_dtau is None:
+        d0 = d1 = 0.0
+    else:
+        d0, d1 = du_dtau
+        if not (math.isfinite(d0) and math.isfinite(d1)):
+            raise ControllerError(f"rate_limited_factor: du_dtau = {du_dtau!r} not finite")
+    p0, p1 = prev
+    s2, met = _rate_one(
+        float(s), float(omega), float(v_x), float(p0), float(p1), rates.alpha_max,
+        rates.accel_max, dt, float(d0), float(d1), du_dtau is not None,
+    )  # fmt: skip
+    return s2, bool(met)
 
-    def worst(x: float) -> float:
-        return max(abs(x * ui - pi) / hi_ for ui, pi, hi_ in zip(u, prev, h, strict=True))
 
-    floor = 0.01 * s
-    cands = [floor, s]
-    terms = [(ui / hi_, pi / hi_) for ui, pi, hi_ in zip(u, prev, h, strict=True)]
-    for k, (ak, bk) in enumerate(terms):
-        if ak != 0.0:
-            cands.append(bk / ak)  # this channel's step is zero
-        for aj, bj in terms[k + 1 :]:
-            for sign in (1.0, -1.0):  # |ak x - bk| = |aj x - bj| at a crossing
-                den = ak - sign * aj
-                if den != 0.0:
-                    cands.append((bk - sign * bj) / den)
-    best = max(
-        (c for c in cands if floor <= c <= s),
-        key=lambda c: (-worst(c), c),
-    )
-    return best, False
+def rate_limited_factors(
+    s: np.ndarray,
+    omega: np.ndarray,
+    v_x: np.ndarray,
+    prev: np.ndarray,
+    rates: np.ndarray,
+    dt: float,
+    du_dtau: np.ndarray,
+    has_du: np.ndarray,
+    active: np.ndarray,
+    out_s: np.ndarray,
+    out_met: np.ndarray,
+) -> None:
+    """:func:`rate_limited_factor` of every active robot.
+
+    Args:
+        s: (N,) velocity-limited factors in (0, 1].
+        omega, v_x: (N,) the laws' commands [rad/s], [m/s] (unscaled).
+        prev: (N, 2) the previous tick's scaled (omega, v_x).
+        rates: (N, 2) rate limits, columns :data:`RATES` (:func:`pack_rates`).
+        dt: time since the previous tick [s] (> 0).
+        du_dtau: (N, 2) the laws' (d omega/d tau, d v_x/d tau); read where has_du.
+        has_du: (N,) bool, False where there is no previous tick (du_dtau skipped).
+        active: (N,) bool.
+        out_s: (N,) s'; out_met: (N,) bool, both bounds met (inactive robots untouched).
+
+    Raises:
+        ControllerError: arrays of the wrong shape, dt <= 0, an active robot's s outside (0, 1]
+            or a non-finite du_dtau where has_du.
+    """
+    n = len(s) if isinstance(s, np.ndarray) else -1
+    for name, a in (("s", s), ("omega", omega), ("v_x", v_x), ("out_s", out_s)):
+        check_batch_array(name, a, (n,))
+    for name, a in (("prev", prev), ("rates", rates), ("du_dtau", du_dtau)):
+        check_batch_array(name, a, (n, 2))
+    for name, a in (("has_du", has_du), ("active", active), ("out_met", out_met)):
+        check_batch_array(name, a, (n,), np.bool_)
+    dt = _positive("dt", dt)
+    i, code = _rate_batch(s, omega, v_x, prev, rates, dt, du_dtau, has_du, active, out_s, out_met)
+    if i >= 0:
+        if code == 1:
+            raise ControllerError(
+                f"rate_limited_factor: robot {i}: s must be in (0, 1], got {float(s[i])!r}"
+            )
+        raise ControllerError(
+            f"rate_limited_factor: robot {i}: du_dtau = {du_dtau[i].tolist()} not finite"
+        )
