@@ -27,24 +27,51 @@ estimation errors. The robust term k_r tanh(e/eps) covers what is neither consta
 Torques saturate at +-tau_side_max per side with yaw priority (the difference tau_R - tau_L is
 kept first, the sum gets what is left); the adaptive estimates are frozen while saturated
 (no wind-up). See docs/torque_layer.md for the derivation and the choices.
+
+One formulation: the step is one compiled per-robot function (``_step_one``) looped over N robots
+by :class:`BacksteppingBatch` (its ``step`` or ``bind`` is one kernel call per physics step);
+:class:`BacksteppingTorque` is the single-robot API over a batch of one. The transcendental
+functions are libm's (``math.tanh``, ``math.exp``), the same in every lane of a batch; before the
+batch engine the float code called numpy's SIMD ``tanh``/``exp``, which differ from libm in the
+last bit for a few percent of inputs, so torques differ from that code in the last bits.
 """
 
 from __future__ import annotations
 
+import functools
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import brentq
 
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
 from controllers._checks import vector as _vector
+from controllers._jit import kernel
+from controllers._pymath import py_max, py_min
 from controllers.errors import ControllerError
-from controllers.reduced_dynamics import coulomb_wrench, static_loads
+from controllers.laws import N_DIAG
+from controllers.reduced_dynamics import static_loads
+from controllers.transverse import check_batch_array
+
+__all__ = [
+    "REDUCED_MODEL_GAINS",
+    "BacksteppingBatch",
+    "BacksteppingParams",
+    "BacksteppingTorque",
+    "TorqueOutput",
+    "saturate_sides",
+]
 
 
 @dataclass(frozen=True)
 class BacksteppingParams:
-    """Gains of the torque layer (scenario values; the paper gives none, these suit a 14 kg robot).
+    """Gains of the torque layer (the paper gives none). The defaults are tuned on the default
+    MuJoCo plant (models/mms/scene.xml, 1 ms): a stiff loop (k = 40 1/s) behind a fast command
+    filter (150 rad/s, 13 ms lag against the law's ~3 Hz commands). On the reduced model of the
+    tests, k_omega = k_v = 10 1/s and filter_bandwidth = 25 rad/s (``REDUCED_MODEL_GAINS``).
 
     Attributes:
         k_omega: yaw-rate error gain [1/s] (closed-loop pole of e_omega).
@@ -61,7 +88,8 @@ class BacksteppingParams:
         eps_v: boundary layer of the forward robust term [m/s].
         gamma_omega: adaptation gain of the yaw offset d_hat_omega [N m / rad]; 0 disables.
         gamma_v: adaptation gain of the forward offset d_hat_v [N / m]; 0 disables. The slow pole
-            of the adaptive loop is about gamma / (M (k + k_r / (M eps))) [1/s], ~2 1/s here.
+            of the adaptive loop is about gamma / (M (k + k_r / (M eps))) [1/s]: ~0.7 1/s with
+            the defaults, ~2 1/s with k = 10 1/s.
         d_max_omega: projection bound |d_hat_omega| <= d_max_omega [N m].
         d_max_v: projection bound |d_hat_v| <= d_max_v [N].
         gamma_mu: adaptation gain of the friction coefficient mu_hat [1 / (N m rad)]; 0 keeps
@@ -72,9 +100,9 @@ class BacksteppingParams:
         anti_windup: freeze d_hat while the torques saturate (False only for comparisons).
     """
 
-    k_omega: float = 10.0
-    k_v: float = 10.0
-    filter_bandwidth: float = 25.0
+    k_omega: float = 40.0
+    k_v: float = 40.0
+    filter_bandwidth: float = 150.0
     mu_nom: float = 0.7
     f_roll_nom: float = 0.0
     v_eps: float = 0.01
@@ -154,6 +182,29 @@ class TorqueOutput:
         return np.array([self.tau_L, self.tau_L, self.tau_R, self.tau_R]) / 2.0
 
 
+#: The gains the layer was first tuned with, on the reduced model (11)-(12) of the tests:
+#: ``dataclasses.replace(BacksteppingParams(), **REDUCED_MODEL_GAINS)``.
+REDUCED_MODEL_GAINS = {"k_omega": 10.0, "k_v": 10.0, "filter_bandwidth": 25.0}
+
+
+# ------------------------------------------------------------------------------------------------
+# The kernels
+# ------------------------------------------------------------------------------------------------
+
+
+@kernel
+def _saturate(tau_l, tau_r, tau_side_max):  # type: ignore[no-untyped-def]
+    """(tau_L, tau_R, saturated) of saturate_sides."""
+    d_req = tau_r - tau_l
+    s_req = tau_r + tau_l
+    d = py_min(py_max(d_req, -2.0 * tau_side_max), 2.0 * tau_side_max)
+    s_lim = 2.0 * tau_side_max - abs(d)
+    s = py_min(py_max(s_req, -s_lim), s_lim)
+    if d == d_req and s == s_req:
+        return tau_l, tau_r, False
+    return 0.5 * (s - d), 0.5 * (s + d), True
+
+
 def saturate_sides(tau_l: float, tau_r: float, tau_side_max: float) -> tuple[float, float, bool]:
     """Saturate side torques at +-tau_side_max [N m] with yaw priority.
 
@@ -161,90 +212,413 @@ def saturate_sides(tau_l: float, tau_r: float, tau_side_max: float) -> tuple[flo
     clipped to +-(2 tau_side_max - |D|), the most that both sides can still carry. Inside the box
     the torques pass unchanged. Returns (tau_L, tau_R, saturated).
     """
-    d_req = tau_r - tau_l
-    s_req = tau_r + tau_l
-    d = min(max(d_req, -2.0 * tau_side_max), 2.0 * tau_side_max)
-    s_lim = 2.0 * tau_side_max - abs(d)
-    s = min(max(s_req, -s_lim), s_lim)
-    if d == d_req and s == s_req:
-        return tau_l, tau_r, False
-    return 0.5 * (s - d), 0.5 * (s + d), True
+    tl, tr, sat = _saturate(float(tau_l), float(tau_r), float(tau_side_max))
+    return tl, tr, bool(sat)
 
 
-def _frozen(values: list[float]) -> np.ndarray:
-    """A read-only float array of ``values``: in-place writes raise instead of being lost."""
-    arr = np.array(values, dtype=float)
-    arr.setflags(write=False)
-    return arr
+@kernel
+def _force_to_torques(u0, u1, r, c):  # type: ignore[no-untyped-def]
+    """Side torques (tau_L, tau_R) [N m] producing u = (M [N m], F [N]) of (11)."""
+    diff = r * u0 / c  # tau_R - tau_L
+    total = r * u1  # tau_L + tau_R
+    return 0.5 * (total - diff), 0.5 * (total + diff)
 
 
-class CommandFilter:
-    """Critically damped second-order filter x'' = w^2 (u - x) - 2 w x', per channel.
+#: Columns of a robot's packed parameters (BacksteppingBatch.prm): gains, then the geometry.
+_K0, _K1, _W, _MU_NOM, _F_ROLL, _V_EPS, _KR0, _KR1, _EPS0, _EPS1 = range(10)
+_G0, _G1, _DMAX0, _DMAX1, _GAMMA_MU, _MU_MIN, _MU_MAX, _FREEZE, _NOMINAL = range(10, 19)
+_MASS, _INERTIA, _C, _R, _TSM = range(19, 24)
+_X, _Y, _N = 24, 28, 32  # contact x, y [m] and static loads [N] of the wheels, paper order
+N_PRM = 36
+#: Columns of a robot's state: the filter output and its rate, d_hat, mu_hat, started.
+_S_REF, _S_REF_DOT, _S_DHAT, _S_MU, _S_STARTED = 0, 2, 4, 6, 7
+N_STATE = 8
 
-    The input u is held constant over each step (the kinematic command is zero-order held), so the
-    filter is advanced by its exact transition e^{A dt}: the output x and its derivative x' are
-    exact for a held input, and x' is the true derivative of x (no differencing).
 
-    The state is kept as Python floats (the torque layer advances it every physics step, where
-    numpy's per-call overhead on 2-element arrays dominated); ``x`` and ``xd`` return read-only
-    array copies (writing into one raises instead of being lost), and assigning them sets the state.
+@kernel
+def _coulomb(omega, v_x, v_y, mu, p):  # type: ignore[no-untyped-def]
+    """The nominal Coulomb model with mu on every wheel: (M_r [N m], F_rx [N], Y [N m]), body
+    frame, Y = dM_r/dmu the friction regressor (see the module docstring)."""
+    ve = p[_V_EPS]
+    f = p[_F_ROLL]
+    m_r = 0.0
+    f_rx = 0.0
+    y = 0.0
+    for k in range(4):
+        xk, yk, nk = p[_X + k], p[_Y + k], p[_N + k]
+        f_x = -f * nk * math.tanh((v_x - omega * yk) / ve)
+        ty = math.tanh((v_y + omega * xk) / ve)
+        f_y = -mu * nk * ty
+        m_r += xk * f_y - yk * f_x
+        f_rx += f_x
+        y += xk * (-1.0 * nk * ty)
+    return m_r, f_rx, y
+
+
+@kernel
+def _step_one(i, eta, cmd, cross, dt, tau, saturated, diag, state, prm):  # type: ignore[no-untyped-def]
+    """One physics step of robot i's layer: writes tau[i], saturated[i], diag[i], state[i]."""
+    p = prm[i]
+    st = state[i]
+    omega, v_x, v_y = eta[i, 0], eta[i, 1], eta[i, 2]
+    od, vd = cmd[i, 0], cmd[i, 1]
+    if st[_S_STARTED] == 0.0:  # the filter starts at the first measured (omega, v_x)
+        st[_S_REF], st[_S_REF + 1] = omega, v_x
+        st[_S_REF_DOT], st[_S_REF_DOT + 1] = 0.0, 0.0
+        st[_S_STARTED] = 1.0
+    # filter: reference and its derivative now, then advance under the held command by the exact
+    # transition of x'' = w^2 (u - x) - 2 w x'
+    r0, r1 = st[_S_REF], st[_S_REF + 1]
+    rd0, rd1 = st[_S_REF_DOT], st[_S_REF_DOT + 1]
+    w = p[_W]
+    ex = math.exp(-w * dt)
+    fa, fb, fc = 1.0 + w * dt, -(w * w) * dt, 1.0 - w * dt
+    dx0, dx1 = r0 - od, r1 - vd
+    n0 = od + ex * (fa * dx0 + dt * rd0)
+    n1 = vd + ex * (fa * dx1 + dt * rd1)
+    st[_S_REF], st[_S_REF + 1] = n0, n1
+    st[_S_REF_DOT] = ex * (fb * dx0 + fc * rd0)
+    st[_S_REF_DOT + 1] = ex * (fb * dx1 + fc * rd1)
+    # feed-forward: the filter's exact mean derivative over the coming step (its secant under
+    # the held command) = ref_dot + O(dt); it makes the sampled error recursion exact:
+    # M (e_k+1 - e_k) / dt = -M K e_k - k_r tanh(e_k / eps) - d_hat - cross + (Q_mean - Q_nom)
+    ff0, ff1 = (n0 - r0) / dt, (n1 - r1) / dt
+    e0, e1 = omega - r0, v_x - r1
+    m = p[_MASS]
+    coriolis = m * v_y * omega
+    mu = st[_S_MU]
+    if p[_NOMINAL] != 0.0:
+        m_r, f_rx, y_reg = _coulomb(omega, v_x, v_y, mu, p)
+        q0, q1 = m_r, f_rx + coriolis
+    else:
+        q0, q1, y_reg = 0.0, coriolis, 0.0
+    t0, t1 = math.tanh(e0 / p[_EPS0]), math.tanh(e1 / p[_EPS1])
+    dh0, dh1 = st[_S_DHAT], st[_S_DHAT + 1]
+    u0 = p[_INERTIA] * (ff0 - p[_K0] * e0) - q0 - dh0 - cross[i, 0] - p[_KR0] * t0
+    u1 = m * (ff1 - p[_K1] * e1) - q1 - dh1 - cross[i, 1] - p[_KR1] * t1
+    tl_req, tr_req = _force_to_torques(u0, u1, p[_R], p[_C])
+    tl, tr, sat = _saturate(tl_req, tr_req, p[_TSM])
+    if not (sat and p[_FREEZE] != 0.0):
+        m0, m1 = p[_DMAX0], p[_DMAX1]
+        st[_S_DHAT] = py_min(py_max(dh0 + dt * p[_G0] * e0, -m0), m0)
+        st[_S_DHAT + 1] = py_min(py_max(dh1 + dt * p[_G1] * e1, -m1), m1)
+        if p[_GAMMA_MU] > 0.0:
+            mu_new = mu + dt * p[_GAMMA_MU] * y_reg * e0
+            st[_S_MU] = py_min(py_max(mu_new, p[_MU_MIN]), p[_MU_MAX])
+    tau[i, 0], tau[i, 1] = tl, tr
+    saturated[i] = sat
+    d = diag[i]
+    d[0], d[1] = tl_req, tr_req
+    d[2], d[3], d[4], d[5] = r0, r1, rd0, rd1
+    d[6], d[7], d[8], d[9] = e0, e1, dh0, dh1
+    d[10] = mu
+
+
+@kernel
+def _step_batch(eta, cmd, cross, dt, active, tau, saturated, diag, state, prm):  # type: ignore[no-untyped-def]
+    """_step_one for every active robot."""
+    for i in range(eta.shape[0]):
+        if active[i]:
+            _step_one(i, eta, cmd, cross, dt, tau, saturated, diag, state, prm)
+
+
+@kernel
+def _nominal_batch(eta, mu, prm, out):  # type: ignore[no-untyped-def]
+    """Q_nom = (M_r, F_rx + m v_y omega) and Y at eta (N, 3) with mu (N,): out (N, 3)."""
+    for i in range(eta.shape[0]):
+        p = prm[i]
+        omega, v_x, v_y = eta[i, 0], eta[i, 1], eta[i, 2]
+        coriolis = p[_MASS] * v_y * omega
+        if p[_NOMINAL] != 0.0:
+            m_r, f_rx, y = _coulomb(omega, v_x, v_y, mu[i], p)
+            out[i, 0], out[i, 1], out[i, 2] = m_r, f_rx + coriolis, y
+        else:
+            out[i, 0], out[i, 1], out[i, 2] = 0.0, coriolis, 0.0
+
+
+def _ultimate_bound(M: float, k: float, k_r: float, eps: float, delta: float) -> float:
+    """The root e* >= 0 of M k e + k_r tanh(e / eps) = |delta| (brentq on [0, |delta| / (M k)])."""
+    d = abs(delta)
+    hi = d / (M * k)
+    if d == 0.0:
+        return 0.0
+
+    def f(e: float) -> float:
+        return M * k * e + k_r * math.tanh(e / eps) - d
+
+    return float(brentq(f, 0.0, hi, xtol=1e-300, rtol=4.0 * np.finfo(float).eps))
+
+
+# ------------------------------------------------------------------------------------------------
+# The batch and the single-robot facade
+# ------------------------------------------------------------------------------------------------
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+class BacksteppingBatch:
+    """Command-filtered backstepping torque layers for N robots on one model.
+
+    Args:
+        params: one :class:`BacksteppingParams` per robot.
+        m: robot mass [kg].  I: yaw inertia about the COM [kg m^2].
+        c: half track [m].  r: wheel radius [m].
+        tau_side_max: torque limit of one side [N m] = 2 x the per-wheel actuator limit.
+        a, b: COM to front / rear axle [m]; g: gravity [m/s^2]. Needed for the nominal Coulomb
+            resistance when a robot has mu_nom > 0, f_roll_nom > 0 or gamma_mu > 0 (static loads
+            N_i = gamma_i m g / 2, moment arms x_i). All values are the caller's, read from the
+            MJCF; the geometry is shared by the batch (one model).
+
+    Attributes:
+        n: number of robots.
+        needs_wheel_speed: False (the layer reads eta).
+        diag: (n, N_DIAG) the last step's diagnostics, columns ``controllers.laws.DIAG``.
+        prm: (n, N_PRM) packed gains and geometry (read by the kernel).
+        state: (n, 8) filter output (omega, v_x) and its rate, d_hat (M [N m], F [N]), mu_hat,
+            started (0: the filter starts at the next measured (omega, v_x)).
+
+    The command filter of a robot starts at its first measured (omega, v_x), so the first error
+    is zero; :meth:`reset` restarts it.
     """
 
-    def __init__(self, bandwidth: float, n: int = 2) -> None:
-        self.w = _positive("filter_bandwidth", bandwidth)
-        self._x = [0.0] * n
-        self._xd = [0.0] * n
-        self._ex_dt = float("nan")  # dt of the cached transition factor e^{-w dt}
-        self._ex = float("nan")
+    needs_wheel_speed = False
+
+    def __init__(
+        self,
+        params: Sequence[BacksteppingParams],
+        m: float,
+        I: float,  # noqa: E741 - the paper's symbol
+        c: float,
+        r: float,
+        tau_side_max: float,
+        a: float | None = None,
+        b: float | None = None,
+        g: float | None = None,
+    ) -> None:
+        params = tuple(params)
+        if not params:
+            raise ControllerError("params must hold at least one BacksteppingParams")
+        for i, p in enumerate(params):
+            if not isinstance(p, BacksteppingParams):
+                raise ControllerError(
+                    f"params[{i}] must be BacksteppingParams, got {type(p).__name__}"
+                    if len(params) > 1
+                    else f"params must be BacksteppingParams, got {type(p).__name__}"
+                )
+        self.params = params
+        self.n = n = len(params)
+        self.m = _positive("m", m)
+        self.I = _positive("I", I)
+        self.c = _positive("c", c)
+        self.r = _positive("r", r)
+        self.tau_side_max = _positive("tau_side_max", tau_side_max)
+        nominal = [p.mu_nom > 0.0 or p.f_roll_nom > 0.0 or p.gamma_mu > 0.0 for p in params]
+        xs = ys = ns = np.zeros(4)
+        if any(nominal):
+            missing = [k for k, v in (("a", a), ("b", b), ("g", g)) if v is None]
+            if missing:
+                raise ControllerError(
+                    f"{', '.join(missing)} must be given (from the MJCF) for the nominal Coulomb "
+                    f"resistance, or set mu_nom = f_roll_nom = gamma_mu = 0"
+                )
+            a_ = _positive("a", a)
+            b_ = _positive("b", b)
+            g_ = _positive("g", g)
+            xs = np.array([a_, -b_, -b_, a_])
+            ys = np.array([self.c, self.c, -self.c, -self.c])
+            ns = static_loads(a_, b_, self.m, g_)
+        self.prm = np.zeros((n, N_PRM))
+        for i, p in enumerate(params):
+            row = self.prm[i]
+            row[: _NOMINAL + 1] = (
+                p.k_omega, p.k_v, p.filter_bandwidth, p.mu_nom, p.f_roll_nom, p.v_eps,
+                p.k_r_omega, p.k_r_v, p.eps_omega, p.eps_v, p.gamma_omega, p.gamma_v,
+                p.d_max_omega, p.d_max_v, p.gamma_mu, p.mu_min, p.mu_max, float(p.anti_windup),
+                float(nominal[i]),
+            )  # fmt: skip
+            row[_MASS : _TSM + 1] = (self.m, self.I, self.c, self.r, self.tau_side_max)
+            row[_X : _X + 4], row[_Y : _Y + 4], row[_N : _N + 4] = xs, ys, ns
+        self.state = np.zeros((n, N_STATE))
+        self.diag = np.full((n, N_DIAG), np.nan)
+        self.reset()
+
+    @classmethod
+    def from_geometry(
+        cls, params: Sequence[BacksteppingParams], geometry: object
+    ) -> BacksteppingBatch:
+        """Build from any object with attributes a, b, c, r, m, I, g, tau_max (per wheel [N m]).
+
+        ``ssmr_mj.plant_base.Geometry`` is such an object; tau_side_max = 2 tau_max.
+        """
+        try:
+            gm = geometry
+            return cls(
+                params,
+                gm.m,  # type: ignore[attr-defined]
+                gm.I,  # type: ignore[attr-defined]
+                gm.c,  # type: ignore[attr-defined]
+                gm.r,  # type: ignore[attr-defined]
+                2.0 * gm.tau_max,  # type: ignore[attr-defined]
+                a=gm.a,  # type: ignore[attr-defined]
+                b=gm.b,  # type: ignore[attr-defined]
+                g=gm.g,  # type: ignore[attr-defined]
+            )
+        except AttributeError as exc:
+            raise ControllerError(f"geometry lacks an attribute: {exc}") from exc
+
+    # -- state ---------------------------------------------------------------------------------
+
+    def reset(self, eta_ref: np.ndarray | None = None) -> None:
+        """Reset every robot's adaptive estimates (d_hat = 0, mu_hat = mu_nom) and filter.
+
+        Args:
+            eta_ref: (n, 2) filter start (omega [rad/s], v_x [m/s]), body frame, with zero
+                derivative; None starts each filter at its robot's next measured (omega, v_x).
+        """
+        st = self.state
+        st[:] = 0.0
+        st[:, _S_MU] = self.prm[:, _MU_NOM]
+        if eta_ref is not None:
+            e = np.asarray(eta_ref, dtype=float)
+            if e.shape != (self.n, 2) or not np.all(np.isfinite(e)):
+                raise ControllerError(
+                    f"eta_ref must be {self.n} finite (omega, v_x) rows, got shape {e.shape}"
+                )
+            st[:, _S_REF : _S_REF + 2] = e
+            st[:, _S_STARTED] = 1.0
 
     @property
-    def x(self) -> np.ndarray:
-        """Filter output, one value per channel (a read-only copy)."""
-        return _frozen(self._x)
-
-    @x.setter
-    def x(self, value: np.ndarray) -> None:
-        self._x = np.array(value, dtype=float).tolist()
+    def mu_hat(self) -> np.ndarray:
+        """(n,) friction estimate [-] (a read-only view of the state)."""
+        return _readonly(self.state[:, _S_MU])
 
     @property
-    def xd(self) -> np.ndarray:
-        """Derivative of the output [unit of x / s], one value per channel (a read-only copy)."""
-        return _frozen(self._xd)
+    def d_hat(self) -> np.ndarray:
+        """(n, 2) adaptive offset (M [N m], F [N]), body frame (a read-only view)."""
+        return _readonly(self.state[:, _S_DHAT : _S_DHAT + 2])
 
-    @xd.setter
-    def xd(self, value: np.ndarray) -> None:
-        self._xd = np.array(value, dtype=float).tolist()
+    @property
+    def eta_ref(self) -> np.ndarray:
+        """(n, 2) the command filter's output (omega [rad/s], v_x [m/s]): the velocity the next
+        step tracks (a read-only view)."""
+        return _readonly(self.state[:, _S_REF : _S_REF + 2])
 
-    def reset(self, x: np.ndarray, xd: np.ndarray | None = None) -> None:
-        """Set the output x and its derivative xd (default 0)."""
-        self._x = np.array(x, dtype=float).tolist()
-        self._xd = [0.0] * len(self._x) if xd is None else np.array(xd, dtype=float).tolist()
+    @property
+    def eta_ref_dot(self) -> np.ndarray:
+        """(n, 2) its time derivative [rad/s^2, m/s^2] (a read-only view)."""
+        return _readonly(self.state[:, _S_REF_DOT : _S_REF_DOT + 2])
 
-    def _decay(self, dt: float) -> float:
-        """e^{-w dt} [-], cached for the last dt (the physics step does not change)."""
-        if dt != self._ex_dt:
-            self._ex = float(np.exp(-self.w * dt))
-            self._ex_dt = dt
-        return self._ex
+    # -- the law -------------------------------------------------------------------------------
 
-    def advance(self, u: np.ndarray, dt: float) -> None:
-        """Advance by dt [s] with input u held."""
-        uu = np.asarray(u, dtype=float).tolist()
-        if len(uu) != len(self._x):
-            raise ControllerError(f"u must have {len(self._x)} values, got {len(uu)}")
-        w = self.w
-        ex = self._decay(dt)
-        a, b, c = 1.0 + w * dt, -(w * w) * dt, 1.0 - w * dt
-        xs, xds = self._x, self._xd
-        for i, ui in enumerate(uu):
-            dx = xs[i] - ui
-            xd = xds[i]
-            xs[i] = ui + ex * (a * dx + dt * xd)
-            xds[i] = ex * (b * dx + c * xd)
+    def _check(
+        self,
+        eta: np.ndarray,
+        cmd: np.ndarray,
+        cross: np.ndarray,
+        dt: float,
+        active: np.ndarray,
+        tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> float:
+        n = self.n
+        check_batch_array("eta", eta, (n, 3))
+        check_batch_array("cmd", cmd, (n, 2))
+        check_batch_array("cross", cross, (n, 2))
+        check_batch_array("active", active, (n,), np.bool_)
+        check_batch_array("tau", tau, (n, 2))
+        check_batch_array("saturated", saturated, (n,), np.bool_)
+        return _positive("dt", dt)
+
+    def step(
+        self,
+        eta: np.ndarray,
+        wheel_speed: np.ndarray | None,
+        cmd: np.ndarray,
+        cross: np.ndarray,
+        dt: float,
+        active: np.ndarray,
+        tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> None:
+        """One physics step of the active robots (see ``controllers.laws.TorqueLayerBatch``).
+
+        eta (n, 3) measured (omega [rad/s], v_x, v_y [m/s]), body frame at the COM; wheel_speed
+        is not read; cmd (n, 2) the held (omega_d [rad/s], v_xd [m/s]); cross (n, 2) the
+        kinematic coupling (Sigma H)[:, :2]^T z [N m, N] (zeros for none); dt [s] > 0. Writes
+        tau (n, 2) applied (tau_L, tau_R) [N m], saturated (n,) and ``diag``.
+
+        Raises:
+            ControllerError: an array of the wrong shape or dtype, or dt not finite and > 0.
+        """
+        dt = self._check(eta, cmd, cross, dt, active, tau, saturated)
+        _step_batch(eta, cmd, cross, dt, active, tau, saturated, self.diag, self.state, self.prm)
+
+    def bind(
+        self,
+        eta: np.ndarray,
+        wheel_speed: np.ndarray | None,
+        cmd: np.ndarray,
+        cross: np.ndarray,
+        dt: float,
+        active: np.ndarray,
+        tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> Callable[[], None]:
+        """:meth:`step` with its arguments checked once: the returned callable runs one physics
+        step on the arrays' contents at call time (one kernel call, no checks)."""
+        dt = self._check(eta, cmd, cross, dt, active, tau, saturated)
+        return functools.partial(
+            _step_batch, eta, cmd, cross, dt, active, tau, saturated, self.diag, self.state,
+            self.prm,
+        )  # fmt: skip
+
+    # -- the model ------------------------------------------------------------------------------
+
+    def nominal(self, eta: np.ndarray, mu: np.ndarray | None = None) -> np.ndarray:
+        """(n, 3): Q_nom = (M_r,nom [N m], F_rx,nom + m v_y omega [N]) and the regressor
+        Y = dM_r/dmu [N m] at eta (n, 3) (body frame), with mu (n,) on every wheel (default each
+        robot's mu_nom; the law uses mu_hat). The law's own formula."""
+        eta = check_batch_array("eta", np.ascontiguousarray(eta, dtype=float), (self.n, 3))
+        mu_v = self.prm[:, _MU_NOM] if mu is None else np.asarray(mu, dtype=float)
+        check_batch_array("mu", np.ascontiguousarray(mu_v), (self.n,))
+        out = np.empty((self.n, 3))
+        _nominal_batch(eta, np.ascontiguousarray(mu_v), self.prm, out)
+        return out
+
+    def ultimate_bound(self, delta: np.ndarray) -> np.ndarray:
+        """(n, 2) per-channel ultimate bound on |e| [rad/s, m/s] under |d_i| <= delta (n, 2);
+        see :meth:`BacksteppingTorque.ultimate_bound`."""
+        d = np.asarray(delta, dtype=float)
+        if d.shape != (self.n, 2) or not np.all(np.isfinite(d)):
+            raise ControllerError(f"delta must be {self.n} finite rows of 2, got shape {d.shape}")
+        M = (self.I, self.m)
+        out = np.empty((self.n, 2))
+        for i in range(self.n):
+            p = self.prm[i]
+            for ch, (k, kr, eps) in enumerate(((_K0, _KR0, _EPS0), (_K1, _KR1, _EPS1))):
+                out[i, ch] = _ultimate_bound(M[ch], p[k], p[kr], p[eps], float(d[i, ch]))
+        return out
+
+
+@dataclass(frozen=True)
+class _Bound:
+    """The facade's pre-bound arrays (one robot)."""
+
+    eta: np.ndarray
+    cmd: np.ndarray
+    cross: np.ndarray
+    active: np.ndarray
+    tau: np.ndarray
+    saturated: np.ndarray
 
 
 class BacksteppingTorque:
-    """Command-filtered backstepping torque layer for (11).
+    """Command-filtered backstepping torque layer for (11), one robot: the single-robot API over
+    a :class:`BacksteppingBatch` of one (the same kernel, the same bits).
 
     Args:
         params: gains, see :class:`BacksteppingParams`.
@@ -275,60 +649,21 @@ class BacksteppingTorque:
     ) -> None:
         if not isinstance(params, BacksteppingParams):
             raise ControllerError(f"params must be BacksteppingParams, got {type(params).__name__}")
+        self.batch = BacksteppingBatch([params], m, I, c, r, tau_side_max, a, b, g)
+        bt = self.batch
         self.params = params
-        self.m = _positive("m", m)
-        self.I = _positive("I", I)
-        self.c = _positive("c", c)
-        self.r = _positive("r", r)
-        self.tau_side_max = _positive("tau_side_max", tau_side_max)
+        self.m, self.I, self.c, self.r = bt.m, bt.I, bt.c, bt.r
+        self.tau_side_max = bt.tau_side_max
         self.M = np.array([self.I, self.m])
         self.K = np.array([params.k_omega, params.k_v])
         self.k_r = np.array([params.k_r_omega, params.k_r_v])
         self.eps = np.array([params.eps_omega, params.eps_v])
         self.gamma = np.array([params.gamma_omega, params.gamma_v])
         self.d_max = np.array([params.d_max_omega, params.d_max_v])
-        self._nominal = params.mu_nom > 0.0 or params.f_roll_nom > 0.0 or params.gamma_mu > 0.0
-        if self._nominal:
-            missing = [n for n, v in (("a", a), ("b", b), ("g", g)) if v is None]
-            if missing:
-                raise ControllerError(
-                    f"{', '.join(missing)} must be given (from the MJCF) for the nominal Coulomb "
-                    f"resistance, or set mu_nom = f_roll_nom = gamma_mu = 0"
-                )
-            a_ = _positive("a", a)
-            b_ = _positive("b", b)
-            g_ = _positive("g", g)
-            self._x = np.array([a_, -b_, -b_, a_])
-            self._y = np.array([self.c, self.c, -self.c, -self.c])
-            self._normal = static_loads(a_, b_, self.m, g_)
-            self._f = np.full(4, params.f_roll_nom)
-            # the per-step law works on Python floats (see _step); same values as the arrays
-            self._xs = self._x.tolist()
-            self._ys = self._y.tolist()
-            self._ns = self._normal.tolist()
-            self._fs = self._f.tolist()
-        self._k = (float(params.k_omega), float(params.k_v))
-        self._kr = (float(params.k_r_omega), float(params.k_r_v))
-        self._eps = (float(params.eps_omega), float(params.eps_v))
-        self._gam = (float(params.gamma_omega), float(params.gamma_v))
-        self._dmax = (float(params.d_max_omega), float(params.d_max_v))
-        self._v_eps = float(params.v_eps)
-        self._gamma_mu = float(params.gamma_mu)
-        self._mu_box = (float(params.mu_min), float(params.mu_max))
-        self._freeze = bool(params.anti_windup)
-        self.filter = CommandFilter(params.filter_bandwidth)
-        self._dh = [0.0, 0.0]
-        self.mu_hat = float(params.mu_nom)
-        self._started = False
-
-    @property
-    def d_hat(self) -> np.ndarray:
-        """Adaptive offset estimate (M [N m], F [N]), body frame (a read-only copy)."""
-        return _frozen(self._dh)
-
-    @d_hat.setter
-    def d_hat(self, value: np.ndarray) -> None:
-        self._dh = _vector("d_hat", value, 2).tolist()
+        self._b = _Bound(
+            np.zeros((1, 3)), np.zeros((1, 2)), np.zeros((1, 2)), np.ones(1, dtype=bool),
+            np.zeros((1, 2)), np.zeros(1, dtype=bool),
+        )  # fmt: skip
 
     @classmethod
     def from_geometry(cls, params: BacksteppingParams, geometry: object) -> BacksteppingTorque:
@@ -352,6 +687,8 @@ class BacksteppingTorque:
         except AttributeError as exc:
             raise ControllerError(f"geometry lacks an attribute: {exc}") from exc
 
+    # -- state ---------------------------------------------------------------------------------
+
     def reset(self, eta_ref: np.ndarray | None = None) -> None:
         """Reset the adaptive estimates (d_hat = 0, mu_hat = mu_nom) and restart the filter.
 
@@ -359,22 +696,39 @@ class BacksteppingTorque:
             eta_ref: filter start (omega [rad/s], v_x [m/s]), body frame, with zero derivative;
                 None starts it at the next call's measured (omega, v_x).
         """
-        self._dh = [0.0, 0.0]
-        self.mu_hat = float(self.params.mu_nom)
-        if eta_ref is None:
-            self._started = False
-        else:
-            self.filter.reset(_vector("eta_ref", eta_ref, 2))
-            self._started = True
+        self.batch.reset(None if eta_ref is None else _vector("eta_ref", eta_ref, 2)[None, :])
+
+    @property
+    def d_hat(self) -> np.ndarray:
+        """Adaptive offset estimate (M [N m], F [N]), body frame (a read-only copy)."""
+        v = self.batch.d_hat[0].copy()
+        v.flags.writeable = False
+        return v
+
+    @d_hat.setter
+    def d_hat(self, value: np.ndarray) -> None:
+        self.batch.state[0, _S_DHAT : _S_DHAT + 2] = _vector("d_hat", value, 2)
+
+    @property
+    def mu_hat(self) -> float:
+        """The friction estimate [-]."""
+        return float(self.batch.state[0, _S_MU])
+
+    @property
+    def eta_ref(self) -> np.ndarray:
+        """The command filter's output (omega [rad/s], v_x [m/s]): what the next step tracks."""
+        return self.batch.eta_ref[0].copy()
+
+    @property
+    def eta_ref_dot(self) -> np.ndarray:
+        """Its time derivative [rad/s^2, m/s^2]."""
+        return self.batch.eta_ref_dot[0].copy()
+
+    # -- the model ------------------------------------------------------------------------------
 
     def friction_regressor(self, eta: np.ndarray) -> float:
         """Y(eta) = dM_r/dmu [N m]: the lateral Coulomb moment per unit friction coefficient."""
-        if not self._nominal:
-            return 0.0
-        m_r, _, _ = coulomb_wrench(
-            eta, self._x, self._y, self._normal, np.ones(4), np.zeros(4), self.params.v_eps
-        )
-        return m_r
+        return float(self.batch.nominal(_vector("eta", eta, 3)[None, :])[0, 2])
 
     def nominal_resistance(self, eta: np.ndarray, mu: float | None = None) -> np.ndarray:
         """Q_nom(eta) = (M_r,nom [N m], F_rx,nom + m v_y omega [N]), body frame.
@@ -384,24 +738,18 @@ class BacksteppingTorque:
         the axles (-b < p_Ix = -v_y/omega < a) the nominal moment is
         -mu (2ab/(a+b)) m g sgn(omega), independent of v_y (docs/torque_layer.md).
         """
-        coriolis = self.m * eta[2] * eta[0]
-        if not self._nominal:
-            return np.array([0.0, coriolis])
-        mu_v = self.params.mu_nom if mu is None else float(mu)
-        m_r, f_rx, _ = coulomb_wrench(
-            eta, self._x, self._y, self._normal, np.full(4, mu_v), self._f, self.params.v_eps
-        )
-        return np.array([m_r, f_rx + coriolis])
+        mu_v = None if mu is None else np.array([float(mu)])
+        return self.batch.nominal(_vector("eta", eta, 3)[None, :], mu_v)[0, :2].copy()
 
     def force_to_torques(self, u: np.ndarray) -> tuple[float, float]:
         """Side torques (tau_L, tau_R) [N m] producing generalized force u = (M [N m], F [N])."""
-        diff = self.r * u[0] / self.c  # tau_R - tau_L
-        total = self.r * u[1]  # tau_L + tau_R
-        return 0.5 * (total - diff), 0.5 * (total + diff)
+        return _force_to_torques(float(u[0]), float(u[1]), self.r, self.c)
 
     def torques_to_force(self, tau_l: float, tau_r: float) -> np.ndarray:
         """Generalized force u = ((c/r)(tau_R - tau_L) [N m], (tau_L + tau_R)/r [N]) of (11)."""
         return np.array([self.c * (tau_r - tau_l) / self.r, (tau_l + tau_r) / self.r])
+
+    # -- the law -------------------------------------------------------------------------------
 
     def torques(
         self,
@@ -423,24 +771,27 @@ class BacksteppingTorque:
         Raises:
             ControllerError: an argument is not finite, has the wrong shape, or dt <= 0.
         """
-        omega, v_x, v_y = _vector("eta", eta, 3).tolist()
-        od, vd = _vector("eta_d", eta_d, 2).tolist()
+        b = self._b
+        b.eta[0] = _vector("eta", eta, 3)
+        b.cmd[0] = _vector("eta_d", eta_d, 2)
         dt = _positive("dt", dt)
-        c0, c1 = (0.0, 0.0) if cross is None else _vector("cross", cross, 2).tolist()
-        tl, tr, sat, tl_req, tr_req, ref, ref_dot, e, est, mu = self._step(
-            omega, v_x, v_y, od, vd, dt, c0, c1
-        )
+        b.cross[0] = 0.0 if cross is None else _vector("cross", cross, 2)
+        bt = self.batch
+        _step_batch(b.eta, b.cmd, b.cross, dt, b.active, b.tau, b.saturated, bt.diag, bt.state,
+                    bt.prm)  # fmt: skip
+        d = bt.diag[0].tolist()
+        tl, tr = b.tau[0].tolist()
         return TorqueOutput(
             tau_L=tl,
             tau_R=tr,
-            saturated=sat,
-            tau_L_request=tl_req,
-            tau_R_request=tr_req,
-            eta_ref=np.array(ref),
-            eta_ref_dot=np.array(ref_dot),
-            error=np.array(e),
-            estimate=np.array(est),
-            mu_hat=mu,
+            saturated=bool(b.saturated[0]),
+            tau_L_request=d[0],
+            tau_R_request=d[1],
+            eta_ref=np.array(d[2:4]),
+            eta_ref_dot=np.array(d[4:6]),
+            error=np.array(d[6:8]),
+            estimate=np.array(d[8:10]),
+            mu_hat=d[10],
         )
 
     def torques_unchecked(
@@ -456,141 +807,33 @@ class BacksteppingTorque:
     ) -> tuple[float, float, bool]:
         """:meth:`torques` for trusted floats: (tau_L [N m], tau_R [N m], saturated) only.
 
-        The same law, state update and arithmetic as :meth:`torques` (bit-identical results),
-        without its input checks and without building a :class:`TorqueOutput`: for an internal
-        loop (``ssmr_mj.runner``) that passes finite Python floats it already holds: the measured
-        (omega [rad/s], v_x, v_y [m/s]) and the command (omega_d [rad/s], v_xd [m/s]), body frame,
-        dt > 0 [s], and the cross term (cross_omega [N m], cross_v [N]). Bad values here are not
-        caught; call :meth:`torques` for anything else.
+        The same kernel as :meth:`torques`, without its input checks and without building a
+        :class:`TorqueOutput`: for a loop that passes finite floats it already holds: the
+        measured (omega [rad/s], v_x, v_y [m/s]) and the command (omega_d [rad/s], v_xd [m/s]),
+        body frame, dt > 0 [s], and the cross term (cross_omega [N m], cross_v [N]). Bad values
+        here are not caught. (A batch's ``bind`` is the fast path of the batch engine.)
         """
-        out = self._step(omega, v_x, v_y, omega_d, v_xd, dt, cross_omega, cross_v)
-        return out[0], out[1], out[2]
-
-    def _step(
-        self,
-        omega: float,
-        v_x: float,
-        v_y: float,
-        od: float,
-        vd: float,
-        dt: float,
-        c0: float,
-        c1: float,
-    ) -> tuple:
-        """One step of the law on floats; returns every TorqueOutput field as floats/tuples.
-
-        Written channel by channel in plain float arithmetic, in the same operation order as the
-        array formulation (tests/test_backstepping.py keeps that reference and checks the two
-        agree bit for bit): numpy's per-call overhead on 2- and 4-element arrays was most of the
-        closed loop's cost. The one transcendental, tanh, is evaluated by numpy in one call, as
-        before, so that its values (numpy's, not libm's) are unchanged.
-        """
-        flt = self.filter
-        if not self._started:
-            flt._x = [omega, v_x]
-            flt._xd = [0.0, 0.0]
-            self._started = True
-        # filter: reference and its derivative now, then advance under the held command
-        (r0, r1), (rd0, rd1) = flt._x, flt._xd
-        w = flt.w
-        ex = flt._decay(dt)
-        fa, fb, fc = 1.0 + w * dt, -(w * w) * dt, 1.0 - w * dt
-        dx0, dx1 = r0 - od, r1 - vd
-        n0 = od + ex * (fa * dx0 + dt * rd0)
-        n1 = vd + ex * (fa * dx1 + dt * rd1)
-        flt._x = [n0, n1]
-        flt._xd = [ex * (fb * dx0 + fc * rd0), ex * (fb * dx1 + fc * rd1)]
-        # feed-forward: the filter's exact mean derivative over the coming step (its secant under
-        # the held command) = ref_dot + O(dt); it makes the sampled error recursion exact:
-        # M (e_k+1 - e_k) / dt = -M K e_k - k_r tanh(e_k / eps) - d_hat - cross + (Q_mean - Q_nom)
-        ff0, ff1 = (n0 - r0) / dt, (n1 - r1) / dt
-        e0, e1 = omega - r0, v_x - r1
-        eps0, eps1 = self._eps
-        coriolis = self.m * v_y * omega
-        if self._nominal:
-            xs, ys, ns, fs = self._xs, self._ys, self._ns, self._fs
-            ve = self._v_eps
-            th = np.tanh(
-                [
-                    (v_x - omega * ys[0]) / ve,
-                    (v_x - omega * ys[1]) / ve,
-                    (v_x - omega * ys[2]) / ve,
-                    (v_x - omega * ys[3]) / ve,
-                    (v_y + omega * xs[0]) / ve,
-                    (v_y + omega * xs[1]) / ve,
-                    (v_y + omega * xs[2]) / ve,
-                    (v_y + omega * xs[3]) / ve,
-                    e0 / eps0,
-                    e1 / eps1,
-                ]
-            ).tolist()
-            mu = self.mu_hat
-            m_r = 0.0
-            f_rx = 0.0
-            for i in range(4):  # coulomb_wrench with mu_i = mu_hat, f_i = f_roll_nom
-                f_x = -fs[i] * ns[i] * th[i]
-                f_y = -mu * ns[i] * th[4 + i]
-                m_r += xs[i] * f_y - ys[i] * f_x
-                f_rx += f_x
-            q0, q1 = m_r, f_rx + coriolis
-            t0, t1 = th[8], th[9]
-        else:
-            q0, q1 = 0.0, coriolis
-            t0, t1 = np.tanh([e0 / eps0, e1 / eps1]).tolist()
-        k0, k1 = self._k
-        kr0, kr1 = self._kr
-        dh0, dh1 = self._dh
-        u0 = self.I * (ff0 - k0 * e0) - q0 - dh0 - c0 - kr0 * t0
-        u1 = self.m * (ff1 - k1 * e1) - q1 - dh1 - c1 - kr1 * t1
-        diff = self.r * u0 / self.c  # tau_R - tau_L
-        total = self.r * u1  # tau_L + tau_R
-        tl_req, tr_req = 0.5 * (total - diff), 0.5 * (total + diff)
-        tl, tr, sat = saturate_sides(tl_req, tr_req, self.tau_side_max)
-        mu_used = self.mu_hat
-        if not (sat and self._freeze):
-            g0, g1 = self._gam
-            m0, m1 = self._dmax
-            self._dh = [
-                min(max(dh0 + dt * g0 * e0, -m0), m0),
-                min(max(dh1 + dt * g1 * e1, -m1), m1),
-            ]
-            if self._gamma_mu > 0.0:
-                y = 0.0  # friction_regressor: coulomb_wrench with mu_i = 1, f_i = 0
-                for i in range(4):
-                    y += xs[i] * (-1.0 * ns[i] * th[4 + i])
-                mu_new = self.mu_hat + dt * self._gamma_mu * y * e0
-                lo, hi = self._mu_box
-                self.mu_hat = float(min(max(mu_new, lo), hi))
-        return (
-            float(tl),
-            float(tr),
-            sat,
-            float(tl_req),
-            float(tr_req),
-            (r0, r1),
-            (rd0, rd1),
-            (e0, e1),
-            (dh0, dh1),
-            mu_used,
-        )
+        b = self._b
+        e, c, x = b.eta[0], b.cmd[0], b.cross[0]
+        e[0], e[1], e[2] = omega, v_x, v_y
+        c[0], c[1] = omega_d, v_xd
+        x[0], x[1] = cross_omega, cross_v
+        bt = self.batch
+        _step_batch(b.eta, b.cmd, b.cross, dt, b.active, b.tau, b.saturated, bt.diag, bt.state,
+                    bt.prm)  # fmt: skip
+        tl, tr = b.tau[0].tolist()
+        return tl, tr, bool(b.saturated[0])
 
     def ultimate_bound(self, delta: np.ndarray) -> np.ndarray:
         """Per-channel ultimate bound on |e| [rad/s, m/s] under a disturbance |d_i| <= delta_i.
 
         Each channel obeys M_i e_i' = -M_i k_i e_i - k_r,i tanh(e_i / eps_i) + d_i
         (adaptation off: gamma = gamma_mu = 0; no saturation; cross = 0). |e_i| settles below,
-        and once below stays below, the root e* of M_i k_i e + k_r,i tanh(e / eps_i) = delta_i.
-        The same holds for the sampled loop (step dt) when 1 - dt (k_i + k_r,i / (M_i eps_i)) > 0,
-        with d_i the step's mean resistance minus the nominal at the sample.
-        delta = (bound on |M_r - M_r,nom| [N m], bound on |F_rx + m v_y omega - nominal| [N]).
+        and once below stays below, the root e* of M_i k_i e + k_r,i tanh(e / eps_i) = delta_i
+        (found by ``scipy.optimize.brentq``). The same holds for the sampled loop (step dt) when
+        1 - dt (k_i + k_r,i / (M_i eps_i)) > 0, with d_i the step's mean resistance minus the
+        nominal at the sample. delta = (bound on |M_r - M_r,nom| [N m], bound on
+        |F_rx + m v_y omega - nominal| [N]).
         """
         delta = _vector("delta", delta, 2)
-        out = np.zeros(2)
-        for i in range(2):
-            lo, hi = 0.0, abs(delta[i]) / (self.M[i] * self.K[i])
-            for _ in range(80):
-                mid = 0.5 * (lo + hi)
-                f = self.M[i] * self.K[i] * mid + self.k_r[i] * np.tanh(mid / self.eps[i])
-                lo, hi = (mid, hi) if f < abs(delta[i]) else (lo, mid)
-            out[i] = hi
-        return out
+        return self.batch.ultimate_bound(delta[None, :])[0]

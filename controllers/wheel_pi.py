@@ -11,11 +11,17 @@ saturates and its error would push it further into saturation. Saturation is the
 yaw-priority box as the backstepping layer (:func:`controllers.backstepping.saturate_sides`).
 
 On a skidding robot this layer does not achieve the commanded (omega, v_x): the wheels turn at
-the targets but the body skids (DESIGN.md, pitfalls). It is here as the baseline to compare with.
+the targets but the body skids (docs/torque_layer.md). It is here as the baseline to compare with.
+
+One formulation: the compiled per-robot ``_step_one`` looped by :class:`WheelPIBatch`;
+:class:`WheelSpeedPI` is the single-robot API over a batch of one.
 """
 
 from __future__ import annotations
 
+import functools
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,8 +29,13 @@ import numpy as np
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
 from controllers._checks import vector as _vector
-from controllers.backstepping import TorqueOutput, saturate_sides
+from controllers._jit import kernel
+from controllers.backstepping import TorqueOutput, _saturate
 from controllers.errors import ControllerError
+from controllers.laws import N_DIAG
+from controllers.transverse import check_batch_array
+
+__all__ = ["WheelPIBatch", "WheelPIParams", "WheelSpeedPI"]
 
 
 @dataclass(frozen=True)
@@ -48,8 +59,165 @@ class WheelPIParams:
             raise ControllerError(f"anti_windup must be a bool, got {self.anti_windup!r}")
 
 
+#: Columns of a robot's packed parameters: gains, then the geometry.
+_KP, _KI, _AW, _C, _R, _TSM = range(6)
+N_PRM = 6
+
+
+@kernel
+def _targets(od, vd, c, r):  # type: ignore[no-untyped-def]
+    """Side wheel-speed targets (w_L, w_R) [rad/s] of (omega_d [rad/s], v_xd [m/s])."""
+    return (vd - c * od) / r, (vd + c * od) / r
+
+
+@kernel
+def _step_one(i, eta, wheel_speed, cmd, dt, tau, saturated, diag, state, prm):  # type: ignore[no-untyped-def]
+    """One physics step of robot i's PI: writes tau[i], saturated[i], diag[i], state[i]."""
+    p = prm[i]
+    od, vd = cmd[i, 0], cmd[i, 1]
+    t0, t1 = _targets(od, vd, p[_C], p[_R])
+    w = wheel_speed[i]
+    err0 = t0 - 0.5 * (w[0] + w[1])
+    err1 = t1 - 0.5 * (w[2] + w[3])
+    x0, x1 = state[i, 0], state[i, 1]
+    kp = p[_KP]
+    req0 = kp * err0 + x0
+    req1 = kp * err1 + x1
+    tl, tr, sat = _saturate(req0, req1, p[_TSM])
+    tau[i, 0], tau[i, 1] = tl, tr
+    saturated[i] = sat
+    d = diag[i]
+    d[0], d[1], d[2], d[3], d[4], d[5] = req0, req1, od, vd, 0.0, 0.0
+    d[6], d[7], d[8], d[9], d[10] = eta[i, 0] - od, eta[i, 1] - vd, x0, x1, math.nan
+    aw = p[_AW] != 0.0
+    if not (aw and (req0 - tl) * err0 > 0.0):  # > 0: clipped and winding further
+        state[i, 0] = x0 + dt * p[_KI] * err0
+    if not (aw and (req1 - tr) * err1 > 0.0):
+        state[i, 1] = x1 + dt * p[_KI] * err1
+
+
+@kernel
+def _step_batch(eta, wheel_speed, cmd, dt, active, tau, saturated, diag, state, prm):  # type: ignore[no-untyped-def]
+    """_step_one for every active robot."""
+    for i in range(eta.shape[0]):
+        if active[i]:
+            _step_one(i, eta, wheel_speed, cmd, dt, tau, saturated, diag, state, prm)
+
+
+class WheelPIBatch:
+    """Per-side wheel-speed PIs for N robots on one model.
+
+    Args:
+        params: one :class:`WheelPIParams` per robot.
+        c: half track [m].  r: wheel radius [m].
+        tau_side_max: torque limit of one side [N m] = 2 x the per-wheel actuator limit.
+
+    Attributes:
+        n: number of robots.
+        needs_wheel_speed: True (the PI reads the wheel speeds).
+        diag: (n, N_DIAG) the last step's diagnostics (``controllers.laws.DIAG``): ``eta_ref`` is
+            the raw command, ``error`` eta* - command, ``estimate`` the integral torques (L, R)
+            [N m], ``mu_hat`` NaN.
+        state: (n, 2) the integral torques (L, R) [N m].
+    """
+
+    needs_wheel_speed = True
+
+    def __init__(
+        self, params: Sequence[WheelPIParams], c: float, r: float, tau_side_max: float
+    ) -> None:
+        params = tuple(params)
+        if not params:
+            raise ControllerError("params must hold at least one WheelPIParams")
+        for i, p in enumerate(params):
+            if not isinstance(p, WheelPIParams):
+                raise ControllerError(
+                    f"params[{i}] must be WheelPIParams, got {type(p).__name__}"
+                    if len(params) > 1
+                    else f"params must be WheelPIParams, got {type(p).__name__}"
+                )
+        self.params = params
+        self.n = len(params)
+        self.c = _positive("c", c)
+        self.r = _positive("r", r)
+        self.tau_side_max = _positive("tau_side_max", tau_side_max)
+        self.prm = np.array(
+            [[p.kp, p.ki, float(p.anti_windup), self.c, self.r, self.tau_side_max] for p in params]
+        )
+        self.state = np.zeros((self.n, 2))
+        self.diag = np.full((self.n, N_DIAG), np.nan)
+
+    def reset(self) -> None:
+        """Zero every integrator."""
+        self.state[:] = 0.0
+
+    def _check(
+        self,
+        eta: np.ndarray,
+        wheel_speed: np.ndarray | None,
+        cmd: np.ndarray,
+        dt: float,
+        active: np.ndarray,
+        tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> float:
+        n = self.n
+        check_batch_array("eta", eta, (n, 3))
+        if wheel_speed is None:
+            raise ControllerError("wheel_speed is needed by the wheel-speed PI")
+        check_batch_array("wheel_speed", wheel_speed, (n, 4))
+        check_batch_array("cmd", cmd, (n, 2))
+        check_batch_array("active", active, (n,), np.bool_)
+        check_batch_array("tau", tau, (n, 2))
+        check_batch_array("saturated", saturated, (n,), np.bool_)
+        return _positive("dt", dt)
+
+    def step(
+        self,
+        eta: np.ndarray,
+        wheel_speed: np.ndarray | None,
+        cmd: np.ndarray,
+        cross: np.ndarray,
+        dt: float,
+        active: np.ndarray,
+        tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> None:
+        """One physics step of the active robots (see ``controllers.laws.TorqueLayerBatch``).
+
+        eta (n, 3) measured body velocity (only reported in ``diag`` error); wheel_speed (n, 4)
+        measured spin rates [rad/s], paper order (fl, rl, rr, fr), positive rolls forward;
+        cmd (n, 2) held (omega_d [rad/s], v_xd [m/s]); cross is not read; dt [s] > 0.
+
+        Raises:
+            ControllerError: an array of the wrong shape or dtype, or dt not finite and > 0.
+        """
+        dt = self._check(eta, wheel_speed, cmd, dt, active, tau, saturated)
+        _step_batch(eta, wheel_speed, cmd, dt, active, tau, saturated, self.diag, self.state,
+                    self.prm)  # fmt: skip
+
+    def bind(
+        self,
+        eta: np.ndarray,
+        wheel_speed: np.ndarray | None,
+        cmd: np.ndarray,
+        cross: np.ndarray,
+        dt: float,
+        active: np.ndarray,
+        tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> Callable[[], None]:
+        """:meth:`step` with its arguments checked once (see
+        ``controllers.laws.TorqueLayerBatch.bind``)."""
+        dt = self._check(eta, wheel_speed, cmd, dt, active, tau, saturated)
+        return functools.partial(
+            _step_batch, eta, wheel_speed, cmd, dt, active, tau, saturated, self.diag,
+            self.state, self.prm,
+        )  # fmt: skip
+
+
 class WheelSpeedPI:
-    """Per-side wheel-speed PI.
+    """Per-side wheel-speed PI for one robot (a :class:`WheelPIBatch` of one).
 
     Args:
         params: gains, see :class:`WheelPIParams`.
@@ -60,22 +228,29 @@ class WheelSpeedPI:
     def __init__(self, params: WheelPIParams, c: float, r: float, tau_side_max: float) -> None:
         if not isinstance(params, WheelPIParams):
             raise ControllerError(f"params must be WheelPIParams, got {type(params).__name__}")
+        self.batch = WheelPIBatch([params], c, r, tau_side_max)
         self.params = params
-        self.c = _positive("c", c)
-        self.r = _positive("r", r)
-        self.tau_side_max = _positive("tau_side_max", tau_side_max)
-        self.integral = np.zeros(2)
+        self.c, self.r, self.tau_side_max = self.batch.c, self.batch.r, self.batch.tau_side_max
+        self._eta = np.zeros((1, 3))
+        self._w = np.zeros((1, 4))
+        self._cmd = np.zeros((1, 2))
+        self._active = np.ones(1, dtype=bool)
+        self._tau = np.zeros((1, 2))
+        self._sat = np.zeros(1, dtype=bool)
 
     def reset(self) -> None:
         """Zero both integrators."""
-        self.integral = np.zeros(2)
+        self.batch.reset()
+
+    @property
+    def integral(self) -> np.ndarray:
+        """The integral torques (L, R) [N m] (a copy)."""
+        return self.batch.state[0].copy()
 
     def targets(self, eta_d: np.ndarray) -> np.ndarray:
         """Side wheel-speed targets (w_L, w_R) [rad/s] from (omega_d [rad/s], v_xd [m/s])."""
-        eta_d = _vector("eta_d", eta_d, 2)
-        return np.array(
-            [(eta_d[1] - self.c * eta_d[0]) / self.r, (eta_d[1] + self.c * eta_d[0]) / self.r]
-        )
+        od, vd = _vector("eta_d", eta_d, 2).tolist()
+        return np.array(_targets(od, vd, self.c, self.r))
 
     def torques(
         self,
@@ -97,29 +272,23 @@ class WheelSpeedPI:
         Returns a :class:`~controllers.backstepping.TorqueOutput` whose ``eta_ref`` is the raw
         command, ``error`` is eta* - eta_d and ``estimate`` the integral torques (L, R) [N m].
         """
-        eta = _vector("eta", eta, 3)
-        w_target = self.targets(eta_d)
+        self._eta[0] = _vector("eta", eta, 3)
+        self._cmd[0] = _vector("eta_d", eta_d, 2)
         dt = _positive("dt", dt)
-        w = _vector("wheel_speed", wheel_speed, 4)
-        w_side = np.array([0.5 * (w[0] + w[1]), 0.5 * (w[2] + w[3])])
-        err = w_target - w_side
-        req = self.params.kp * err + self.integral
-        tl, tr, sat = saturate_sides(float(req[0]), float(req[1]), self.tau_side_max)
-        out = TorqueOutput(
-            tau_L=float(tl),
-            tau_R=float(tr),
-            saturated=sat,
-            tau_L_request=float(req[0]),
-            tau_R_request=float(req[1]),
-            eta_ref=np.asarray(eta_d, dtype=float).copy(),
-            eta_ref_dot=np.zeros(2),
-            error=eta[:2] - np.asarray(eta_d, dtype=float),
-            estimate=self.integral.copy(),
+        self._w[0] = _vector("wheel_speed", wheel_speed, 4)
+        b = self.batch
+        _step_batch(self._eta, self._w, self._cmd, dt, self._active, self._tau, self._sat,
+                    b.diag, b.state, b.prm)  # fmt: skip
+        d = b.diag[0].tolist()
+        tl, tr = self._tau[0].tolist()
+        return TorqueOutput(
+            tau_L=tl,
+            tau_R=tr,
+            saturated=bool(self._sat[0]),
+            tau_L_request=d[0],
+            tau_R_request=d[1],
+            eta_ref=np.array(d[2:4]),
+            eta_ref_dot=np.array(d[4:6]),
+            error=np.array(d[6:8]),
+            estimate=np.array(d[8:10]),
         )
-        applied = np.array([tl, tr])
-        for i in range(2):
-            cut = req[i] - applied[i]  # > 0: clipped from above
-            winding = cut * err[i] > 0.0
-            if not (self.params.anti_windup and winding):
-                self.integral[i] += dt * self.params.ki * err[i]
-        return out

@@ -1,30 +1,43 @@
-"""The backstepping torque layer on the reduced model (11)-(12): Lyapunov decrease, bounds, filter.
+"""The backstepping torque layer on the reduced model (11)-(12): Lyapunov decrease, bounds, filter,
+for one robot and for batches of robots with different gains.
 
 Robot numbers here are test data for the plain-numpy model (the testbed reads them from the MJCF).
+The layer was tuned on this model with k = 10 1/s and a 25 rad/s filter (``REDUCED_MODEL_GAINS``);
+the class defaults are the MuJoCo plant's gains, so these tests pass the reduced-model ones.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import tomllib
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from controllers.backstepping import (
+    REDUCED_MODEL_GAINS,
+    BacksteppingBatch,
     BacksteppingParams,
     BacksteppingTorque,
-    CommandFilter,
     saturate_sides,
 )
 from controllers.errors import ControllerError
+from controllers.laws import DIAG, N_DIAG
 from controllers.reduced_dynamics import ReducedDynamics, ReducedParams
+from ssmr_mj.paths import scenarios_dir
 
 GEO = {"a": 0.09, "b": 0.06, "c": 0.125, "r": 0.0625, "m": 14.0, "I": 0.12, "g": 9.81}
+M2 = np.array([GEO["I"], GEO["m"]])
 DT = 1e-3  # physics step [s]
 CONTROL_DT = 0.01  # kinematic update period [s] (zero-order hold)
 NO_ADAPTATION = {"gamma_omega": 0.0, "gamma_v": 0.0, "gamma_mu": 0.0}
+
+
+def reduced(**kw) -> BacksteppingParams:
+    """The gains tuned on the reduced model, with changes."""
+    return dataclasses.replace(BacksteppingParams(), **{**REDUCED_MODEL_GAINS, **kw})
 
 
 def make_layer(params: BacksteppingParams, tau_side_max: float = 1000.0) -> BacksteppingTorque:
@@ -34,36 +47,64 @@ def make_layer(params: BacksteppingParams, tau_side_max: float = 1000.0) -> Back
     )
 
 
+def make_batch(params: list[BacksteppingParams], tau_side_max: float = 1000.0):
+    g = GEO
+    return BacksteppingBatch(
+        params, g["m"], g["I"], g["c"], g["r"], tau_side_max, g["a"], g["b"], g["g"]
+    )
+
+
 def make_plant(**kw) -> ReducedDynamics:
     return ReducedDynamics(ReducedParams(**GEO, **kw))
 
 
-def run(layer, plant, command, duration, eta0=None, cross=None, substeps=2):
-    """Close the loop; command(t) is sampled every CONTROL_DT and held. Returns a dict of arrays."""
-    n = round(duration / DT)
-    eta = np.zeros(3) if eta0 is None else np.array(eta0, dtype=float)
-    keys = ("t", "eta", "e", "ref", "tau", "req", "sat", "dhat", "mu", "Q", "u")
-    log = {k: [] for k in keys}
-    eta_d = command(0.0)
-    for k in range(n):
+def run(params, plants, commands, duration, eta0=None, cross=None, substeps=2, tsm=1000.0,
+        eta_ref=None):  # fmt: skip
+    """Close N loops at once: a BacksteppingBatch of len(params) robots (its bound step, one
+    kernel call per physics step), robot i on its own reduced plant with commands[i](t) sampled
+    every CONTROL_DT and held. Returns one dict of arrays per robot."""
+    n = len(params)
+    layer = make_batch(list(params), tsm)
+    if eta_ref is not None:
+        layer.reset(eta_ref=np.asarray(eta_ref, dtype=float))
+    eta = np.zeros((n, 3)) if eta0 is None else np.array(eta0, dtype=float).reshape(n, 3)
+    cmd, crs, tau = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
+    sat, active = np.zeros(n, dtype=bool), np.ones(n, dtype=bool)
+    step = layer.bind(eta, None, cmd, crs, DT, active, tau, sat)
+    keys = ("t", "eta", "e", "ref", "tau", "req", "sat", "dhat", "mu", "Q", "Qnom", "u")
+    logs = [{k: [] for k in keys} for _ in range(n)]
+    for k in range(round(duration / DT)):
         t = k * DT
         if k % round(CONTROL_DT / DT) == 0:
-            eta_d = np.asarray(command(t), dtype=float)
-        c = None if cross is None else cross(k, eta)
-        out = layer.torques(eta, eta_d, DT, c)
-        log["t"].append(t)
-        log["eta"].append(eta.copy())
-        log["e"].append(out.error)
-        log["ref"].append(out.eta_ref)
-        log["tau"].append((out.tau_L, out.tau_R))
-        log["req"].append((out.tau_L_request, out.tau_R_request))
-        log["sat"].append(out.saturated)
-        log["dhat"].append(out.estimate)
-        log["mu"].append(out.mu_hat)
-        log["Q"].append(plant.generalized_resistance(eta))
-        log["u"].append(layer.torques_to_force(out.tau_L, out.tau_R))
-        eta = plant.step(eta, out.tau_L, out.tau_R, DT, substeps=substeps)
-    return {k: np.array(v) for k, v in log.items()}
+            cmd[:] = [c(t) for c in commands]
+        if cross is not None:
+            crs[:] = cross(k, eta)
+        qnom = layer.nominal(eta, layer.mu_hat.copy())
+        step()
+        d = layer.diag
+        for i, log in enumerate(logs):
+            log["t"].append(t)
+            log["eta"].append(eta[i].copy())
+            log["e"].append(d[i, DIAG["error"]].copy())
+            log["ref"].append(d[i, DIAG["eta_ref"]].copy())
+            log["tau"].append(tau[i].copy())
+            log["req"].append(d[i, [DIAG["tau_L_request"], DIAG["tau_R_request"]]])
+            log["sat"].append(bool(sat[i]))
+            log["dhat"].append(d[i, DIAG["estimate"]].copy())
+            log["mu"].append(d[i, DIAG["mu_hat"]])
+            log["Q"].append(plants[i].generalized_resistance(eta[i]))
+            log["Qnom"].append(qnom[i, :2])
+            log["u"].append(
+                np.array(
+                    [
+                        GEO["c"] * (tau[i, 1] - tau[i, 0]) / GEO["r"],
+                        (tau[i, 0] + tau[i, 1]) / GEO["r"],
+                    ]
+                )
+            )
+        for i in range(n):
+            eta[i] = plants[i].step(eta[i], tau[i, 0], tau[i, 1], DT, substeps=substeps)
+    return [{k: np.array(v) for k, v in log.items()} for log in logs]
 
 
 def smooth_command(t: float) -> np.ndarray:
@@ -74,63 +115,103 @@ def step_command(t: float) -> np.ndarray:
     return np.array([0.6 if t < 0.6 else -0.5, 0.3 if t < 0.9 else 0.6])
 
 
+def shifted(command, scale: float, offset: tuple[float, float]):
+    return lambda t: scale * command(t) + np.asarray(offset)
+
+
+#: Three robots of one batch: different gains, robust terms and boundary layers.
+VARIANTS = (
+    {},
+    {"k_omega": 16.0, "k_v": 7.0, "k_r_omega": 0.3, "eps_v": 0.08, "filter_bandwidth": 40.0},
+    {"k_omega": 6.0, "k_v": 14.0, "k_r_v": 5.0, "eps_omega": 0.3, "filter_bandwidth": 18.0},
+)
+
+
 # --- the command filter --------------------------------------------------------------------
 
 
-def test_filter_matches_exact_step_response_and_its_derivative():
-    w = 25.0
-    f = CommandFilter(w)
-    f.reset(np.zeros(2))
-    u = np.array([1.5, -0.7])
-    xs, xds = [], []
+@pytest.mark.parametrize("n", [1, 3])
+def test_filter_is_the_exact_transition_for_a_held_command(n):
+    """x'' = w^2 (u - x) - 2 w x' from rest under a held u: the tracked eta_ref and its rate are
+    the closed-form step response u (1 - (1 + w t) e^-wt) and its derivative u w^2 t e^-wt."""
+    w = np.array([25.0, 80.0, 150.0])[:n]
+    layer = make_batch([reduced(filter_bandwidth=float(x)) for x in w])
+    layer.reset(eta_ref=np.zeros((n, 2)))
+    u = np.array([[1.5, -0.7], [-0.4, 0.9], [2.0, 0.1]])[:n]
+    eta, tau = np.zeros((n, 3)), np.zeros((n, 2))
+    ref, ref_dot = [], []
     for _ in range(300):
-        xs.append(f.x.copy())
-        xds.append(f.xd.copy())
-        f.advance(u, DT)
-    t = np.arange(300)[:, None] * DT
-    x_exact = u * (1.0 - (1.0 + w * t) * np.exp(-w * t))
-    xd_exact = u * (w * w * t * np.exp(-w * t))
-    np.testing.assert_allclose(np.array(xs), x_exact, atol=1e-12)
-    np.testing.assert_allclose(np.array(xds), xd_exact, atol=1e-10)
+        layer.step(eta, None, u, np.zeros((n, 2)), DT, np.ones(n, bool), tau, np.zeros(n, bool))
+        ref.append(layer.diag[:, DIAG["eta_ref"]].copy())
+        ref_dot.append(layer.diag[:, DIAG["eta_ref_dot"]].copy())
+    t = np.arange(300)[:, None, None] * DT
+    wt = w[None, :, None] * t
+    x_exact = u * (1.0 - (1.0 + wt) * np.exp(-wt))
+    xd_exact = u * (w[None, :, None] ** 2 * t * np.exp(-wt))
+    np.testing.assert_allclose(np.array(ref), x_exact, atol=1e-12)
+    np.testing.assert_allclose(np.array(ref_dot), xd_exact, atol=1e-12 * w.max() ** 2)
+    assert np.all(np.abs(np.array(ref)[-1]) > 0.9 * np.abs(u))  # every filter moved
 
 
-def test_filter_derivative_vs_finite_differences_under_held_steps():
-    f = CommandFilter(25.0)
-    f.reset(np.zeros(2))
+@pytest.mark.parametrize("n", [1, 3])
+def test_filter_derivative_vs_finite_differences_under_held_steps(n):
+    """Over each step the input is held and x is smooth inside it: the increment equals the
+    trapezoid of x' up to dt^3 w^3 |u| / 12."""
+    w = np.array([25.0, 60.0, 150.0])[:n]
+    layer = make_batch([reduced(filter_bandwidth=float(x)) for x in w])
+    layer.reset(eta_ref=np.zeros((n, 2)))
     rng = np.random.default_rng(3)
+    eta, tau, u = np.zeros((n, 3)), np.zeros((n, 2)), np.zeros((n, 2))
+    step = layer.bind(eta, None, u, np.zeros((n, 2)), DT, np.ones(n, bool), tau, np.zeros(n, bool))
     xs, xds = [], []
-    u = np.zeros(2)
     for k in range(600):
         if k % 10 == 0:
-            u = rng.uniform(-1.0, 1.0, 2)
-        xs.append(f.x.copy())
-        xds.append(f.xd.copy())
-        f.advance(u, DT)
+            u[:] = rng.uniform(-1.0, 1.0, (n, 2))
+        step()
+        xs.append(layer.diag[:, DIAG["eta_ref"]].copy())
+        xds.append(layer.diag[:, DIAG["eta_ref_dot"]].copy())
     x, xd = np.array(xs), np.array(xds)
-    # Over each step the input is held, x is smooth inside it: the increment equals the
-    # trapezoid of x' up to dt^3 w^3 |u| / 12.
     inc = x[1:] - x[:-1]
     trap = 0.5 * DT * (xd[1:] + xd[:-1])
-    assert np.max(np.abs(inc - trap)) < DT**3 * 25.0**3 * 2.0 / 12.0 * 4
-    assert np.max(np.abs(inc)) > 1e-4  # the filter moved
+    bound = DT**3 * w[None, :, None] ** 3 * 2.0 / 12.0 * 4
+    assert np.all(np.abs(inc - trap) < bound)
+    assert np.all(np.max(np.abs(inc), axis=(0, 2)) > 1e-4)  # every filter moved
 
 
 # --- the nominal resistance ----------------------------------------------------------------
 
 
 def test_nominal_moment_inside_wheelbase_is_the_derived_closed_form():
-    params = dataclasses.replace(BacksteppingParams(), v_eps=1e-7)
-    layer = make_layer(params)
+    mus = (0.7, 0.45, 1.1)
+    layer = make_batch([reduced(v_eps=1e-7, mu_nom=mu) for mu in mus])
+    single = make_layer(reduced(v_eps=1e-7))
     a, b, m, g = GEO["a"], GEO["b"], GEO["m"], GEO["g"]
     rng = np.random.default_rng(0)
     for _ in range(50):
-        omega = rng.choice([-1, 1]) * rng.uniform(0.2, 2.0)
-        p_ix = rng.uniform(-b * 0.95, a * 0.95)  # ICR between the axles x = -b, +a
-        eta = np.array([omega, rng.uniform(-1, 1), -p_ix * omega])
-        q = layer.nominal_resistance(eta)
-        expected = -params.mu_nom * (2 * a * b / (a + b)) * m * g * np.sign(omega)
-        assert q[0] == pytest.approx(expected, rel=1e-9)
-        assert q[1] == pytest.approx(m * eta[2] * eta[0], rel=1e-9)
+        omega = rng.choice([-1, 1], 3) * rng.uniform(0.2, 2.0, 3)
+        p_ix = rng.uniform(-b * 0.95, a * 0.95, 3)  # ICR between the axles x = -b, +a
+        eta = np.c_[omega, rng.uniform(-1, 1, 3), -p_ix * omega]
+        q = layer.nominal(eta)
+        expected = -np.array(mus) * (2 * a * b / (a + b)) * m * g * np.sign(omega)
+        np.testing.assert_allclose(q[:, 0], expected, rtol=1e-9)
+        np.testing.assert_allclose(q[:, 1], m * eta[:, 2] * eta[:, 0], rtol=1e-9)
+        # the regressor is dM_r/dmu, and the single-robot API reads the same model
+        np.testing.assert_allclose(q[:, 2], expected / np.array(mus), rtol=1e-9)
+        assert single.nominal_resistance(eta[0]) == pytest.approx(q[0, :2], rel=1e-15)
+        assert single.friction_regressor(eta[0]) == pytest.approx(q[0, 2], rel=1e-15)
+
+
+def test_nominal_model_is_the_plants_coulomb_model_at_uniform_friction():
+    """The layer's Q_nom (its own kernel) against the reduced plant's coulomb_wrench (numpy)."""
+    rng = np.random.default_rng(8)
+    for mu, f in ((0.7, 0.0), (0.5, 0.03)):
+        layer = make_layer(reduced(mu_nom=mu, f_roll_nom=f))
+        plant = make_plant(mu=(mu,) * 4, f_roll=(f,) * 4)
+        for _ in range(50):
+            eta = rng.uniform(-1, 1, 3)
+            np.testing.assert_allclose(
+                layer.nominal_resistance(eta), plant.generalized_resistance(eta), atol=1e-12
+            )
 
 
 def test_coulomb_moment_is_the_cross_product_of_the_contact_forces():
@@ -194,155 +275,195 @@ def test_reduced_params_are_validated():
 # --- Lyapunov decrease ---------------------------------------------------------------------
 
 
-def test_error_energy_decreases_outside_boundary_layer_with_exact_nominal_model():
-    params = dataclasses.replace(BacksteppingParams(), **NO_ADAPTATION)
-    layer = make_layer(params)
-    plant = make_plant(mu=(params.mu_nom,) * 4)  # nominal model exact
-    layer.reset(eta_ref=np.array([0.0, 0.0]))
-    eta0 = np.array([1.2, -0.6, 0.0])  # start far from the filter
-    log = run(layer, plant, step_command, 1.0, eta0=eta0, substeps=1)
-    e = log["e"]
-    M = np.array([GEO["I"], GEO["m"]])
-    w = 0.5 * np.sum(M * e * e, axis=1)
-    outside = np.any(np.abs(e) > np.array([params.eps_omega, params.eps_v]), axis=1)[:-1]
-    assert outside.sum() > 50
-    dw = np.diff(w)
-    assert np.all(dw[outside] < 0.0)
-    # derivation check: dW/dt = -e^T M K e - e^T k_r tanh(e / eps), trapezoid along the run
-    kk = np.array([params.k_omega, params.k_v])
-    kr = np.array([params.k_r_omega, params.k_r_v])
-    eps = np.array([params.eps_omega, params.eps_v])
-    wdot = -np.sum(M * kk * e * e, axis=1) - np.sum(e * kr * np.tanh(e / eps), axis=1)
-    pred = 0.5 * DT * (wdot[1:] + wdot[:-1])
-    big = outside & (np.abs(pred) > 1e-3 * np.max(np.abs(pred)))
-    np.testing.assert_allclose(dw[big], pred[big], rtol=0.05)
-    assert not np.any(log["sat"])
+def _channels(p: BacksteppingParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return (
+        np.array([p.k_omega, p.k_v]),
+        np.array([p.k_r_omega, p.k_r_v]),
+        np.array([p.eps_omega, p.eps_v]),
+    )
 
 
-def test_cross_term_makes_the_composite_lyapunov_function_decrease():
-    """Artificial kinematic layer z-dot = -Kz z + G e, V = 1/2 z^T z, cross = G^T z.
+@pytest.mark.parametrize("n", [1, 3])
+def test_error_energy_decreases_outside_boundary_layer_with_exact_nominal_model(n):
+    params = [reduced(**NO_ADAPTATION, **v) for v in VARIANTS[:n]]
+    plants = [make_plant(mu=(p.mu_nom,) * 4) for p in params]  # nominal model exact
+    commands = [
+        step_command,
+        shifted(step_command, 0.7, (0.2, -0.1)),
+        shifted(step_command, -1.0, (0.0, 0.8)),
+    ]
+    eta0 = [[1.2, -0.6, 0.0], [-0.8, 0.9, 0.0], [0.5, 1.5, 0.0]][:n]  # far from the filters
+    logs = run(params, plants, commands[:n], 1.0, eta0=eta0, substeps=1, eta_ref=np.zeros((n, 2)))
+    for p, log in zip(params, logs, strict=True):
+        kk, kr, eps = _channels(p)
+        e = log["e"]
+        w = 0.5 * np.sum(M2 * e * e, axis=1)
+        outside = np.any(np.abs(e) > eps, axis=1)[:-1]
+        assert outside.sum() > 50
+        dw = np.diff(w)
+        assert np.all(dw[outside] < 0.0)
+        # derivation check: dW/dt = -e^T M K e - e^T k_r tanh(e / eps), trapezoid along the run
+        wdot = -np.sum(M2 * kk * e * e, axis=1) - np.sum(e * kr * np.tanh(e / eps), axis=1)
+        pred = 0.5 * DT * (wdot[1:] + wdot[:-1])
+        big = outside & (np.abs(pred) > 1e-3 * np.max(np.abs(pred)))
+        np.testing.assert_allclose(dw[big], pred[big], rtol=0.05)
+        assert not np.any(log["sat"])
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_cross_term_makes_the_composite_lyapunov_function_decrease(n):
+    """Artificial kinematic layer z-dot = -Kz z + G e, V = 1/2 z^T z, cross = G^T z, per robot.
 
     Derived: d/dt (V + 1/2 e^T M e) = -z^T Kz z - e^T M K e - e^T k_r tanh(e / eps).
     """
-    params = dataclasses.replace(BacksteppingParams(), **NO_ADAPTATION)
+    params = [reduced(**NO_ADAPTATION, **v) for v in VARIANTS[:n]]
     kz = np.array([2.0, 1.5, 3.0])
     gm = 8.0 * np.array([[2.0, 0.0], [0.0, 3.0], [1.0, -1.5]])
-    M = np.array([GEO["I"], GEO["m"]])
-    cmd = np.array([0.4, 0.2])
+    cmd = np.array([[0.4, 0.2], [-0.3, 0.5], [0.6, -0.1]])[:n]
+    z0 = np.array([[-1.0, 1.0, -0.5], [-1.2, 1.1, -0.6], [-0.6, 0.7, -1.1]])[:n]
 
     def closed_loop(with_cross: bool, dt: float):
-        layer = make_layer(params)
-        plant = make_plant(mu=(params.mu_nom,) * 4)
+        layer = make_batch(params)
+        plants = [make_plant(mu=(p.mu_nom,) * 4) for p in params]
         layer.reset(eta_ref=cmd)
-        z = np.array([-1.0, 1.0, -0.5])  # chosen so that z^T G e > 0 at the start
-        eta = np.array([0.0, 0.2, 0.0])
+        z = z0.copy()  # chosen so that z^T G e > 0 at the start
+        eta = np.array([[0.0, 0.2, 0.0], [-0.7, 0.5, 0.0], [0.3, 0.0, 0.0]])[:n]
+        tau, sat, crs = np.zeros((n, 2)), np.zeros(n, bool), np.zeros((n, 2))
+        step = layer.bind(eta, None, cmd, crs, dt, np.ones(n, bool), tau, sat)
         ws, wdots = [], []
         for _ in range(round(0.5 / dt)):
-            e = eta[:2] - layer.filter.x
-            out = layer.torques(eta, cmd, dt, gm.T @ z if with_cross else None)
-            assert np.array_equal(out.error, e)
-            ws.append(0.5 * z @ z + 0.5 * np.sum(M * e * e))
-            wdots.append(
-                -np.sum(kz * z * z)
-                - np.sum(M * layer.K * e * e)
-                - np.sum(e * layer.k_r * np.tanh(e / layer.eps))
-            )
-            eta_next = plant.step(eta, out.tau_L, out.tau_R, dt, substeps=1)
-            e_next = eta_next[:2] - layer.filter.x
+            e = eta[:, :2] - layer.eta_ref
+            crs[:] = z @ gm if with_cross else 0.0
+            step()
+            assert np.array_equal(layer.diag[:, DIAG["error"]], e)
+            wdot = -np.sum(kz * z * z, axis=1)
+            for i, p in enumerate(params):
+                kk, kr, eps = _channels(p)
+                wdot[i] -= np.sum(M2 * kk * e[i] ** 2) + np.sum(e[i] * kr * np.tanh(e[i] / eps))
+            ws.append(0.5 * np.sum(z * z, axis=1) + 0.5 * np.sum(M2 * e * e, axis=1))
+            wdots.append(wdot)
+            for i in range(n):
+                eta[i] = plants[i].step(eta[i], tau[i, 0], tau[i, 1], dt, substeps=1)
+            e_next = eta[:, :2] - layer.eta_ref
             # z by the trapezoid rule, implicit in z
-            z = (z + 0.5 * dt * (-kz * z + gm @ e + gm @ e_next)) / (1.0 + 0.5 * dt * kz)
-            eta = eta_next
+            z = (z + 0.5 * dt * (-kz * z + e @ gm.T + e_next @ gm.T)) / (1.0 + 0.5 * dt * kz)
         w, wdot = np.array(ws), np.array(wdots)
-        dw = np.diff(w)
+        dw = np.diff(w, axis=0)
         pred = 0.5 * dt * (wdot[1:] + wdot[:-1])
-        return dw, np.max(np.abs(dw - pred)) / np.max(np.abs(pred))
+        return dw, np.max(np.abs(dw - pred), axis=0) / np.max(np.abs(pred), axis=0)
 
     dw, resid = closed_loop(True, DT)
     assert np.all(dw < 0.0)
-    assert resid < 0.15
+    assert np.all(resid < 0.15)
     # finite-difference check of the derivation: the residual is the sampling error, O(dt)
     _, resid_fine = closed_loop(True, DT / 4)
-    assert resid_fine < 0.5 * resid
+    assert np.all(resid_fine < 0.5 * resid)
     # without the cancellation the coupling makes W grow: the test can tell
     dw_nc, resid_nc = closed_loop(False, DT)
-    assert np.any(dw_nc > 0.0)
-    assert resid_nc > 1.0
+    assert np.all(np.any(dw_nc > 0.0, axis=0))
+    assert np.all(resid_nc > 1.0)
 
 
-def test_adaptive_lyapunov_function_decreases_and_estimates_converge():
-    """Friction mu = 0.5 (mu_nom 0.7) and a constant offset d: the regressor form is exact."""
-    params = BacksteppingParams()
-    layer = make_layer(params)
-    mu_true = 0.5
-    offset = np.array([0.3, -6.0])  # unmodelled constant generalized force [N m, N]
-    plant = make_plant(mu=(mu_true,) * 4, extra=tuple(offset))
-    gamma = np.array([params.gamma_omega, params.gamma_v])
-    M = np.array([GEO["I"], GEO["m"]])
+@pytest.mark.parametrize("n", [1, 2])
+def test_adaptive_lyapunov_function_decreases_and_estimates_converge(n):
+    """Friction mu (mu_nom 0.7) and a constant offset d per robot: the regressor form is exact."""
+    params = [reduced(), reduced(gamma_omega=4.0, gamma_v=300.0, gamma_mu=0.08)][:n]
+    mu_true = (0.5, 0.9)[:n]
+    offsets = np.array([[0.3, -6.0], [-0.2, 4.0]])[:n]  # unmodelled constant force [N m, N]
+    plants = [
+        make_plant(mu=(m,) * 4, extra=tuple(o)) for m, o in zip(mu_true, offsets, strict=True)
+    ]
 
     def command(t: float) -> np.ndarray:  # turning both ways: mu and d_omega are separable
         return np.array([0.6 if (t % 1.6) < 0.8 else -0.6, 0.4])
 
-    log = run(layer, plant, command, 4.0, substeps=1)
-    e, dhat = log["e"], log["dhat"]
-    mu_hat = np.array(log["mu"])
-    w = (
-        0.5 * np.sum(M * e * e, axis=1)
-        + 0.5 * np.sum((dhat - offset) ** 2 / gamma, axis=1)
-        + 0.5 * (mu_hat - mu_true) ** 2 / params.gamma_mu
-    )
-    dw = np.diff(w)
-    # decrease at every sample away from e = 0 (there the one-step lag of the sampled
-    # adaptation is all there is) and away from the friction's sign change at omega = 0 (where
-    # |omega x_i| < v_eps the held torque cannot follow the steep Coulomb law within a step)
-    active = np.any(np.abs(e) > 0.1 * np.array([params.eps_omega, params.eps_v]), axis=1)
-    active &= np.abs(log["eta"][:, 0]) * min(GEO["a"], GEO["b"]) > params.v_eps
-    active = active[:-1]
-    assert active.sum() > 500
-    assert np.all(dw[active] < 0.0)
-    assert w[-1] < 0.05 * w[0]
-    assert mu_hat[-1] == pytest.approx(mu_true, abs=0.02)
-    np.testing.assert_allclose(dhat[-1], offset, rtol=0.1)
-    assert np.all(np.abs(dhat) <= np.array([params.d_max_omega, params.d_max_v]))
-    assert np.all((mu_hat >= params.mu_min) & (mu_hat <= params.mu_max))
+    logs = run(params, plants, [command, shifted(command, 0.8, (0.1, 0.1))][:n], 4.0, substeps=1)
+    for p, mu_t, off, log in zip(params, mu_true, offsets, logs, strict=True):
+        gamma = np.array([p.gamma_omega, p.gamma_v])
+        e, dhat, mu_hat = log["e"], log["dhat"], log["mu"]
+        w = (
+            0.5 * np.sum(M2 * e * e, axis=1)
+            + 0.5 * np.sum((dhat - off) ** 2 / gamma, axis=1)
+            + 0.5 * (mu_hat - mu_t) ** 2 / p.gamma_mu
+        )
+        dw = np.diff(w)
+        # decrease at every sample away from e = 0 (there the one-step lag of the sampled
+        # adaptation is all there is) and away from the friction's sign change at omega = 0
+        # (where |omega x_i| < v_eps the held torque cannot follow the steep Coulomb law)
+        active = np.any(np.abs(e) > 0.1 * np.array([p.eps_omega, p.eps_v]), axis=1)
+        active &= np.abs(log["eta"][:, 0]) * min(GEO["a"], GEO["b"]) > p.v_eps
+        active = active[:-1]
+        assert active.sum() > 500
+        assert np.all(dw[active] < 0.0)
+        assert w[-1] < 0.05 * w[0]
+        assert mu_hat[-1] == pytest.approx(mu_t, abs=0.02)
+        np.testing.assert_allclose(dhat[-1], off, rtol=0.1)
+        assert np.all(np.abs(dhat) <= np.array([p.d_max_omega, p.d_max_v]))
+        assert np.all((mu_hat >= p.mu_min) & (mu_hat <= p.mu_max))
 
 
 # --- tracking ------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("command", [smooth_command, step_command], ids=["smooth", "steps"])
-def test_tracking_error_stays_within_derived_bound_under_friction_mismatch(command):
-    params = dataclasses.replace(BacksteppingParams(), **NO_ADAPTATION)
-    layer = make_layer(params)
-    plant = make_plant(mu=(0.55, 0.85, 0.8, 0.6), f_roll=(0.02,) * 4)
-    log = run(layer, plant, command, 2.0)
-    M = np.array([GEO["I"], GEO["m"]])
-    q_nom = np.array([layer.nominal_resistance(x) for x in log["eta"]])
-    # the disturbance the law meets in step k: the plant's mean resistance over the step (from
-    # M (eta_k+1 - eta_k) / dt = u_k + Q_mean) minus the nominal model at the sample
-    q_mean = M * np.diff(log["eta"][:, :2], axis=0) / DT - log["u"][:-1]
-    delta = np.max(np.abs(q_mean - q_nom[:-1]), axis=0)
-    bound = layer.ultimate_bound(delta)
-    err = np.max(np.abs(log["e"]), axis=0)
-    assert np.all(err <= bound * (1 + 1e-9)), (err, bound)
-    assert np.all(err > 0.3 * bound)  # the bound is not vacuous
-    assert not np.any(log["sat"])
+@pytest.mark.parametrize(
+    ("command", "n"),
+    [(smooth_command, 1), (step_command, 1), (step_command, 3)],
+    ids=["smooth", "steps", "steps-batch"],
+)
+def test_tracking_error_stays_within_derived_bound_under_friction_mismatch(command, n):
+    params = [reduced(**NO_ADAPTATION, **v) for v in VARIANTS[:n]]
+    plants = [
+        make_plant(mu=(0.55, 0.85, 0.8, 0.6), f_roll=(0.02,) * 4),
+        make_plant(mu=(0.9, 0.6, 0.65, 0.95), f_roll=(0.01,) * 4),
+        make_plant(mu=(0.5, 0.5, 0.75, 0.8), f_roll=(0.03,) * 4),
+    ][:n]
+    commands = [command, shifted(command, 0.8, (0.1, 0.05)), shifted(command, -0.6, (0.0, 0.3))]
+    logs = run(params, plants, commands[:n], 2.0)
+    bounds = make_batch(params)
+    for i, log in enumerate(logs):
+        # the disturbance the law meets in step k: the plant's mean resistance over the step
+        # (from M (eta_k+1 - eta_k) / dt = u_k + Q_mean) minus the nominal model at the sample
+        q_mean = M2 * np.diff(log["eta"][:, :2], axis=0) / DT - log["u"][:-1]
+        delta = np.max(np.abs(q_mean - log["Qnom"][:-1]), axis=0)
+        deltas = np.zeros((n, 2))
+        deltas[i] = delta
+        bound = bounds.ultimate_bound(deltas)[i]
+        err = np.max(np.abs(log["e"]), axis=0)
+        assert np.all(err <= bound * (1 + 1e-9)), (i, err, bound)
+        assert np.all(err > 0.3 * bound)  # the bound is not vacuous
+        assert not np.any(log["sat"])
 
 
 def test_steady_error_equals_predicted_equilibrium_and_adaptation_removes_it():
-    off = dataclasses.replace(BacksteppingParams(), **NO_ADAPTATION)
+    off = reduced(**NO_ADAPTATION)
     mismatch = {"mu": (0.55, 0.85, 0.8, 0.6), "f_roll": (0.02,) * 4}
     cmd = np.array([0.7, 0.3])
     layer = make_layer(off)
     plant = make_plant(**mismatch)
-    log = run(layer, plant, lambda t: cmd, 1.0)
+    (log,) = run([off], [plant], [lambda t: cmd], 1.0)
     eta_end = log["eta"][-1]
     d = plant.generalized_resistance(eta_end) - layer.nominal_resistance(eta_end)
     predicted = np.sign(d) * layer.ultimate_bound(np.abs(d))
     np.testing.assert_allclose(log["e"][-1], predicted, rtol=0.01, atol=1e-6)
     assert abs(predicted[0]) > 0.01  # a visible offset without adaptation
-    layer = make_layer(BacksteppingParams())
-    log = run(layer, make_plant(**mismatch), lambda t: cmd, 2.5, substeps=1)
+    (log,) = run([reduced()], [make_plant(**mismatch)], [lambda t: cmd], 2.5, substeps=1)
     assert np.all(np.abs(log["eta"][-1][:2] - cmd) < 0.05 * np.abs(predicted) + 1e-5)
+
+
+def test_ultimate_bound_is_the_root_of_its_equation():
+    """M k e* + k_r tanh(e*/eps) = delta per channel (brentq); 0 at delta = 0; linear if k_r = 0."""
+    layer = make_layer(reduced())
+    rng = np.random.default_rng(4)
+    for delta in np.exp(rng.uniform(-8, 4, (200, 2))):
+        e = layer.ultimate_bound(delta)
+        for side, want in ((1.0 - 1e-12, -1.0), (1.0 + 1e-12, 1.0)):  # the root is bracketed
+            x = e * side
+            f = layer.M * layer.K * x + layer.k_r * np.tanh(x / layer.eps) - delta
+            assert np.all(np.sign(f) == want), (delta, e)
+        assert np.all(layer.ultimate_bound(delta * 1.01) > e)  # monotone
+    assert layer.ultimate_bound(np.zeros(2)).tolist() == [0.0, 0.0]
+    plain = make_layer(reduced(k_r_omega=0.0, k_r_v=0.0))
+    np.testing.assert_allclose(plain.ultimate_bound(np.array([0.3, 2.0])), [0.3, 2.0] / (M2 * 10.0))
 
 
 # --- saturation and wind-up ----------------------------------------------------------------
@@ -363,37 +484,160 @@ def test_saturate_sides_box_and_yaw_priority():
 
 
 def test_saturation_bounds_flag_and_no_windup_overshoot():
+    """One batch: robot 0 with anti-windup, robot 1 without, on the same weak robot."""
     tmax = 1.0  # a weak robot: 1 N m per side
-    cmd = lambda t: np.array([0.0, 1.0])  # noqa: E731
     extra = (0.0, -3.0)  # unmodelled drag [N]
-
-    def overshoot(anti_windup: bool):
-        p = dataclasses.replace(BacksteppingParams(), anti_windup=anti_windup)
-        layer = make_layer(p, tau_side_max=tmax)
-        log = run(layer, make_plant(mu=(p.mu_nom,) * 4, extra=extra), cmd, 2.0, substeps=1)
+    params = [reduced(anti_windup=True), reduced(anti_windup=False)]
+    plants = [make_plant(mu=(p.mu_nom,) * 4, extra=extra) for p in params]
+    cmd = [lambda t: np.array([0.0, 1.0])] * 2
+    logs = run(params, plants, cmd, 2.0, substeps=1, tsm=tmax)
+    ovs = []
+    for log in logs:
         tau, req, sat = log["tau"], log["req"], log["sat"]
         assert np.all(np.abs(tau) <= tmax + 1e-12)
         np.testing.assert_array_equal(sat, np.max(np.abs(req), axis=1) > tmax)
         np.testing.assert_array_equal(tau[~sat], req[~sat])
         assert sat[:300].mean() > 0.9  # a long saturation at the start
-        last_sat = np.nonzero(sat)[0][-1]
-        return np.max(log["eta"][:, 1]) - 1.0, log, last_sat, layer
-
-    ov, log, last_sat, layer = overshoot(True)
-    ov_wind, _, _, _ = overshoot(False)
+        ovs.append(np.max(log["eta"][:, 1]) - 1.0)
+    log = logs[0]
+    last_sat = np.nonzero(log["sat"])[0][-1]
     # after the saturation the error obeys the unsaturated law with disturbance d - d_hat
     resid = np.max(np.abs(extra[1] - log["dhat"][last_sat:, 1]))
-    bound = layer.ultimate_bound(np.array([0.0, resid]))[1]
-    assert ov <= bound + 1e-3, (ov, bound)
-    assert ov_wind > 3.0 * max(ov, 1e-3), (ov, ov_wind)
+    bound = make_layer(params[0]).ultimate_bound(np.array([0.0, resid]))[1]
+    assert ovs[0] <= bound + 1e-3, (ovs[0], bound)
+    assert ovs[1] > 3.0 * max(ovs[0], 1e-3), ovs
     assert np.all(np.diff(log["dhat"][: last_sat + 1], axis=0)[log["sat"][:last_sat]] == 0.0)
 
 
-# --- determinism, construction, bad input --------------------------------------------------
+# --- one robot alone and in a batch ---------------------------------------------------------
+
+MIXED = (
+    reduced(),
+    reduced(gamma_mu=2.0, f_roll_nom=0.03, mu_min=0.2),
+    reduced(anti_windup=False, k_omega=20.0),
+    reduced(mu_nom=0.0, gamma_mu=0.0, f_roll_nom=0.0, filter_bandwidth=60.0),  # no Coulomb model
+    BacksteppingParams(),  # the MuJoCo gains
+)
+
+
+def _closed_loop(params: list[BacksteppingParams], seeds: list[int], steps: int, tsm: float):
+    """Robot i (params[i], its own command and cross term from seeds[i]) on its own reduced plant;
+    every output per step: (steps, n, 14). n = 1 runs the single-robot API, n > 1 a batch."""
+    n = len(params)
+    plant = make_plant(mu=(0.5, 0.9, 0.7, 0.6), f_roll=(0.02, 0.03, 0.01, 0.04))
+    rngs = [np.random.default_rng(s) for s in seeds]
+    eta = np.tile([0.1, 0.05, 0.0], (n, 1))
+    single = make_layer(params[0], tsm) if n == 1 else None
+    batch = make_batch(params, tsm)
+    cmd, crs, tau = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
+    sat, active = np.zeros(n, bool), np.ones(n, bool)
+    rows = np.empty((steps, n, 3 + N_DIAG))
+    for k in range(steps):
+        for i, s in enumerate(seeds):
+            cmd[i] = step_command(k * DT) + 0.3 * np.sin(0.01 * k + s)
+            crs[i] = rngs[i].uniform(-0.5, 0.5, 2)
+        if single is not None:
+            o = single.torques(eta[0], cmd[0], DT, crs[0])
+            rows[k, 0] = [o.tau_L, o.tau_R, o.saturated, o.tau_L_request, o.tau_R_request,
+                          *o.eta_ref, *o.eta_ref_dot, *o.error, *o.estimate, o.mu_hat]  # fmt: skip
+            tau[0] = o.tau_L, o.tau_R
+        else:
+            batch.step(eta, None, cmd, crs, DT, active, tau, sat)
+            rows[k] = np.c_[tau, sat, batch.diag]
+        for i in range(n):
+            eta[i] = plant.step(eta[i], tau[i, 0], tau[i, 1], DT, substeps=1)
+    return rows
+
+
+@pytest.fixture(scope="module")
+def alone():
+    """Each robot of MIXED alone (single-robot API) along its saturating, adapting closed loop."""
+    return [_closed_loop([p], [1 + i], 1000, 2.5)[:, 0] for i, p in enumerate(MIXED)]
+
+
+@pytest.mark.parametrize("order", [(0, 1, 2, 3, 4), (3, 4, 0, 2, 1), (4, 2, 1, 0, 3)])
+def test_a_robot_has_the_same_bits_alone_and_at_any_position_of_a_mixed_batch(alone, order):
+    """The torque limit (2.5 N m) saturates on the step command's reversals: both branches of
+    the adaptation (frozen while saturated) run; every output is compared bit for bit."""
+    rows = _closed_loop([MIXED[j] for j in order], [1 + j for j in order], 1000, 2.5)
+    for pos, j in enumerate(order):
+        want = alone[j]
+        assert np.array_equal(rows[:, pos].view(np.int64), want.view(np.int64)), (pos, j)
+        assert 0 < want[:, 2].sum() < len(want)
+
+
+def test_inactive_robots_are_untouched_and_resume_where_they_stopped():
+    params = list(MIXED[:3])
+    batch, ref = make_batch(params, 2.5), make_batch(params, 2.5)
+    rng = np.random.default_rng(0)
+    eta, cmd, crs = (
+        rng.normal(0, 0.3, (3, 3)),
+        rng.normal(0, 0.5, (3, 2)),
+        rng.normal(0, 0.2, (3, 2)),
+    )
+    tau, sat = np.full((3, 2), 7.0), np.zeros(3, bool)
+    tau_r, sat_r = tau.copy(), sat.copy()
+    active = np.array([True, False, True])
+    for k in range(200):
+        if k == 100:  # robot 1 joins later; its reference batch only runs from here
+            active[1] = True
+        frozen = (batch.state[1].copy(), batch.diag[1].copy(), tau[1].copy(), sat[1])
+        batch.step(eta, None, cmd, crs, DT, active, tau, sat)
+        ref.step(eta, None, cmd, crs, DT, np.array([True, k >= 100, True]), tau_r, sat_r)
+        if not active[1]:
+            assert np.array_equal(batch.state[1], frozen[0])
+            assert np.array_equal(batch.diag[1], frozen[1], equal_nan=True)
+            assert np.array_equal(tau[1], frozen[2]) and sat[1] == frozen[3]
+        eta += 0.001 * rng.normal(0, 1, (3, 3))
+    assert np.array_equal(batch.state, ref.state) and np.array_equal(tau, tau_r)
+    # robot 1 started its filter at its first active step, as alone
+    assert np.all(np.isfinite(batch.diag[1]))
+
+
+def test_bound_step_is_one_call_on_the_live_arrays_and_checks_once():
+    n = 2
+    batch = make_batch([reduced(), reduced(k_v=20.0)])
+    eta, cmd, crs = np.zeros((n, 3)), np.zeros((n, 2)), np.zeros((n, 2))
+    tau, sat, active = np.zeros((n, 2)), np.zeros(n, bool), np.ones(n, bool)
+    step = batch.bind(eta, None, cmd, crs, DT, active, tau, sat)
+    cmd[:] = [[0.5, 0.2], [-0.3, 0.4]]  # written after binding: the step sees it
+    for _ in range(50):
+        step()
+    assert np.all(batch.eta_ref != 0.0) and np.all(tau != 0.0)
+    for bad, name in (
+        ({"eta": np.zeros((3, 3))}, "eta"),
+        ({"cmd": np.zeros((n, 2), dtype=np.float32)}, "cmd"),
+        ({"cross": np.zeros((n, 3))}, "cross"),
+        ({"active": np.ones(n)}, "active"),
+        ({"tau": np.zeros((2, n)).T}, "tau"),
+        ({"dt": 0.0}, "dt"),
+        ({"dt": math.nan}, "dt"),
+    ):
+        args = {"eta": eta, "wheel_speed": None, "cmd": cmd, "cross": crs, "dt": DT,
+                "active": active, "tau": tau, "saturated": sat, **bad}  # fmt: skip
+        for method in (batch.step, batch.bind):
+            with pytest.raises(ControllerError, match=rf"^{name}\b"):
+                method(**args)
+
+
+# --- defaults, determinism, construction, bad input ------------------------------------------
+
+
+def test_defaults_are_the_gains_of_the_mujoco_scenarios():
+    """The class defaults are what the paper scenario tunes on the MuJoCo plant (issue 11), and
+    they keep the sampled-loop condition 1 - dt (k + k_r / (M eps)) > 0 at 1 ms."""
+    p = BacksteppingParams()
+    assert (p.filter_bandwidth, p.k_omega, p.k_v) == (150.0, 40.0, 40.0)
+    table = tomllib.loads((scenarios_dir() / "figure_eight.toml").read_text())
+    for key, value in table["torque_layer"].get("backstepping", {}).items():
+        assert getattr(p, key) == value, key
+    kk, kr, eps = _channels(p)
+    for inertia in (0.07, 0.2):  # the MMS's yaw inertia lies in between (models/mms/README.md)
+        assert np.all(1.0 - DT * (kk + kr / (np.array([inertia, GEO["m"]]) * eps)) > 0.0)
 
 
 def test_same_inputs_give_bit_identical_results():
-    runs = [run(make_layer(BacksteppingParams()), make_plant(), step_command, 0.3) for _ in "ab"]
+    runs = [run([reduced()], [make_plant()], [step_command], 0.3)[0] for _ in "ab"]
     for key in ("tau", "eta", "dhat"):
         assert np.array_equal(runs[0][key], runs[1][key])
 
@@ -402,6 +646,9 @@ def test_from_geometry_reads_attributes():
     geo = SimpleNamespace(tau_max=4.0, **GEO)
     layer = BacksteppingTorque.from_geometry(BacksteppingParams(), geo)
     assert layer.tau_side_max == 8.0 and layer.I == GEO["I"]
+    batch = BacksteppingBatch.from_geometry([BacksteppingParams()] * 3, geo)
+    assert batch.n == 3 and batch.tau_side_max == 8.0 and batch.diag.shape == (3, N_DIAG)
+    assert batch.mu_hat.tolist() == [0.7] * 3 and not batch.mu_hat.flags.writeable
     with pytest.raises(ControllerError, match="tau_max"):
         BacksteppingTorque.from_geometry(BacksteppingParams(), SimpleNamespace(**GEO))
 
@@ -446,6 +693,10 @@ def test_missing_geometry_for_nominal_model_is_refused():
     BacksteppingTorque(p, 14.0, 0.1, 0.125, 0.0625, 8.0)  # no Coulomb model: no geometry needed
     with pytest.raises(ControllerError, match="a, b, g"):  # rolling resistance needs the loads
         BacksteppingTorque(dataclasses.replace(p, f_roll_nom=0.01), 14.0, 0.1, 0.125, 0.0625, 8.0)
+    with pytest.raises(ControllerError, match="a, b, g"):  # one robot of a batch needs them
+        BacksteppingBatch([p, BacksteppingParams()], 14.0, 0.1, 0.125, 0.0625, 8.0)
+    with pytest.raises(ControllerError, match=r"params\[1\] must be BacksteppingParams"):
+        BacksteppingBatch([p, "fast"], 14.0, 0.1, 0.125, 0.0625, 8.0)
 
 
 @pytest.mark.parametrize(
@@ -473,111 +724,3 @@ def test_bad_call_arguments_name_the_argument(kw, name):
     args = {"eta": np.zeros(3), "eta_d": np.zeros(2), "dt": DT, "cross": None, **kw}
     with pytest.raises(ControllerError, match=rf"^{name}\b"):
         layer.torques(**args)
-
-
-# --- the float implementation against the array formulation ---------------------------------
-
-
-class _ArrayLaw:
-    """The law written with numpy arrays, as derived (module docstring); the reference that the
-    per-step float implementation must reproduce bit for bit."""
-
-    def __init__(self, p: BacksteppingParams, tau_side_max: float) -> None:
-        g = GEO
-        self.p, self.tsm = p, tau_side_max
-        self.M = np.array([g["I"], g["m"]])
-        self.K = np.array([p.k_omega, p.k_v])
-        self.kr = np.array([p.k_r_omega, p.k_r_v])
-        self.eps = np.array([p.eps_omega, p.eps_v])
-        self.gamma = np.array([p.gamma_omega, p.gamma_v])
-        self.dmax = np.array([p.d_max_omega, p.d_max_v])
-        self.x = np.array([g["a"], -g["b"], -g["b"], g["a"]])
-        self.y = np.array([g["c"], g["c"], -g["c"], -g["c"]])
-        gamma = np.array([g["b"], g["a"], g["a"], g["b"]]) / (g["a"] + g["b"])
-        self.n = gamma * g["m"] * g["g"] / 2.0  # static loads N_i = gamma_i m g / 2
-        self.f = np.full(4, p.f_roll_nom)
-        self.ref = self.ref_dot = None
-        self.d_hat, self.mu_hat = np.zeros(2), p.mu_nom
-
-    def wrench(self, eta, mu, f):
-        v_xi, v_yi = eta[1] - eta[0] * self.y, eta[2] + eta[0] * self.x
-        f_x = -f * self.n * np.tanh(v_xi / self.p.v_eps)
-        f_y = -mu * self.n * np.tanh(v_yi / self.p.v_eps)
-        return float(np.sum(self.x * f_y - self.y * f_x)), float(np.sum(f_x))
-
-    def torques(self, eta, eta_d, dt, cross):
-        p, w = self.p, self.p.filter_bandwidth
-        if self.ref is None:
-            self.ref, self.ref_dot = eta[:2].copy(), np.zeros(2)
-        ref, ref_dot = self.ref, self.ref_dot
-        ex, dx = np.exp(-w * dt), ref - eta_d
-        self.ref = eta_d + ex * ((1.0 + w * dt) * dx + dt * ref_dot)
-        self.ref_dot = ex * (-(w * w) * dt * dx + (1.0 - w * dt) * ref_dot)
-        e = eta[:2] - ref
-        m_r, f_rx = self.wrench(eta, np.full(4, self.mu_hat), self.f)
-        q_nom = np.array([m_r, f_rx + GEO["m"] * eta[2] * eta[0]])
-        u = (
-            self.M * ((self.ref - ref) / dt - self.K * e)
-            - q_nom
-            - self.d_hat
-            - cross
-            - self.kr * np.tanh(e / self.eps)
-        )
-        diff, total = GEO["r"] * u[0] / GEO["c"], GEO["r"] * u[1]
-        req = (0.5 * (total - diff), 0.5 * (total + diff))
-        tl, tr, sat = saturate_sides(*req, self.tsm)
-        out = (tl, tr, sat, *req, *ref, *ref_dot, *e, *self.d_hat, self.mu_hat)
-        if not (sat and p.anti_windup):
-            self.d_hat = np.clip(self.d_hat + dt * self.gamma * e, -self.dmax, self.dmax)
-            if p.gamma_mu > 0.0:
-                y, _ = self.wrench(eta, np.ones(4), np.zeros(4))
-                mu_new = self.mu_hat + dt * p.gamma_mu * y * e[0]
-                self.mu_hat = min(max(mu_new, p.mu_min), p.mu_max)
-        return out
-
-
-@pytest.mark.parametrize(
-    ("kw", "tsm"),  # tsm [N m]: low enough to saturate on the step command's reversals
-    [
-        ({}, 2.5),
-        ({"gamma_mu": 2.0, "f_roll_nom": 0.03, "mu_min": 0.2}, 2.5),  # mu_hat adapts
-        ({"anti_windup": False}, 2.5),
-        ({"mu_nom": 0.0, "gamma_mu": 0.0, "f_roll_nom": 0.0}, 1.2),  # no Coulomb model
-    ],
-)
-def test_float_law_and_unchecked_path_equal_the_array_formulation_bit_for_bit(kw, tsm):
-    params = dataclasses.replace(BacksteppingParams(), **kw)
-    ref = _ArrayLaw(params, tsm)
-    checked, unchecked = make_layer(params, tsm), make_layer(params, tsm)
-    plant = make_plant(mu=(0.5, 0.9, 0.7, 0.6), f_roll=(0.02, 0.03, 0.01, 0.04))
-    rng = np.random.default_rng(5)
-    eta = np.array([0.1, 0.05, 0.0])
-    saturated = mu_moved = 0
-    for k in range(1500):
-        eta_d = step_command(k * DT) + 0.3 * np.sin(0.01 * k)
-        cross = rng.uniform(-0.5, 0.5, 2)
-        want = ref.torques(eta, eta_d, DT, cross)
-        out = checked.torques(eta, eta_d, DT, cross)
-        got = (
-            out.tau_L,
-            out.tau_R,
-            out.saturated,
-            out.tau_L_request,
-            out.tau_R_request,
-            *out.eta_ref,
-            *out.eta_ref_dot,
-            *out.error,
-            *out.estimate,
-            out.mu_hat,
-        )
-        fast = unchecked.torques_unchecked(*eta.tolist(), *eta_d.tolist(), DT, *cross.tolist())
-        assert got == want, k  # exact equality, every field
-        assert fast == want[:3], k
-        saturated += want[2]
-        mu_moved += want[-1] != params.mu_nom
-        eta = plant.step(eta, want[0], want[1], DT)
-    assert 0 < saturated < 1500  # both branches (saturated: adaptation frozen) were exercised
-    assert mu_moved > 0 or params.gamma_mu == 0.0
-    assert np.array_equal(checked.d_hat, ref.d_hat) and np.array_equal(unchecked.d_hat, ref.d_hat)
-    assert np.array_equal(unchecked.filter.x, ref.ref)
-    assert np.array_equal(checked.filter.xd, ref.ref_dot)

@@ -1,4 +1,5 @@
-"""The wheel-speed PI baseline on the reduced model (11)-(12) (no longitudinal slip there)."""
+"""The wheel-speed PI baseline on the reduced model (11)-(12) (no longitudinal slip there), for one
+robot and for batches of robots with different gains."""
 
 from __future__ import annotations
 
@@ -8,8 +9,9 @@ import numpy as np
 import pytest
 
 from controllers.errors import ControllerError
+from controllers.laws import DIAG
 from controllers.reduced_dynamics import ReducedDynamics, ReducedParams
-from controllers.wheel_pi import WheelPIParams, WheelSpeedPI
+from controllers.wheel_pi import WheelPIBatch, WheelPIParams, WheelSpeedPI
 
 GEO = {"a": 0.075, "b": 0.075, "c": 0.125, "r": 0.0625, "m": 14.0, "I": 0.1, "g": 9.81}
 DT = 1e-3
@@ -133,3 +135,99 @@ def test_bad_call_arguments_name_the_argument(kw, name):
     args = {"eta": np.zeros(3), "eta_d": np.zeros(2), "dt": DT, "wheel_speed": np.zeros(4), **kw}
     with pytest.raises(ControllerError, match=rf"^{name}\b"):
         pi.torques(**args)
+
+
+def run_batch(params, plants, commands, duration, tsm):
+    """N PIs in one batch (bound step), robot i on plants[i] with commands[i]; logs per robot."""
+    n = len(params)
+    pi = WheelPIBatch(params, GEO["c"], GEO["r"], tsm)
+    eta, w = np.zeros((n, 3)), np.zeros((n, 4))
+    cmd, tau, sat = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n, bool)
+    step = pi.bind(eta, w, cmd, np.zeros((n, 2)), DT, np.ones(n, bool), tau, sat)
+    logs = [{k: [] for k in ("w", "target", "tau", "req", "sat", "est")} for _ in range(n)]
+    for k in range(round(duration / DT)):
+        cmd[:] = [c(k * DT) for c in commands]
+        w[:] = [p.wheel_speeds(e) for p, e in zip(plants, eta, strict=True)]
+        step()
+        for i, log in enumerate(logs):
+            log["w"].append([0.5 * (w[i, 0] + w[i, 1]), 0.5 * (w[i, 2] + w[i, 3])])
+            log["target"].append(
+                [(cmd[i, 1] - GEO["c"] * cmd[i, 0]) / GEO["r"],
+                 (cmd[i, 1] + GEO["c"] * cmd[i, 0]) / GEO["r"]]
+            )  # fmt: skip
+            log["tau"].append(tau[i].copy())
+            log["req"].append(pi.diag[i, [DIAG["tau_L_request"], DIAG["tau_R_request"]]])
+            log["sat"].append(bool(sat[i]))
+            log["est"].append(pi.diag[i, DIAG["estimate"]].copy())
+        for i in range(n):
+            eta[i] = plants[i].step(eta[i], tau[i, 0], tau[i, 1], DT, substeps=1)
+    return [{k: np.array(v) for k, v in log.items()} for log in logs]
+
+
+def test_batch_tracks_and_saturates_each_robot_by_its_own_gains():
+    """Three PIs of one batch, each with its own gains and plant: the request is kp err + integral
+    at every step (each robot's own kp), and every robot's wheel speeds settle (integral action)."""
+    params = [WheelPIParams(), WheelPIParams(kp=0.8, ki=8.0), WheelPIParams(kp=0.5, ki=5.0)]
+    plants = [
+        ReducedDynamics(ReducedParams(**GEO, mu=(0.6, 0.8, 0.7, 0.65), f_roll=(0.02,) * 4)),
+        ReducedDynamics(ReducedParams(**GEO, mu=(0.9, 0.9, 0.5, 0.5), f_roll=(0.01,) * 4)),
+        ReducedDynamics(ReducedParams(**GEO, f_roll=(0.03,) * 4)),
+    ]
+    tsm = 8.0
+    commands = [steps, lambda t: 0.5 * steps(t), lambda t: steps(t) + np.array([-0.2, 0.1])]
+    logs = run_batch(params, plants, commands, 1.6, tsm)
+    for p, log in zip(params, logs, strict=True):
+        tau, req, sat = log["tau"], log["req"], log["sat"]
+        assert np.all(np.abs(tau) <= tsm + 1e-12)
+        np.testing.assert_array_equal(sat, np.max(np.abs(req), axis=1) > tsm)
+        np.testing.assert_array_equal(tau[~sat], req[~sat])
+        err = log["target"] - log["w"]
+        np.testing.assert_allclose(req, p.kp * err + log["est"], rtol=1e-12, atol=1e-12)
+        window = np.arange(len(err)) * DT > 1.5
+        assert np.all(np.abs(err[window]) < 0.01 * np.abs(log["target"][window]).max())
+
+
+@pytest.mark.parametrize("order", [(0, 1, 2), (2, 0, 1)])
+def test_a_robot_has_the_same_bits_alone_and_at_any_position_of_a_mixed_batch(order):
+    params = [
+        WheelPIParams(),
+        WheelPIParams(kp=0.8, ki=8.0, anti_windup=False),
+        WheelPIParams(kp=0.3, ki=0.0),
+    ]
+    plant_kw = [{"f_roll": (0.03,) * 4}, {"mu": (0.9, 0.9, 0.5, 0.5)}, {}]
+    commands = [steps, lambda t: 0.5 * steps(t), lambda t: steps(t) + np.array([-0.2, 0.1])]
+    tsm = 0.6  # saturates at the start
+    logs = run_batch(
+        [params[j] for j in order],
+        [ReducedDynamics(ReducedParams(**GEO, **plant_kw[j])) for j in order],
+        [commands[j] for j in order],
+        0.5,
+        tsm,
+    )
+    for pos, j in enumerate(order):
+        pi = WheelSpeedPI(params[j], GEO["c"], GEO["r"], tsm)
+        plant = ReducedDynamics(ReducedParams(**GEO, **plant_kw[j]))
+        eta = np.zeros(3)
+        for k in range(500):
+            o = pi.torques(eta, commands[j](k * DT), DT, plant.wheel_speeds(eta))
+            got = logs[pos]
+            row = [*got["tau"][k], got["sat"][k], *got["req"][k], *got["est"][k]]
+            assert row == [o.tau_L, o.tau_R, o.saturated, o.tau_L_request, o.tau_R_request,
+                           *o.estimate], (pos, k)  # fmt: skip
+            eta = plant.step(eta, o.tau_L, o.tau_R, DT, substeps=1)
+        assert 0 < got["sat"].sum() < 500
+
+
+def test_inactive_robots_are_untouched():
+    pi = WheelPIBatch([WheelPIParams(), WheelPIParams(ki=9.0)], 0.125, 0.0625, 8.0)
+    eta, w = np.zeros((2, 3)), np.ones((2, 4))
+    cmd, tau, sat = np.full((2, 2), 0.3), np.full((2, 2), 5.0), np.zeros(2, bool)
+    active = np.array([True, False])
+    for _ in range(20):
+        pi.step(eta, w, cmd, np.zeros((2, 2)), DT, active, tau, sat)
+    assert tau[1].tolist() == [5.0, 5.0] and pi.state[1].tolist() == [0.0, 0.0]
+    assert np.all(np.isnan(pi.diag[1])) and np.all(pi.state[0] != 0.0)
+    with pytest.raises(ControllerError, match="wheel_speed"):
+        pi.step(eta, None, cmd, np.zeros((2, 2)), DT, active, tau, sat)
+    with pytest.raises(ControllerError, match=r"^wheel_speed"):
+        pi.bind(eta, np.ones((2, 3)), cmd, np.zeros((2, 2)), DT, active, tau, sat)
