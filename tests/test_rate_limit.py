@@ -1,12 +1,19 @@
-"""Rate limitation by time scaling: controllers.scaling.rate_limited_factor."""
+"""Rate limitation by time scaling: controllers.scaling.rate_limited_factor(s), one robot and
+batches."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from controllers import scaling
 from controllers.errors import ControllerError
-from controllers.scaling import RateLimits, rate_limited_factor
+from controllers.scaling import (
+    RateLimits,
+    pack_rates,
+    rate_limited_factor,
+    rate_limited_factors,
+)
 
 RATES = RateLimits(accel_max=1.0, alpha_max=4.0)
 DT = 0.01
@@ -93,3 +100,53 @@ def test_bad_arguments():
         rate_limited_factor(0.0, 1.0, 1.0, (0.0, 0.0), RATES, DT)
     with pytest.raises(ControllerError, match="dt"):
         rate_limited_factor(1.0, 1.0, 1.0, (0.0, 0.0), RATES, -1.0)
+
+
+def test_batch_meets_each_robots_bounds_and_is_the_scalar_function():
+    """5000 robots with their own rate limits, previous commands and law rates in one call: both
+    bounds (step and s^2 |du/dtau|) wherever met, the minimax step elsewhere (checked on a grid
+    for a sample), and the scalar function's bits for every robot."""
+    rng = np.random.default_rng(3)
+    n = 5000
+    rates = [RateLimits(*np.exp(rng.uniform(-1, 1.5, 2))) for _ in range(n)]
+    packed = pack_rates(rates)
+    assert packed.shape == (n, len(scaling.RATES)) and packed[5, 1] == rates[5].accel_max
+    s = rng.uniform(0.05, 1.0, n)
+    omega, v_x = rng.normal(0, 1.5, n), rng.normal(0, 0.5, n)
+    sp = rng.uniform(0.0, 1.0, n)
+    prev = np.c_[sp * omega + rng.normal(0, 0.03, n), sp * v_x + rng.normal(0, 0.01, n)]
+    du = np.c_[rng.normal(0, 20.0, n), rng.normal(0, 5.0, n)]
+    has_du = rng.random(n) < 0.7
+    active = rng.random(n) < 0.95
+    out_s, out_met = np.full(n, -1.0), np.zeros(n, bool)
+    rate_limited_factors(s, omega, v_x, prev, packed, DT, du, has_du, active, out_s, out_met)
+    assert np.all(out_s[~active] == -1.0)
+    checked = 0
+    for i in np.flatnonzero(active):
+        r = rates[i]
+        want = rate_limited_factor(
+            s[i], omega[i], v_x[i], tuple(prev[i]), r, DT, tuple(du[i]) if has_du[i] else None
+        )
+        assert (out_s[i], bool(out_met[i])) == want
+        s2 = out_s[i]
+        assert 0.0 < s2 <= s[i]
+        if has_du[i]:
+            assert s2 * s2 * abs(du[i, 0]) <= r.alpha_max * (1 + 1e-12)
+            assert s2 * s2 * abs(du[i, 1]) <= r.accel_max * (1 + 1e-12)
+        step_w = abs(s2 * omega[i] - prev[i, 0]) / (r.alpha_max * DT)
+        step_v = abs(s2 * v_x[i] - prev[i, 1]) / (r.accel_max * DT)
+        if out_met[i]:
+            assert max(step_w, step_v) <= 1.0 + 1e-9
+        elif checked < 200 and not has_du[i]:
+            checked += 1
+            grid = np.linspace(0.01 * s[i], s[i], 20001)
+            worst = np.maximum(
+                np.abs(grid * omega[i] - prev[i, 0]) / (r.alpha_max * DT),
+                np.abs(grid * v_x[i] - prev[i, 1]) / (r.accel_max * DT),
+            )
+            assert max(step_w, step_v) <= worst.min() * (1 + 1e-9) + 1e-9
+    assert checked == 200 and 1000 < out_met[active].sum() < active.sum()
+    with pytest.raises(ControllerError, match=r"robot 2: s must be in \(0, 1\]"):
+        s[2] = 1.5
+        rate_limited_factors(s, omega, v_x, prev, packed, DT, du, has_du, np.ones(n, bool),
+                             out_s, out_met)  # fmt: skip

@@ -1,5 +1,7 @@
 """References (16): analytic derivatives vs finite differences over a whole period, a continuous
-heading, and the unicycle identity q_r' = S(q_r) (omega_r, v_r)."""
+heading (also past the tabulated branch indices), the unicycle identity
+q_r' = S(q_r) (omega_r, v_r), and a batch of mixed kinds equal to each reference alone, bit for
+bit."""
 
 from __future__ import annotations
 
@@ -9,7 +11,16 @@ import numpy as np
 import pytest
 
 from controllers.errors import ControllerError
-from controllers.references import Circle, FigureEight, FixedPoint, Line, Reference
+from controllers.references import (
+    BRANCH_J,
+    Circle,
+    FigureEight,
+    FixedPoint,
+    Line,
+    RefArrays,
+    Reference,
+    ReferenceBatch,
+)
 from controllers.se2 import wrap_angle
 
 REFS = {
@@ -128,3 +139,46 @@ def test_sampling_is_bit_identical_regardless_of_history():
     for t in (150.0, -30.0, 3.9269908169872414, 77.7):
         sa, sb = a.sample(t), b.sample(t)
         assert sa.q.tolist() == sb.q.tolist() and sa.dq.tolist() == sb.dq.tolist()
+
+
+def test_batch_of_mixed_kinds_has_each_references_bits_at_its_own_time():
+    refs = [ref for ref, _ in REFS.values()]
+    rb = ReferenceBatch(refs)
+    rng = np.random.default_rng(7)
+    out = RefArrays.empty(len(refs))
+    for _ in range(200):
+        tau = rng.uniform(-9000.0, 9000.0, len(refs))  # beyond the tabulated branch indices too
+        rb.sample(tau, out)
+        for i, ref in enumerate(refs):
+            s = ref.sample(float(tau[i]))
+            got = np.r_[out.q[i], out.dq[i], out.ddq[i], out.v[i], out.omega[i], out.dv[i],
+                        out.domega[i]]  # fmt: skip
+            want = np.r_[s.q, s.dq, s.ddq, s.v, s.omega, s.dv, s.domega]
+            assert np.array_equal(got.view(np.int64), want.view(np.int64)), (i, tau[i])
+        r = rb.row(3)
+        assert r.t == tau[3] and r.q.tolist() == out.q[3].tolist()
+
+
+@pytest.mark.parametrize("name", ["figure-eight", "figure-eight-irrational", "figure-eight-3to1"])
+def test_figure_eight_heading_continuous_beyond_the_branch_table(name):
+    """The 2 pi branch indices are tabulated for |m| <= BRANCH_J intervals; past them the kernel
+    sums the crossings: the heading stays continuous across the table's ends and far beyond."""
+    ref, _ = REFS[name]
+    for edge in (1, -1):
+        t_edge = edge * (BRANCH_J + 0.5) * math.pi / ref.wx  # the table's end
+        ts = np.linspace(t_edge - 60.0, t_edge + 60.0, 24001)
+        th = np.array([ref.sample(t).q[0] for t in ts])
+        w = np.array([ref.sample(t).omega for t in ts])
+        assert np.all(np.abs(np.diff(th)) <= np.abs(w).max() * (ts[1] - ts[0]) * 1.01 + 1e-12)
+        s = ref.sample(float(ts[-1]))
+        assert abs(wrap_angle(s.q[0] - math.atan2(s.dq[2], s.dq[1]))) < 1e-9
+
+
+def test_batch_bad_input_names_the_robot():
+    rb = ReferenceBatch([FigureEight(), Circle()])
+    with pytest.raises(ControllerError, match=r"^tau\[1\] must be finite"):
+        rb.sample(np.array([0.0, math.nan]))
+    with pytest.raises(ControllerError, match=r"^tau must have shape \(2,\)"):
+        rb.sample(np.zeros(3))
+    with pytest.raises(ControllerError, match=r"^refs\[1\]: unsupported reference"):
+        ReferenceBatch([FigureEight(), object()])

@@ -11,7 +11,14 @@ from scipy.interpolate import CubicSpline
 
 from controllers.errors import ControllerError
 from controllers.references import FigureEight
-from controllers.scaling import VelocityLimits, a_max_from_friction, scale_factor
+from controllers.scaling import (
+    LIMITS,
+    VelocityLimits,
+    a_max_from_friction,
+    pack_limits,
+    scale_factor,
+    scale_factors,
+)
 from controllers.transverse import TransverseController
 
 LIM = VelocityLimits(v_max=0.5, omega_max=2.0, wheel_speed_max=10.0, a_max=0.6, c=0.125, r=0.0625)
@@ -153,3 +160,37 @@ def test_scaled_closed_loop_keeps_the_path_in_tau():
     # the unscaled run does exceed the limits: the agreement is not trivial
     _, _, _, cmd1 = run(None, 2.0, 0.01)
     assert any(lim.violations(w, v) for w, v in cmd1)
+
+
+def test_batch_keeps_each_robots_limits_and_s_is_maximal():
+    """5000 robots with their own limits in one call: every scaled command inside its robot's
+    limits, s = 1 where nothing binds, s maximal otherwise, and the scalar function's bits."""
+    rng = np.random.default_rng(12)
+    n = 5000
+    lims = [random_limits(rng) for _ in range(n)]
+    packed = pack_limits(lims)
+    assert packed.shape == (n, len(LIMITS)) and packed[7, 3] == lims[7].a_max
+    w, v = np.exp(rng.uniform(-4, 3, (2, n))) * rng.choice([-1, 1], (2, n))
+    w[rng.random(n) < 0.1] = 0.0
+    active = rng.random(n) < 0.95
+    s = np.full(n, -1.0)
+    scale_factors(w, v, packed, active, s)
+    assert np.all(s[~active] == -1.0)  # inactive robots untouched
+    n_scaled = 0
+    for i in np.flatnonzero(active):
+        lim = lims[i]
+        assert s[i] == scale_factor(w[i], v[i], lim)  # the same function, the same bits
+        assert 0.0 < s[i] <= 1.0
+        assert lim.violations(s[i] * w[i], s[i] * v[i], tol=1e-12) == []
+        if lim.violations(w[i], v[i]):
+            n_scaled += 1
+            bigger = s[i] * (1.0 + 1e-9)
+            assert lim.violations(bigger * w[i], bigger * v[i]) != []
+        else:
+            assert s[i] == 1.0
+    assert n_scaled > 1000
+    with pytest.raises(ControllerError, match=r"^scale_factor: robot 3: omega = nan"):
+        w[3] = math.nan
+        scale_factors(w, v, packed, np.ones(n, bool), s)
+    with pytest.raises(ControllerError, match=r"^limits must have shape"):
+        scale_factors(w, v, packed[:, :5].copy(), active, s)

@@ -1,25 +1,42 @@
 """Proposition 2 (corrected): the closed-loop identity, the (28) decomposition, Sigma and H,
-the tuning, the steady-state bounds, and bad parameters.
+the tuning, the steady-state bounds, and bad parameters, for one robot and for batches of robots
+with different gains, tunings and references; a robot's bits alone and in any lane of a batch;
+the status codes and their messages.
 
-``law_reference`` below is the law written equation by equation with numpy matrices (the paper's
-(18), (22), (25), (29)-(31), (34) with the corrections of docs/derivation.md); the fast float
-implementation in controllers.transverse must agree with it.
+``parts`` below writes the paper's (18), (22), (25), (29)-(31) with the corrections of
+docs/derivation.md equation by equation with numpy matrices; the (28) decomposition is checked on
+it by finite differences, and the law's command must solve (34) written with it.
 """
 
 from __future__ import annotations
 
 import math
+import re
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from controllers.errors import ControllerError
-from controllers.references import Circle, FigureEight, FixedPoint, RefSample
+from controllers.laws import CMD, N_CMD, KinematicLawBatch
+from controllers.references import (
+    Circle,
+    FigureEight,
+    FixedPoint,
+    Line,
+    RefArrays,
+    ReferenceBatch,
+    RefSample,
+)
 from controllers.se2 import J, R, Theta, dTheta, wrap_angle
 from controllers.transverse import (
+    STATUS_H_SINGULAR,
+    STATUS_NONFINITE_COMMAND,
+    STATUS_PHI,
     AdaptiveTuning,
     ConstantTuning,
     KinematicLaw,
+    TransverseBatch,
     TransverseController,
     TransverseParams,
     check_tuning,
@@ -204,32 +221,69 @@ class GeneralAdaptive:
         return self._a.evaluate(z_s)
 
 
-@pytest.mark.parametrize(
-    "tuning",
-    [None, GeneralAdaptive(), ConstantTuning((1.2, 0.0, 0.0, 0.3), (0.0, 0.2, 0.2, 0.0))],
-    ids=["adaptive-inline", "adaptive-general", "constant"],
+MIXED_PARAMS = (
+    TransverseParams(K=(1.0, 0.2, 0.0, -0.1, 2.0, 0.3, 0.0, 0.1, 1.5), rho=0.3),
+    TransverseParams(),
+    TransverseParams(K=(2.0, 0.5, 1.2), rho=0.1, eps_s=0.02, T=0.8, c11a=1.0, c11b=4.0, c22=0.7),
+    TransverseParams(K=(0.8, 1.5, 1.0), rho=0.4, zs0=0.5, eps=0.05, xi0=(0.6, 0.8)),
+    TransverseParams(rho=0.0),
 )
-def test_fast_law_matches_reference_implementation(tuning):
+MIXED_TUNINGS = (
+    None,
+    GeneralAdaptive(),
+    None,
+    ConstantTuning((1.2, 0.0, 0.0, 0.3), (0.0, 0.2, 0.2, 0.0)),
+    ConstantTuning((0.9, 0.0, 0.0, 0.25), (0.0, 0.1, 0.1, 0.0)),
+)
+
+
+@pytest.mark.parametrize("n", [1, 5])
+def test_command_solves_the_corrected_34(n):
+    """(Sigma H)(eta*, Omega) = -K z - f_Phi - f_r - rho dbar f_s(dbar^T z) with the equations in
+    matrix form, and q~, x_d, z, cross as defined; n = 1: the single-robot API over the inline
+    (47)-(48), the general Tuning path and constant Phi; n = 5: a batch, mixed gains and tunings."""
     rng = np.random.default_rng(1)
-    params = TransverseParams(K=(1.0, 0.2, 0.0, -0.1, 2.0, 0.3, 0.0, 0.1, 1.5), rho=0.3)
-    ctrl = TransverseController(params, tuning)
     refs = [FigureEight(), Circle(0.8, -0.3, (0.1, 0.2), 0.4), FixedPoint((0.3, 0.1, -0.2))]
-    for i in range(300):
-        ref = refs[i % 3].sample(rng.uniform(0, 40))
-        a = rng.uniform(0, 2 * math.pi)
-        xi = np.array([math.cos(a), math.sin(a)])
-        zs = float(np.exp(rng.uniform(math.log(0.05), math.log(3.0))))
-        zsd = rng.normal(0, 0.5)
-        q = ref.q + rng.normal(0, 0.5, 3)
-        ctrl.set_state(xi, zs, zsd)
-        cmd = ctrl.compute(q, ref)
-        u, qt, xd, z, cross = law_reference(params, ctrl.tuning, xi, zs, zsd, q, ref)
-        got = np.array([cmd.omega, cmd.v_x, cmd.Omega])
-        assert np.allclose(got, u, rtol=1e-9, atol=1e-9 * (1 + np.abs(u).max()))
-        assert np.allclose(cmd.q_tilde, qt, atol=1e-12)
-        assert np.allclose(cmd.x_d, xd, atol=1e-12)
-        assert np.allclose(cmd.z, z, atol=1e-12)
-        assert np.allclose(cmd.cross, cross, atol=1e-9 * (1 + np.abs(cross).max()))
+    if n == 1:
+        laws = [
+            TransverseController(MIXED_PARAMS[0], t)
+            for t in (None, GeneralAdaptive(), MIXED_TUNINGS[3])
+        ]
+    else:
+        batch = TransverseBatch(MIXED_PARAMS, MIXED_TUNINGS)
+        out, status = np.zeros((n, N_CMD)), np.zeros(n, dtype=np.int32)
+    for it in range(300 if n == 1 else 120):
+        samples = [refs[(it + i) % 3].sample(rng.uniform(0, 40)) for i in range(n)]
+        a = rng.uniform(0, 2 * math.pi, n)
+        xi = np.c_[np.cos(a), np.sin(a)]
+        zs = np.exp(rng.uniform(math.log(0.05), math.log(3.0), n))
+        zsd = rng.normal(0, 0.5, n)
+        q = np.array([s.q for s in samples]) + rng.normal(0, 0.5, (n, 3))
+        if n == 1:
+            law = laws[it % 3]
+            law.set_state(xi[0], zs[0], zsd[0])
+            cmd = law.compute(q[0], samples[0])
+            rows = np.r_[cmd.omega, cmd.v_x, cmd.Omega, cmd.q_tilde, cmd.z, cmd.x_d, cmd.cross][
+                None
+            ]
+            params, tunings = [MIXED_PARAMS[0]], [law.tuning]
+        else:
+            batch.set_state(xi, zs, zsd)
+            batch.compute(q, RefArrays.of(samples), np.ones(n, bool), out, status)
+            assert not status.any()
+            c = CMD
+            rows = np.c_[out[:, :3], out[:, c["q_tilde"]], out[:, c["z"]], out[:, c["x_d"]],
+                         out[:, c["cross"]]]  # fmt: skip
+            params, tunings = MIXED_PARAMS, batch.tunings
+        for i in range(n):
+            u, qt, xd, z, cross = law_reference(params[i], tunings[i], xi[i], zs[i], zsd[i],
+                                                q[i], samples[i])  # fmt: skip
+            got = rows[i]
+            assert np.allclose(got[:3], u, rtol=1e-9, atol=1e-9 * (1 + np.abs(u).max()))
+            assert np.allclose(got[3:6], qt, atol=1e-12)
+            assert np.allclose(got[9:12], xd, atol=1e-12)
+            assert np.allclose(got[6:9], z, atol=1e-12)
+            assert np.allclose(got[12:14], cross, atol=1e-9 * (1 + np.abs(cross).max()))
 
 
 def test_compute_is_pure_and_deterministic():
@@ -529,3 +583,278 @@ def test_runs_are_bit_identical():
     a = _runner_loop(TransverseController(), FigureEight(), np.array([0.0, 1.0, -1.0]), 300, 0.01)
     b = _runner_loop(TransverseController(), FigureEight(), np.array([0.0, 1.0, -1.0]), 300, 0.01)
     assert np.array_equal(a, b)
+
+
+# ------------------------------------------------------------------------------------------------
+# Batches: the closed-loop identity for N robots, bits independent of the lane, inactive robots,
+# status codes
+# ------------------------------------------------------------------------------------------------
+
+
+def closed_loop_batch(batch, refs, q0, t_end, dt, vy=None):
+    """RK4 of N unicycles (q' = Theta(q) (omega, v_x, v_y_i(t))), each with its oscillator and
+    filter, all through one TransverseBatch; returns per-robot log arrays (like closed_loop)."""
+    n = batch.n
+    rb = ReferenceBatch(refs)
+    x = np.c_[q0, batch.state]
+    T = np.array([p.T for p in batch.params])[:, None]
+    eps = np.array([p.eps for p in batch.params])
+    out, status, active = np.zeros((n, N_CMD)), np.zeros(n, dtype=np.int32), np.ones(n, bool)
+
+    def f(t, x):
+        xi = x[:, 3:5] / np.linalg.norm(x[:, 3:5], axis=1, keepdims=True)
+        batch.set_state(xi, x[:, 5], x[:, 6])
+        batch.compute(x[:, :3].copy(), rb.sample(np.full(n, t)), active, out, status)
+        assert not status.any()
+        v_y = np.zeros(n) if vy is None else vy(t)
+        c, s = np.cos(x[:, 0]), np.sin(x[:, 0])
+        w, v, Om = out[:, 0], out[:, 1], out[:, 2]
+        z = out[:, CMD["z"]]
+        u = np.sqrt(z[:, 1] ** 2 + z[:, 2] ** 2 + eps**2)
+        rate = np.c_[w, v * c - v_y * s, v * s + v_y * c, -xi[:, 1] * Om, xi[:, 0] * Om, x[:, 6],
+                     (u - x[:, 5] - 2.0 * T[:, 0] * x[:, 6]) / T[:, 0] ** 2]  # fmt: skip
+        return rate, out.copy()
+
+    steps = round(t_end / dt)
+    logs = {k: [] for k in ("z", "qt", "vy", "Omega")}
+    for k in range(steps + 1):
+        t = k * dt
+        k1, o = f(t, x)
+        logs["z"].append(o[:, CMD["z"]])
+        logs["qt"].append(o[:, CMD["q_tilde"]])
+        logs["Omega"].append(o[:, CMD["Omega"]])
+        logs["vy"].append(np.zeros(n) if vy is None else vy(t))
+        if k == steps:
+            break
+        k2, _ = f(t + dt / 2, x + dt / 2 * k1)
+        k3, _ = f(t + dt / 2, x + dt / 2 * k2)
+        k4, _ = f(t + dt, x + dt * k3)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    arr = {k: np.array(v) for k, v in logs.items()}
+    return [
+        {"t": np.arange(steps + 1) * dt, "z": arr["z"][:, i], "qt": arr["qt"][:, i],
+         "vy": arr["vy"][:, i], "Omega": arr["Omega"][:, i]}
+        for i in range(n)
+    ]  # fmt: skip
+
+
+def test_closed_loop_identity_for_a_batch_of_different_robots():
+    """z' = -K z + dbar v_y - rho dbar f_s(dbar^T z) for each robot of one batch: its own gains,
+    tuning, reference, start and lateral velocity (catches a lane reading another's row)."""
+    params = [MIXED_PARAMS[i] for i in (0, 2, 3)]
+    tunings = [MIXED_TUNINGS[i] for i in (0, 2, 3)]
+    batch = TransverseBatch(params, tunings)
+    refs = [FigureEight(), Circle(0.9, 0.25, (0.2, -0.1), 1.0), FigureEight(0.5, 0.9, 0.37, 0.29)]
+    q0 = np.array([[0.0, 1.0, -1.0], [0.5, -0.4, 0.8], [-0.3, 0.6, 0.2]])
+    amp = np.array([0.0, 0.08, 0.05])
+    logs = closed_loop_batch(batch, refs, q0, 6.0, 0.005, vy=lambda t: amp * np.sin(1.3 * t + 0.2))
+    for p, log in zip(params, logs, strict=True):
+        res, zdot = _zdot_residual(SimpleNamespace(params=p), log, with_vy=True)
+        assert np.abs(zdot).max() > 0.3  # a real transient
+        assert np.abs(res).max() < 1e-4 * np.abs(zdot).max()
+        assert np.ptp(log["Omega"]) > 0.05  # the oscillator turned
+
+
+def _runner_batch(batch: TransverseBatch, refs, q0: np.ndarray, n_ticks: int, dt: float):
+    """The runner's order for a batch (sample, compute, unicycle arc, advance); rows per tick."""
+    n = batch.n
+    rb = ReferenceBatch(refs)
+    q = q0.copy()
+    out, status, active = np.zeros((n, N_CMD)), np.zeros(n, dtype=np.int32), np.ones(n, bool)
+    rows = np.empty((n_ticks, n, N_CMD + 4))
+    for k in range(n_ticks):
+        batch.compute(q, rb.sample(np.full(n, k * dt)), active, out, status)
+        assert not status.any()
+        for i in range(n):
+            w, v, th = out[i, 0], out[i, 1], q[i, 0]
+            q[i] = q[i] + np.array(
+                [w * dt, v / w * (math.sin(th + w * dt) - math.sin(th)),
+                 -v / w * (math.cos(th + w * dt) - math.cos(th))]
+            )  # fmt: skip
+        batch.advance(np.full(n, dt), active)
+        rows[k] = np.c_[out, batch.state]
+    return rows
+
+
+MIXED_REFS = (
+    FigureEight(),
+    Circle(0.8, -0.3, (0.1, 0.2), 0.4),
+    Line(0.25, 2.5, (1.0, -1.0)),
+    FixedPoint((0.3, 0.1, -0.2)),
+    FigureEight(0.6, 0.4, 0.6, 0.2),
+)
+MIXED_Q0 = np.array(
+    [[0.0, 1.0, -1.0], [0.4, 0.5, 0.9], [2.0, 1.3, -0.6], [-0.5, 0.4, 0.3], [0.1, 0.2, 0.1]]
+)
+
+
+@pytest.fixture(scope="module")
+def transverse_alone():
+    """Each mixed robot alone, through the single-robot API (the runner's loop of today)."""
+    out = []
+    for p, t, ref, q0 in zip(MIXED_PARAMS, MIXED_TUNINGS, MIXED_REFS, MIXED_Q0, strict=True):
+        law = TransverseController(p, t)
+        q = q0.copy()
+        rows = []
+        for k in range(300):
+            cmd = law.compute(q, ref.sample(k * 0.01))
+            w, v, th = cmd.omega, cmd.v_x, q[0]
+            q = q + np.array(
+                [w * 0.01, v / w * (math.sin(th + w * 0.01) - math.sin(th)),
+                 -v / w * (math.cos(th + w * 0.01) - math.cos(th))]
+            )  # fmt: skip
+            law.advance(0.01)
+            xi, zs, zsd = law.state
+            row = np.r_[cmd.omega, cmd.v_x, cmd.Omega, cmd.q_tilde, cmd.z, cmd.x_d, cmd.xi,
+                        cmd.z_s, cmd.z_s_dot, cmd.phi, cmd.cross, xi, zs, zsd]  # fmt: skip
+            rows.append(row)
+        out.append(np.array(rows))
+    return out
+
+
+@pytest.mark.parametrize("order", [(0, 1, 2, 3, 4), (4, 3, 0, 1, 2), (2, 4, 1, 3, 0)])
+def test_a_robot_has_the_same_bits_alone_and_at_any_position_of_a_mixed_batch(
+    transverse_alone, order
+):
+    batch = TransverseBatch([MIXED_PARAMS[j] for j in order], [MIXED_TUNINGS[j] for j in order])
+    rows = _runner_batch(batch, [MIXED_REFS[j] for j in order], MIXED_Q0[list(order)], 300, 0.01)
+    for pos, j in enumerate(order):
+        want = transverse_alone[j]
+        assert np.array_equal(rows[:, pos].view(np.int64), want.view(np.int64)), (pos, j)
+
+
+def test_inactive_robots_are_untouched_and_not_checked():
+    batch = TransverseBatch(MIXED_PARAMS[:3], MIXED_TUNINGS[:3])
+    assert isinstance(batch, KinematicLawBatch)
+    rb = ReferenceBatch(MIXED_REFS[:3])
+    ref = rb.sample(np.array([1.0, 2.0, 3.0]))
+    q = MIXED_Q0[:3].copy()
+    q[1] = np.nan  # a diverged robot's pose: not read while it is inactive
+    active = np.array([True, False, True])
+    out = np.full((3, N_CMD), 7.0)
+    status = np.full(3, 9, dtype=np.int32)
+    state0, last0 = batch.state.copy(), batch.last.copy()
+    batch.compute(q, ref, active, out, status)
+    assert np.all(out[1] == 7.0) and status[1] == 9 and status[0] == status[2] == 0
+    assert np.array_equal(batch.last[1], last0[1])
+    batch.advance(np.array([0.01, math.nan, 0.01]), active)  # its dtau is not read either
+    assert np.array_equal(batch.state[1], state0[1])
+    assert not np.array_equal(batch.state[0], state0[0])
+    with pytest.raises(ControllerError, match=r"^robot 1: q must be finite"):
+        batch.compute(q, ref, np.ones(3, bool), out, status)
+    with pytest.raises(ControllerError, match=r"^robot 1: advance: no command"):
+        batch.advance(np.full(3, 0.01), np.ones(3, bool))
+    with pytest.raises(ControllerError, match=r"^robot 2: dtau must be finite and >= 0"):
+        batch.advance(np.array([0.01, 0.01, -1.0]), active)
+
+
+class _SingularAbove:
+    """(47)-(48) on the checked z_s range; above 200 m a constant Phi meeting (32)-(33) whose
+    det H vanishes on the circle (the printed conditions are not sufficient)."""
+
+    BAD = ConstantTuning((1.0, 0.0, 1.5, 0.3), (0.0, 0.1, 0.1, 0.0))
+
+    def __init__(self):
+        self._a = AdaptiveTuning()
+
+    def evaluate(self, z_s):
+        return self.BAD.evaluate(z_s) if z_s > 200.0 else self._a.evaluate(z_s)
+
+
+class _Shrinking(AdaptiveTuning):
+    """Admissible on the checked range, not below it (1phi22 <= 0 for z_s < 0.001)."""
+
+    def evaluate(self, z_s):
+        ev = super().evaluate(z_s)
+        return ev._replace(phi1=(ev.phi1[0], 0.0, 0.0, z_s - 0.001))
+
+
+def _singular_xi() -> np.ndarray:
+    """A unit xi where det H of _SingularAbove.BAD vanishes (a root of det H on the circle)."""
+    from scipy.optimize import brentq
+
+    ev = _SingularAbove.BAD.evaluate(300.0)
+    a = np.linspace(0.0, 2 * math.pi, 720, endpoint=False)
+    d = det_h_on_circle(ev)
+    k = int(np.flatnonzero(np.sign(d[:-1]) != np.sign(d[1:]))[0])
+    root = brentq(lambda ang: _det_at(ev, ang), a[k], a[k + 1], xtol=1e-16)
+    return np.array([math.cos(root), math.sin(root)])
+
+
+def _det_at(ev, ang):
+    """det H (30) at xi = (cos ang, sin ang), closed form (tested above against the 3x3 det)."""
+    p11, p12, p21, p22 = ev.phi1
+    q11, q12, q21, q22 = ev.phi2
+    x1, x2 = math.cos(ang), math.sin(ang)
+    xd1 = p11 * x1 + p12 * x2
+    n2 = -p21 * x2 + p22 * x1
+    n3 = x1 * (-q11 * x2 + q12 * x1) + x2 * (-q21 * x2 + q22 * x1)
+    return n2 * math.sin(xd1) - n3 * math.cos(xd1)
+
+
+def test_every_status_code_gives_the_single_robot_message():
+    """A batch of four: ok, (32)-(33) violated (a tuning, and (47)-(48) driven to z_s < 0 by the
+    filter), H singular, and a command that overflows. The batch goes on; describe(code, i) is
+    the message the single-robot API raises for the same robot, in today's words."""
+    params = [TransverseParams(), TransverseParams(zs0=0.5, eps=0.01), TransverseParams(),
+              TransverseParams()]  # fmt: skip
+    tunings = [None, _Shrinking(), _SingularAbove(), None]
+    batch = TransverseBatch(params, tunings)
+    singles = [TransverseController(p, t) for p, t in zip(params, tunings, strict=True)]
+    xi_sing = _singular_xi()
+    states = [((1.0, 0.0), 1.0, 0.0), ((1.0, 0.0), 0.0005, 0.0), (xi_sing, 300.0, 0.0),
+              ((-1.0, 0.0), 1.0, 0.0)]  # fmt: skip
+    for i, (xi, zs, zsd) in enumerate(states):
+        batch.set_state_row(i, xi, zs, zsd)
+        singles[i].set_state(xi, zs, zsd)
+    q = np.array([[0.1, 0.5, 0.2], [0.0, 0.0, 0.0], [0.1, 0.5, 0.2], [0.7, 1.5e308, 1e307]])
+    ref = FixedPoint().sample(0.0)
+    out, status = np.zeros((4, N_CMD)), np.zeros(4, dtype=np.int32)
+    batch.compute(q, RefArrays.of([ref] * 4), np.ones(4, bool), out, status)
+    assert status.tolist() == [0, STATUS_PHI, STATUS_H_SINGULAR, STATUS_NONFINITE_COMMAND]
+    assert batch.describe(0, 0) == "ok"
+    for i in (1, 2):
+        with pytest.raises(ControllerError) as exc:
+            singles[i].compute(q[i], ref)
+        assert batch.describe(int(status[i]), i) == str(exc.value)
+    assert re.fullmatch(
+        r"tuning \(32\): 1phi22 = -0\.0005 must be > 0 at z_s = 0\.0005 m", batch.describe(1, 1)
+    )
+    assert re.fullmatch(
+        r"H is singular: det H = \S+ at z_s = 300\.0, xi = \(\S+, \S+\)", batch.describe(2, 2)
+    )
+    # a non-finite command is returned by the single-robot API (the runner stops on it)
+    cmd = singles[3].compute(q[3], ref)
+    assert not math.isfinite(cmd.omega + cmd.v_x)
+    assert re.fullmatch(r"the kinematic law gave \[.*(nan|inf).*\]", batch.describe(3, 3))
+    # (47)-(48) in the kernel: z_s driven below 0 by the filter (z_s' < 0 held)
+    law = TransverseController()
+    law.set_state((1.0, 0.0), 0.05, -2.0)
+    law.compute(np.zeros(3), ref)
+    law.advance(0.2)
+    assert law.state[1] < 0.0
+    with pytest.raises(ControllerError, match=r"^tuning \(32\): 1phi22 = -\S+ must be > 0"):
+        law.compute(np.zeros(3), ref)
+
+
+def test_batch_arguments_are_checked_at_the_boundary():
+    batch = TransverseBatch([TransverseParams()] * 2)
+    ref = ReferenceBatch([FigureEight()] * 2).sample(np.zeros(2))
+    q, out = np.zeros((2, 3)), np.zeros((2, N_CMD))
+    status, active = np.zeros(2, dtype=np.int32), np.ones(2, bool)
+    for kw, name in (
+        ({"q": np.zeros((3, 3))}, "q"),
+        ({"q": np.zeros((2, 3), dtype=np.float32)}, "q"),
+        ({"out": np.zeros((2, 20))}, "out"),
+        ({"status": np.zeros(2, dtype=np.int64)}, "status"),
+        ({"active": np.ones(2, dtype=np.int32)}, "active"),
+    ):
+        args = {"q": q, "ref": ref, "active": active, "out": out, "status": status, **kw}
+        with pytest.raises(ControllerError, match=rf"^{name} must"):
+            batch.compute(**args)
+    with pytest.raises(ControllerError, match=r"^ref\.q must have shape"):
+        batch.compute(q, RefArrays.empty(3), active, out, status)
+    with pytest.raises(ControllerError, match=r"^robot 1: tuning \(32\)"):
+        TransverseBatch([TransverseParams()] * 2, [None, ConstantTuning((1.0, 0.0, 0.0, -0.2))])
+    with pytest.raises(ControllerError, match=r"^tunings must have 2 entries"):
+        TransverseBatch([TransverseParams()] * 2, [None])
