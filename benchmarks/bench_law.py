@@ -1,23 +1,57 @@
-"""Cost of one kinematic-law tick: compute + scale_factor + advance [us per call].
+"""Cost of the control-law kernels: per call at N = 1, per robot at N = 64 and 256 [us].
 
-Run: ``python benchmarks/bench_law.py [--n N]``. The loop is the runner's: the law runs on the
-paper's figure-eight from q(0) = (0, 1, -1) on an exact unicycle arc, with scaling on; the pose
-update itself is not timed. Target: <= 20 us per tick. A calibration figure (a fixed pure-Python
-float loop) is printed too, so that a figure from a loaded machine can be judged.
+Run: ``python benchmarks/bench_law.py [--calls C] [--repeats R]``.
+
+Every kernel is called as the batch engine calls it: arrays allocated and bound once, one call per
+control tick (reference, kinematic law, scaling, rate limit, advance) or per physics step (torque
+layers). The state is the paper scenario's at its start (figure-eight (49), q(0) = (0, 1, -1),
+mixed references for N > 1 are the same figure-eight at different phases). Reported: the best of
+R repeats of C calls; per robot = per call / N; and the ratio of the per-robot cost at N to the
+per-call cost at N = 1 (how much of the N = 1 cost is call overhead). For the torque layers the
+Python method with its argument checks (``step``) is timed beside the bound call (``bind``) the
+runner uses every physics step; the single-robot facades of the old API are timed last.
+A calibration figure (a fixed pure-Python float loop) is printed too, so that a figure from a
+loaded machine can be judged. All figures in one run, one process.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
+from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 
-from controllers.kanayama import KanayamaController
-from controllers.references import FigureEight
-from controllers.scaling import VelocityLimits, scale_factor
-from controllers.transverse import TransverseController
+try:  # run as a script from a source checkout without installing the package
+    import controllers  # noqa: F401
+except ModuleNotFoundError:  # pragma: no cover
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from controllers.backstepping import BacksteppingBatch, BacksteppingParams, BacksteppingTorque
+from controllers.kanayama import KanayamaBatch, KanayamaParams
+from controllers.laws import N_CMD
+from controllers.references import FigureEight, ReferenceBatch
+from controllers.scaling import (
+    RateLimits,
+    VelocityLimits,
+    pack_limits,
+    pack_rates,
+    rate_limited_factors,
+    scale_factor,
+    scale_factors,
+)
+from controllers.transverse import TransverseBatch, TransverseController, TransverseParams
+from controllers.wheel_pi import WheelPIBatch, WheelPIParams
+
+#: The MMS robot's geometry (models/mms: a, b, c, r [m], m [kg], I [kg m^2], g, tau_max [N m]).
+GEO = {"a": 0.075, "b": 0.075, "c": 0.125, "r": 0.0625, "m": 14.0, "I": 0.12, "g": 9.81}
+TAU_SIDE_MAX = 8.0
+LIM = VelocityLimits(v_max=0.9, omega_max=4.0, wheel_speed_max=15.0, a_max=2.0, c=0.125, r=0.0625)
+RATES = RateLimits(accel_max=1.0, alpha_max=4.0)
+NS = (1, 64, 256)
 
 
 def calibration_ns(n: int = 200_000) -> float:
@@ -29,59 +63,132 @@ def calibration_ns(n: int = 200_000) -> float:
     return (time.perf_counter() - t0) / n * 1e9
 
 
-def bench(law, n: int, dt: float = 0.01) -> dict[str, float]:
-    """Mean us per call of each part over n ticks of the closed loop (from the law's reset)."""
-    law.reset()
-    ref = FigureEight()
-    lim = VelocityLimits(v_max=0.9, omega_max=4.0, wheel_speed_max=15.0, a_max=2.0, c=0.125,
-                         r=0.0625)  # fmt: skip
-    q = np.array([0.0, 1.0, -1.0])
-    tau = 0.0
-    samples = [ref.sample(k * dt) for k in range(n)]  # reference cost not counted here
-    t_c = t_s = t_a = 0.0
-    pc = time.perf_counter
-    for k in range(n):
-        r = samples[k]
-        t0 = pc()
-        cmd = law.compute(q, r)
-        t1 = pc()
-        s = scale_factor(cmd.omega, cmd.v_x, lim)
-        t2 = pc()
-        law.advance(s * dt)
-        t3 = pc()
-        t_c += t1 - t0
-        t_s += t2 - t1
-        t_a += t3 - t2
-        w, v, th = s * cmd.omega, s * cmd.v_x, float(q[0])
-        if abs(w) > 1e-9:
-            q = q + np.array(
-                [w * dt, v / w * (math.sin(th + w * dt) - math.sin(th)),
-                 -v / w * (math.cos(th + w * dt) - math.cos(th))]
-            )  # fmt: skip
-        else:
-            q = q + np.array([0.0, v * dt * math.cos(th), v * dt * math.sin(th)])
-        tau += s * dt
-    f = 1e6 / n
+def best_us(fn: Callable[[], object], calls: int, repeats: int) -> float:
+    """Best of ``repeats`` mean times of ``calls`` calls of fn [us per call]."""
+    fn()  # compiled / cached before timing
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(calls):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / calls)
+    return best * 1e6
+
+
+def tick_kernels(n: int) -> dict[str, Callable[[], object]]:
+    """The control tick's kernels for n robots, bound to preallocated arrays."""
+    rng = np.random.default_rng(0)
+    refs = [FigureEight()] * n
+    rb = ReferenceBatch(refs)
+    tau = np.linspace(0.0, 30.0, n)
+    ref = rb.sample(tau)
+    q = ref.q + np.array([0.0, 1.0, -1.0]) * (1.0 + 0.1 * rng.random((n, 1)))
+    active = np.ones(n, dtype=bool)
+    out = np.zeros((n, N_CMD))
+    status = np.zeros(n, dtype=np.int32)
+    tr = TransverseBatch([TransverseParams()] * n)
+    tr.compute(q, ref, active, out, status)
+    kan = KanayamaBatch([KanayamaParams()] * n)
+    kout = np.zeros((n, N_CMD))
+    limits = pack_limits([LIM] * n)
+    rates = pack_rates([RATES] * n)
+    omega, v_x = out[:, 0].copy(), out[:, 1].copy()
+    s, s2 = np.ones(n), np.ones(n)
+    met = np.zeros(n, dtype=bool)
+    prev = np.c_[0.9 * omega, 0.9 * v_x]
+    du = rng.normal(0.0, 0.5, (n, 2))
+    has_du = np.ones(n, dtype=bool)
+    dtau = np.full(n, 0.01)
     return {
-        "compute": t_c * f,
-        "scale": t_s * f,
-        "advance": t_a * f,
-        "total": (t_c + t_s + t_a) * f,
+        "reference sample": lambda: rb.sample(tau, ref),
+        "transverse compute": lambda: tr.compute(q, ref, active, out, status),
+        "transverse advance": lambda: tr.advance(dtau, active),
+        "kanayama compute": lambda: kan.compute(q, ref, active, kout, status),
+        "scale_factors": lambda: scale_factors(omega, v_x, limits, active, s),
+        "rate_limited_factors": lambda: rate_limited_factors(
+            s, omega, v_x, prev, rates, 0.01, du, has_du, active, s2, met
+        ),
+    }
+
+
+def torque_kernels(n: int) -> dict[str, Callable[[], object]]:
+    """The physics step's torque layers for n robots: the checked step and the bound call."""
+    rng = np.random.default_rng(1)
+    eta = np.c_[rng.normal(0, 0.5, n), rng.normal(0.3, 0.1, n), rng.normal(0, 0.02, n)]
+    wheel = rng.normal(5.0, 1.0, (n, 4))
+    cmd = eta[:, :2] + rng.normal(0, 0.05, (n, 2))
+    cross = rng.normal(0, 0.1, (n, 2))
+    tau = np.zeros((n, 2))
+    sat = np.zeros(n, dtype=bool)
+    active = np.ones(n, dtype=bool)
+    g = GEO
+    bs = BacksteppingBatch([BacksteppingParams()] * n, g["m"], g["I"], g["c"], g["r"],
+                           TAU_SIDE_MAX, g["a"], g["b"], g["g"])  # fmt: skip
+    pi = WheelPIBatch([WheelPIParams()] * n, g["c"], g["r"], TAU_SIDE_MAX)
+    args = (eta, wheel, cmd, cross, 1e-3, active, tau, sat)
+    return {
+        "backstepping step": lambda: bs.step(*args),
+        "backstepping bound": bs.bind(*args),
+        "wheel PI step": lambda: pi.step(*args),
+        "wheel PI bound": pi.bind(*args),
+    }
+
+
+def facades() -> dict[str, Callable[[], object]]:
+    """The single-robot API of today over the same kernels (what ssmr_mj/runner.py calls)."""
+    ref_traj = FigureEight()
+    law = TransverseController()
+    q = np.array([0.0, 1.0, -1.0])
+    sample = ref_traj.sample(3.0)
+    law.compute(q, sample)
+    g = GEO
+    layer = BacksteppingTorque(BacksteppingParams(), g["m"], g["I"], g["c"], g["r"],
+                               TAU_SIDE_MAX, a=g["a"], b=g["b"], g=g["g"])  # fmt: skip
+    eta, eta_d = np.array([0.1, 0.3, 0.0]), np.array([0.12, 0.31])
+
+    def tick() -> None:
+        cmd = law.compute(q, sample)
+        law.advance(scale_factor(cmd.omega, cmd.v_x, LIM) * 0.01)
+
+    return {
+        "FigureEight.sample": lambda: ref_traj.sample(3.0),
+        "TransverseController tick": tick,
+        "BacksteppingTorque.torques": lambda: layer.torques(eta, eta_d, 1e-3),
+        "torques_unchecked": lambda: layer.torques_unchecked(0.1, 0.3, 0.0, 0.12, 0.31, 1e-3),
     }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=20000, help="ticks per law (default 20000)")
+    ap.add_argument("--calls", type=int, default=5000, help="calls per repeat (default 5000)")
+    ap.add_argument("--repeats", type=int, default=5, help="repeats, best taken (default 5)")
     args = ap.parse_args()
     print(f"calibration: {calibration_ns():.0f} ns per 10-flop Python loop iteration")
-    for name, law in (("transverse", TransverseController()), ("kanayama", KanayamaController())):
-        best = min((bench(law, args.n) for _ in range(3)), key=lambda d: d["total"])
-        print(
-            f"{name:10s}  compute {best['compute']:6.2f} us  scale_factor {best['scale']:5.2f} us"
-            f"  advance {best['advance']:5.2f} us  total {best['total']:6.2f} us per tick"
-            f"  (target <= 20 us: {'met' if best['total'] <= 20.0 else 'NOT met'})"
-        )
+    rows: dict[str, dict[int, float]] = {}
+    for n in NS:
+        calls = max(200, args.calls // max(1, n // 16))
+        for group in (tick_kernels(n), torque_kernels(n)):
+            for name, fn in group.items():
+                rows.setdefault(name, {})[n] = best_us(fn, calls, args.repeats)
+    head = f"{'kernel':22s} {'N=1 us/call':>12s}"
+    for n in NS[1:]:
+        head += f" {f'N={n} us/robot':>15s} {'ratio':>6s}"
+    print(head)
+    for name, t in rows.items():
+        line = f"{name:22s} {t[1]:12.2f}"
+        for n in NS[1:]:
+            per = t[n] / n
+            line += f" {per:15.3f} {per / t[1]:6.3f}"
+        print(line)
+    tick = [k for k in rows if k in tick_kernels(1) and k != "kanayama compute"]
+    total = {n: sum(rows[k][n] for k in tick) for n in NS}
+    print(
+        f"{'control tick (transverse)':22s} {total[1]:12.2f}"
+        + "".join(f" {total[n] / n:15.3f} {total[n] / n / total[1]:6.3f}" for n in NS[1:])
+    )
+    print("single-robot API (facades over the same kernels), us per call:")
+    for name, fn in facades().items():
+        print(f"  {name:28s} {best_us(fn, args.calls, args.repeats):8.2f}")
 
 
 if __name__ == "__main__":

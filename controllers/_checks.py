@@ -60,3 +60,29 @@ def vector(
     if not np.all(np.isfinite(arr)):
         raise error(f"{name} must be finite, got {arr.tolist()}")
     return arr
+
+
+_F64 = np.dtype(np.float64)
+
+
+def batch_array(
+    name: str,
+    a: object,
+    shape: tuple[int, ...],
+    dtype: np.dtype | type = _F64,
+    error: type[Exception] = ControllerError,
+) -> np.ndarray:
+    """``a`` if it is a C-contiguous numpy array of ``shape`` and ``dtype`` (a batch's argument,
+    checked once per call: the fast path is four attribute tests)."""
+    if type(a) is np.ndarray and a.shape == shape and a.dtype is dtype and a.flags.c_contiguous:
+        return a
+    dt = np.dtype(dtype)
+    if not isinstance(a, np.ndarray):
+        raise error(f"{name} must be a numpy array of shape {shape}, got {type(a).__name__}")
+    if a.shape != shape:
+        raise error(f"{name} must have shape {shape}, got {a.shape}")
+    if a.dtype != dt:
+        raise error(f"{name} must have dtype {dt}, got {a.dtype}")
+    if not a.flags.c_contiguous:
+        raise error(f"{name} must be C-contiguous")
+    return a

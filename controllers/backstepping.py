@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from controllers._checks import batch_array
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
 from controllers._checks import vector as _vector
@@ -54,7 +55,8 @@ from controllers._pymath import py_max, py_min
 from controllers.errors import ControllerError
 from controllers.laws import N_DIAG
 from controllers.reduced_dynamics import static_loads
-from controllers.transverse import check_batch_array
+
+_BOOL = np.dtype(np.bool_)
 
 __all__ = [
     "REDUCED_MODEL_GAINS",
@@ -525,12 +527,12 @@ class BacksteppingBatch:
         saturated: np.ndarray,
     ) -> float:
         n = self.n
-        check_batch_array("eta", eta, (n, 3))
-        check_batch_array("cmd", cmd, (n, 2))
-        check_batch_array("cross", cross, (n, 2))
-        check_batch_array("active", active, (n,), np.bool_)
-        check_batch_array("tau", tau, (n, 2))
-        check_batch_array("saturated", saturated, (n,), np.bool_)
+        batch_array("eta", eta, (n, 3))
+        batch_array("cmd", cmd, (n, 2))
+        batch_array("cross", cross, (n, 2))
+        batch_array("active", active, (n,), _BOOL)
+        batch_array("tau", tau, (n, 2))
+        batch_array("saturated", saturated, (n,), _BOOL)
         return _positive("dt", dt)
 
     def step(
@@ -582,9 +584,9 @@ class BacksteppingBatch:
         """(n, 3): Q_nom = (M_r,nom [N m], F_rx,nom + m v_y omega [N]) and the regressor
         Y = dM_r/dmu [N m] at eta (n, 3) (body frame), with mu (n,) on every wheel (default each
         robot's mu_nom; the law uses mu_hat). The law's own formula."""
-        eta = check_batch_array("eta", np.ascontiguousarray(eta, dtype=float), (self.n, 3))
+        eta = batch_array("eta", np.ascontiguousarray(eta, dtype=float), (self.n, 3))
         mu_v = self.prm[:, _MU_NOM] if mu is None else np.asarray(mu, dtype=float)
-        check_batch_array("mu", np.ascontiguousarray(mu_v), (self.n,))
+        batch_array("mu", np.ascontiguousarray(mu_v), (self.n,))
         out = np.empty((self.n, 3))
         _nominal_batch(eta, np.ascontiguousarray(mu_v), self.prm, out)
         return out

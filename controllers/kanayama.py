@@ -23,22 +23,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers._checks import batch_array
 from controllers._jit import kernel
 from controllers._pymath import py_remainder
 from controllers.errors import ControllerError
 from controllers.laws import N_CMD, STATUS_OK
 from controllers.references import RefArrays, RefSample
-from controllers.transverse import (
-    STATUS_NONFINITE_COMMAND,
-    KinematicCommand,
-    check_batch_array,
-    check_ref_arrays,
-    pose3,
-)
+from controllers.transverse import STATUS_NONFINITE_COMMAND, KinematicCommand, pose3
 
 __all__ = ["STATUS_NONFINITE_COMMAND", "KanayamaBatch", "KanayamaController", "KanayamaParams"]
 
 _NAN = math.nan
+_BOOL, _INT32 = np.dtype(np.bool_), np.dtype(np.int32)
 
 
 @dataclass(frozen=True)
@@ -170,11 +166,11 @@ class KanayamaBatch:
                 active robot (naming the robot; nothing is computed then).
         """
         n = self.n
-        check_batch_array("q", q, (n, 3))
-        check_ref_arrays(ref, n)
-        check_batch_array("active", active, (n,), np.bool_)
-        check_batch_array("out", out, (n, N_CMD))
-        check_batch_array("status", status, (n,), np.int32)
+        batch_array("q", q, (n, 3))
+        RefArrays.check(ref, n)
+        batch_array("active", active, (n,), _BOOL)
+        batch_array("out", out, (n, N_CMD))
+        batch_array("status", status, (n,), _INT32)
         i, code = _compute_batch(
             q, ref.q, ref.v, ref.omega, active, out, status, self.prm, self.info
         )
@@ -190,8 +186,8 @@ class KanayamaBatch:
 
     def advance(self, dtau: np.ndarray, active: np.ndarray) -> None:
         """No internal state to integrate; dtau (n,) [s] is still checked (finite, >= 0)."""
-        check_batch_array("dtau", dtau, (self.n,))
-        check_batch_array("active", active, (self.n,), np.bool_)
+        batch_array("dtau", dtau, (self.n,))
+        batch_array("active", active, (self.n,), _BOOL)
         i = _check_dtau(dtau, active)
         if i >= 0:
             who = "" if self.n == 1 else f"robot {i}: "

@@ -22,6 +22,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from controllers._checks import batch_array
 from controllers._checks import finite as _finite
 from controllers._checks import positive as _positive
 from controllers._jit import kernel
@@ -76,9 +77,12 @@ class RefSample:
     domega: float
 
 
-@dataclass
+@dataclass(frozen=True)
 class RefArrays:
     """N samples of references, one row per robot (world frame; the fields of :class:`RefSample`).
+
+    The arrays are checked once, at construction (float64, C-contiguous, N rows); a kernel then
+    writes into them in place.
 
     Attributes:
         q: (N, 3) theta_r [rad] (continuous), X_r, Y_r [m].
@@ -97,6 +101,22 @@ class RefArrays:
     omega: np.ndarray
     dv: np.ndarray
     domega: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = len(self.v) if isinstance(self.v, np.ndarray) else -1
+        for name in ("q", "dq", "ddq"):
+            batch_array(f"ref.{name}", getattr(self, name), (n, 3))
+        for name in ("v", "omega", "dv", "domega"):
+            batch_array(f"ref.{name}", getattr(self, name), (n,))
+
+    @staticmethod
+    def check(ref: object, n: int) -> RefArrays:
+        """``ref`` if it is a RefArrays of n robots; ControllerError otherwise."""
+        if type(ref) is not RefArrays:
+            raise ControllerError(f"ref must be RefArrays, got {type(ref).__name__}")
+        if ref.v.shape[0] != n:
+            raise ControllerError(f"ref must hold {n} robots, got {ref.v.shape[0]}")
+        return ref
 
     @classmethod
     def empty(cls, n: int) -> RefArrays:

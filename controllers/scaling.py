@@ -25,11 +25,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers._checks import batch_array
 from controllers._checks import positive as _positive
 from controllers._jit import kernel
 from controllers._pymath import py_max, py_min
 from controllers.errors import ControllerError
-from controllers.transverse import check_batch_array
+
+_BOOL = np.dtype(np.bool_)
 
 __all__ = [
     "LIMITS",
@@ -205,11 +207,11 @@ def scale_factors(
         ControllerError: arrays of the wrong shape, or an active robot's command not finite.
     """
     n = len(omega) if isinstance(omega, np.ndarray) else -1
-    check_batch_array("omega", omega, (n,))
-    check_batch_array("v_x", v_x, (n,))
-    check_batch_array("limits", limits, (n, len(LIMITS)))
-    check_batch_array("active", active, (n,), np.bool_)
-    check_batch_array("out", out, (n,))
+    batch_array("omega", omega, (n,))
+    batch_array("v_x", v_x, (n,))
+    batch_array("limits", limits, (n, len(LIMITS)))
+    batch_array("active", active, (n,), _BOOL)
+    batch_array("out", out, (n,))
     i = _scale_batch(omega, v_x, limits, active, out)
     if i >= 0:
         raise ControllerError(
@@ -423,11 +425,11 @@ def rate_limited_factors(
     """
     n = len(s) if isinstance(s, np.ndarray) else -1
     for name, a in (("s", s), ("omega", omega), ("v_x", v_x), ("out_s", out_s)):
-        check_batch_array(name, a, (n,))
+        batch_array(name, a, (n,))
     for name, a in (("prev", prev), ("rates", rates), ("du_dtau", du_dtau)):
-        check_batch_array(name, a, (n, 2))
+        batch_array(name, a, (n, 2))
     for name, a in (("has_du", has_du), ("active", active), ("out_met", out_met)):
-        check_batch_array(name, a, (n,), np.bool_)
+        batch_array(name, a, (n,), _BOOL)
     dt = _positive("dt", dt)
     i, code = _rate_batch(s, omega, v_x, prev, rates, dt, du_dtau, has_du, active, out_s, out_met)
     if i >= 0:

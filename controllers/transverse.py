@@ -37,6 +37,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from controllers._checks import batch_array
 from controllers._checks import finite as _finite
 from controllers._checks import positive as _positive
 from controllers._jit import kernel
@@ -70,6 +71,7 @@ _QUARTER_PI2 = _HALF_PI * _HALF_PI
 DET_H_MIN = 1e-9
 #: Upper end [m] of the z_s range over which a tuning is checked at construction.
 ZS_CHECK_MAX = 100.0
+_BOOL, _INT32 = np.dtype(np.bool_), np.dtype(np.int32)
 
 #: Status codes of the transverse law (``TransverseBatch.describe`` gives the message):
 #: Phi(z_s) violates (32)-(33); H is singular (|det H| < DET_H_MIN); the command is not finite
@@ -739,32 +741,6 @@ def pose3(q: object, name: str = "q") -> tuple[float, float, float]:
     return a, b, c
 
 
-def check_batch_array(
-    name: str, a: object, shape: tuple[int, ...], dtype: type | np.dtype = np.float64
-) -> np.ndarray:
-    """``a`` if it is a C-contiguous array of ``shape`` and ``dtype``; ControllerError otherwise."""
-    if not isinstance(a, np.ndarray):
-        raise ControllerError(f"{name} must be a numpy array of shape {shape}, got {type(a)}")
-    if a.shape != shape:
-        raise ControllerError(f"{name} must have shape {shape}, got {a.shape}")
-    if a.dtype != dtype:
-        raise ControllerError(f"{name} must have dtype {np.dtype(dtype)}, got {a.dtype}")
-    if not a.flags.c_contiguous:
-        raise ControllerError(f"{name} must be C-contiguous")
-    return a
-
-
-def check_ref_arrays(ref: object, n: int) -> RefArrays:
-    """``ref`` if it is a RefArrays of n robots; ControllerError naming the bad field otherwise."""
-    if not isinstance(ref, RefArrays):
-        raise ControllerError(f"ref must be RefArrays, got {type(ref).__name__}")
-    for name in ("q", "dq", "ddq"):
-        check_batch_array(f"ref.{name}", getattr(ref, name), (n, 3))
-    for name in ("v", "omega", "dv", "domega"):
-        check_batch_array(f"ref.{name}", getattr(ref, name), (n,))
-    return ref
-
-
 # ------------------------------------------------------------------------------------------------
 # The batch and the single-robot facade
 # ------------------------------------------------------------------------------------------------
@@ -919,11 +895,11 @@ class TransverseBatch:
                 ref.dq of an active robot (naming the robot; nothing is computed then).
         """
         n = self.n
-        check_batch_array("q", q, (n, 3))
-        check_ref_arrays(ref, n)
-        check_batch_array("active", active, (n,), np.bool_)
-        check_batch_array("out", out, (n, N_CMD))
-        check_batch_array("status", status, (n,), np.int32)
+        batch_array("q", q, (n, 3))
+        RefArrays.check(ref, n)
+        batch_array("active", active, (n,), _BOOL)
+        batch_array("out", out, (n, N_CMD))
+        batch_array("status", status, (n,), _INT32)
         if self._given.size:
             self._evaluate_given(active)
         bad = _compute_batch(
@@ -945,8 +921,8 @@ class TransverseBatch:
                 and >= 0 or that has no command computed since the last reset / set_state
                 (nothing is advanced then).
         """
-        check_batch_array("dtau", dtau, (self.n,))
-        check_batch_array("active", active, (self.n,), np.bool_)
+        batch_array("dtau", dtau, (self.n,))
+        batch_array("active", active, (self.n,), _BOOL)
         i, code = _advance_batch(dtau, active, self.state, self.prm, self.last)
         if i >= 0:
             who = "" if self.n == 1 else f"robot {i}: "

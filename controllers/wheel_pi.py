@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers._checks import batch_array
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
 from controllers._checks import vector as _vector
@@ -33,7 +34,8 @@ from controllers._jit import kernel
 from controllers.backstepping import TorqueOutput, _saturate
 from controllers.errors import ControllerError
 from controllers.laws import N_DIAG
-from controllers.transverse import check_batch_array
+
+_BOOL = np.dtype(np.bool_)
 
 __all__ = ["WheelPIBatch", "WheelPIParams", "WheelSpeedPI"]
 
@@ -162,14 +164,14 @@ class WheelPIBatch:
         saturated: np.ndarray,
     ) -> float:
         n = self.n
-        check_batch_array("eta", eta, (n, 3))
+        batch_array("eta", eta, (n, 3))
         if wheel_speed is None:
             raise ControllerError("wheel_speed is needed by the wheel-speed PI")
-        check_batch_array("wheel_speed", wheel_speed, (n, 4))
-        check_batch_array("cmd", cmd, (n, 2))
-        check_batch_array("active", active, (n,), np.bool_)
-        check_batch_array("tau", tau, (n, 2))
-        check_batch_array("saturated", saturated, (n,), np.bool_)
+        batch_array("wheel_speed", wheel_speed, (n, 4))
+        batch_array("cmd", cmd, (n, 2))
+        batch_array("active", active, (n,), _BOOL)
+        batch_array("tau", tau, (n, 2))
+        batch_array("saturated", saturated, (n,), _BOOL)
         return _positive("dt", dt)
 
     def step(

@@ -852,7 +852,7 @@ def test_batch_arguments_are_checked_at_the_boundary():
         args = {"q": q, "ref": ref, "active": active, "out": out, "status": status, **kw}
         with pytest.raises(ControllerError, match=rf"^{name} must"):
             batch.compute(**args)
-    with pytest.raises(ControllerError, match=r"^ref\.q must have shape"):
+    with pytest.raises(ControllerError, match=r"^ref must hold 2 robots, got 3"):
         batch.compute(q, RefArrays.empty(3), active, out, status)
     with pytest.raises(ControllerError, match=r"^robot 1: tuning \(32\)"):
         TransverseBatch([TransverseParams()] * 2, [None, ConstantTuning((1.0, 0.0, 0.0, -0.2))])
