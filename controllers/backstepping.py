@@ -38,7 +38,6 @@ last bit for a few percent of inputs, so torques differ from that code in the la
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -46,6 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from controllers._bind import bind_kernel
 from controllers._checks import batch_array
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
@@ -235,6 +235,10 @@ N_PRM = 36
 #: Columns of a robot's state: the filter output and its rate, d_hat, mu_hat, started.
 _S_REF, _S_REF_DOT, _S_DHAT, _S_MU, _S_STARTED = 0, 2, 4, 6, 7
 N_STATE = 8
+#: A robot's row of the batch's one work array: state, parameters, diagnostics (one kernel
+#: argument instead of three: each array argument costs ~75 ns of call overhead).
+_WS_P, _WS_D = N_STATE, N_STATE + N_PRM
+N_WS = N_STATE + N_PRM + N_DIAG
 
 
 @kernel
@@ -258,10 +262,12 @@ def _coulomb(omega, v_x, v_y, mu, p):  # type: ignore[no-untyped-def]
 
 
 @kernel
-def _step_one(i, eta, cmd, cross, dt, tau, saturated, diag, state, prm):  # type: ignore[no-untyped-def]
-    """One physics step of robot i's layer: writes tau[i], saturated[i], diag[i], state[i]."""
-    p = prm[i]
-    st = state[i]
+def _step_one(i, eta, cmd, cross, dt, tau, saturated, ws):  # type: ignore[no-untyped-def]
+    """One physics step of robot i's layer: writes tau[i], saturated[i] and its row of ws (state,
+    diagnostics)."""
+    row = ws[i]
+    st = row[:_WS_P]
+    p = row[_WS_P:_WS_D]
     omega, v_x, v_y = eta[i, 0], eta[i, 1], eta[i, 2]
     od, vd = cmd[i, 0], cmd[i, 1]
     if st[_S_STARTED] == 0.0:  # the filter starts at the first measured (omega, v_x)
@@ -309,7 +315,7 @@ def _step_one(i, eta, cmd, cross, dt, tau, saturated, diag, state, prm):  # type
             st[_S_MU] = py_min(py_max(mu_new, p[_MU_MIN]), p[_MU_MAX])
     tau[i, 0], tau[i, 1] = tl, tr
     saturated[i] = sat
-    d = diag[i]
+    d = row[_WS_D:]
     d[0], d[1] = tl_req, tr_req
     d[2], d[3], d[4], d[5] = r0, r1, rd0, rd1
     d[6], d[7], d[8], d[9] = e0, e1, dh0, dh1
@@ -317,18 +323,18 @@ def _step_one(i, eta, cmd, cross, dt, tau, saturated, diag, state, prm):  # type
 
 
 @kernel
-def _step_batch(eta, cmd, cross, dt, active, tau, saturated, diag, state, prm):  # type: ignore[no-untyped-def]
+def _step_batch(eta, cmd, cross, dt, active, tau, saturated, ws):  # type: ignore[no-untyped-def]
     """_step_one for every active robot."""
     for i in range(eta.shape[0]):
         if active[i]:
-            _step_one(i, eta, cmd, cross, dt, tau, saturated, diag, state, prm)
+            _step_one(i, eta, cmd, cross, dt, tau, saturated, ws)
 
 
 @kernel
-def _nominal_batch(eta, mu, prm, out):  # type: ignore[no-untyped-def]
+def _nominal_batch(eta, mu, ws, out):  # type: ignore[no-untyped-def]
     """Q_nom = (M_r, F_rx + m v_y omega) and Y at eta (N, 3) with mu (N,): out (N, 3)."""
     for i in range(eta.shape[0]):
-        p = prm[i]
+        p = ws[i, _WS_P:_WS_D]
         omega, v_x, v_y = eta[i, 0], eta[i, 1], eta[i, 2]
         coriolis = p[_MASS] * v_y * omega
         if p[_NOMINAL] != 0.0:
@@ -382,6 +388,7 @@ class BacksteppingBatch:
         prm: (n, N_PRM) packed gains and geometry (read by the kernel).
         state: (n, 8) filter output (omega, v_x) and its rate, d_hat (M [N m], F [N]), mu_hat,
             started (0: the filter starts at the next measured (omega, v_x)).
+        (state, prm and diag are views of one (n, N_WS) work array, the kernel's argument.)
 
     The command filter of a robot starts at its first measured (omega, v_x), so the first error
     is zero; :meth:`reset` restarts it.
@@ -433,7 +440,11 @@ class BacksteppingBatch:
             xs = np.array([a_, -b_, -b_, a_])
             ys = np.array([self.c, self.c, -self.c, -self.c])
             ns = static_loads(a_, b_, self.m, g_)
-        self.prm = np.zeros((n, N_PRM))
+        self._ws = np.zeros((n, N_WS))
+        self.state = self._ws[:, :_WS_P]
+        self.prm = self._ws[:, _WS_P:_WS_D]
+        self.diag = self._ws[:, _WS_D:]
+        self.diag[:] = np.nan
         for i, p in enumerate(params):
             row = self.prm[i]
             row[: _NOMINAL + 1] = (
@@ -444,8 +455,6 @@ class BacksteppingBatch:
             )  # fmt: skip
             row[_MASS : _TSM + 1] = (self.m, self.I, self.c, self.r, self.tau_side_max)
             row[_X : _X + 4], row[_Y : _Y + 4], row[_N : _N + 4] = xs, ys, ns
-        self.state = np.zeros((n, N_STATE))
-        self.diag = np.full((n, N_DIAG), np.nan)
         self.reset()
 
     @classmethod
@@ -557,7 +566,7 @@ class BacksteppingBatch:
             ControllerError: an array of the wrong shape or dtype, or dt not finite and > 0.
         """
         dt = self._check(eta, cmd, cross, dt, active, tau, saturated)
-        _step_batch(eta, cmd, cross, dt, active, tau, saturated, self.diag, self.state, self.prm)
+        _step_batch(eta, cmd, cross, dt, active, tau, saturated, self._ws)
 
     def bind(
         self,
@@ -573,10 +582,7 @@ class BacksteppingBatch:
         """:meth:`step` with its arguments checked once: the returned callable runs one physics
         step on the arrays' contents at call time (one kernel call, no checks)."""
         dt = self._check(eta, cmd, cross, dt, active, tau, saturated)
-        return functools.partial(
-            _step_batch, eta, cmd, cross, dt, active, tau, saturated, self.diag, self.state,
-            self.prm,
-        )  # fmt: skip
+        return bind_kernel(_step_batch, eta, cmd, cross, dt, active, tau, saturated, self._ws)
 
     # -- the model ------------------------------------------------------------------------------
 
@@ -588,7 +594,7 @@ class BacksteppingBatch:
         mu_v = self.prm[:, _MU_NOM] if mu is None else np.asarray(mu, dtype=float)
         batch_array("mu", np.ascontiguousarray(mu_v), (self.n,))
         out = np.empty((self.n, 3))
-        _nominal_batch(eta, np.ascontiguousarray(mu_v), self.prm, out)
+        _nominal_batch(eta, np.ascontiguousarray(mu_v), self._ws, out)
         return out
 
     def ultimate_bound(self, delta: np.ndarray) -> np.ndarray:
@@ -779,8 +785,7 @@ class BacksteppingTorque:
         dt = _positive("dt", dt)
         b.cross[0] = 0.0 if cross is None else _vector("cross", cross, 2)
         bt = self.batch
-        _step_batch(b.eta, b.cmd, b.cross, dt, b.active, b.tau, b.saturated, bt.diag, bt.state,
-                    bt.prm)  # fmt: skip
+        _step_batch(b.eta, b.cmd, b.cross, dt, b.active, b.tau, b.saturated, bt._ws)
         d = bt.diag[0].tolist()
         tl, tr = b.tau[0].tolist()
         return TorqueOutput(
@@ -821,8 +826,7 @@ class BacksteppingTorque:
         c[0], c[1] = omega_d, v_xd
         x[0], x[1] = cross_omega, cross_v
         bt = self.batch
-        _step_batch(b.eta, b.cmd, b.cross, dt, b.active, b.tau, b.saturated, bt.diag, bt.state,
-                    bt.prm)  # fmt: skip
+        _step_batch(b.eta, b.cmd, b.cross, dt, b.active, b.tau, b.saturated, bt._ws)
         tl, tr = b.tau[0].tolist()
         return tl, tr, bool(b.saturated[0])
 

@@ -19,13 +19,13 @@ One formulation: the compiled per-robot ``_step_one`` looped by :class:`WheelPIB
 
 from __future__ import annotations
 
-import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from controllers._bind import bind_kernel
 from controllers._checks import batch_array
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
@@ -64,6 +64,10 @@ class WheelPIParams:
 #: Columns of a robot's packed parameters: gains, then the geometry.
 _KP, _KI, _AW, _C, _R, _TSM = range(6)
 N_PRM = 6
+#: A robot's row of the batch's one work array: state (the integrals L, R), parameters,
+#: diagnostics (one kernel argument instead of three).
+_WS_P, _WS_D = 2, 2 + N_PRM
+N_WS = 2 + N_PRM + N_DIAG
 
 
 @kernel
@@ -73,37 +77,39 @@ def _targets(od, vd, c, r):  # type: ignore[no-untyped-def]
 
 
 @kernel
-def _step_one(i, eta, wheel_speed, cmd, dt, tau, saturated, diag, state, prm):  # type: ignore[no-untyped-def]
-    """One physics step of robot i's PI: writes tau[i], saturated[i], diag[i], state[i]."""
-    p = prm[i]
+def _step_one(i, eta, wheel_speed, cmd, dt, tau, saturated, ws):  # type: ignore[no-untyped-def]
+    """One physics step of robot i's PI: writes tau[i], saturated[i] and its row of ws."""
+    row = ws[i]
+    state = row[:_WS_P]
+    p = row[_WS_P:_WS_D]
     od, vd = cmd[i, 0], cmd[i, 1]
     t0, t1 = _targets(od, vd, p[_C], p[_R])
     w = wheel_speed[i]
     err0 = t0 - 0.5 * (w[0] + w[1])
     err1 = t1 - 0.5 * (w[2] + w[3])
-    x0, x1 = state[i, 0], state[i, 1]
+    x0, x1 = state[0], state[1]
     kp = p[_KP]
     req0 = kp * err0 + x0
     req1 = kp * err1 + x1
     tl, tr, sat = _saturate(req0, req1, p[_TSM])
     tau[i, 0], tau[i, 1] = tl, tr
     saturated[i] = sat
-    d = diag[i]
+    d = row[_WS_D:]
     d[0], d[1], d[2], d[3], d[4], d[5] = req0, req1, od, vd, 0.0, 0.0
     d[6], d[7], d[8], d[9], d[10] = eta[i, 0] - od, eta[i, 1] - vd, x0, x1, math.nan
     aw = p[_AW] != 0.0
     if not (aw and (req0 - tl) * err0 > 0.0):  # > 0: clipped and winding further
-        state[i, 0] = x0 + dt * p[_KI] * err0
+        state[0] = x0 + dt * p[_KI] * err0
     if not (aw and (req1 - tr) * err1 > 0.0):
-        state[i, 1] = x1 + dt * p[_KI] * err1
+        state[1] = x1 + dt * p[_KI] * err1
 
 
 @kernel
-def _step_batch(eta, wheel_speed, cmd, dt, active, tau, saturated, diag, state, prm):  # type: ignore[no-untyped-def]
+def _step_batch(eta, wheel_speed, cmd, dt, active, tau, saturated, ws):  # type: ignore[no-untyped-def]
     """_step_one for every active robot."""
     for i in range(eta.shape[0]):
         if active[i]:
-            _step_one(i, eta, wheel_speed, cmd, dt, tau, saturated, diag, state, prm)
+            _step_one(i, eta, wheel_speed, cmd, dt, tau, saturated, ws)
 
 
 class WheelPIBatch:
@@ -121,6 +127,7 @@ class WheelPIBatch:
             the raw command, ``error`` eta* - command, ``estimate`` the integral torques (L, R)
             [N m], ``mu_hat`` NaN.
         state: (n, 2) the integral torques (L, R) [N m].
+        (state, prm and diag are views of one (n, N_WS) work array, the kernel's argument.)
     """
 
     needs_wheel_speed = True
@@ -143,11 +150,14 @@ class WheelPIBatch:
         self.c = _positive("c", c)
         self.r = _positive("r", r)
         self.tau_side_max = _positive("tau_side_max", tau_side_max)
-        self.prm = np.array(
-            [[p.kp, p.ki, float(p.anti_windup), self.c, self.r, self.tau_side_max] for p in params]
-        )
-        self.state = np.zeros((self.n, 2))
-        self.diag = np.full((self.n, N_DIAG), np.nan)
+        self._ws = np.zeros((self.n, N_WS))
+        self.state = self._ws[:, :_WS_P]
+        self.prm = self._ws[:, _WS_P:_WS_D]
+        self.diag = self._ws[:, _WS_D:]
+        self.diag[:] = np.nan
+        self.prm[:] = [
+            [p.kp, p.ki, float(p.anti_windup), self.c, self.r, self.tau_side_max] for p in params
+        ]
 
     def reset(self) -> None:
         """Zero every integrator."""
@@ -195,8 +205,7 @@ class WheelPIBatch:
             ControllerError: an array of the wrong shape or dtype, or dt not finite and > 0.
         """
         dt = self._check(eta, wheel_speed, cmd, dt, active, tau, saturated)
-        _step_batch(eta, wheel_speed, cmd, dt, active, tau, saturated, self.diag, self.state,
-                    self.prm)  # fmt: skip
+        _step_batch(eta, wheel_speed, cmd, dt, active, tau, saturated, self._ws)
 
     def bind(
         self,
@@ -212,10 +221,7 @@ class WheelPIBatch:
         """:meth:`step` with its arguments checked once (see
         ``controllers.laws.TorqueLayerBatch.bind``)."""
         dt = self._check(eta, wheel_speed, cmd, dt, active, tau, saturated)
-        return functools.partial(
-            _step_batch, eta, wheel_speed, cmd, dt, active, tau, saturated, self.diag,
-            self.state, self.prm,
-        )  # fmt: skip
+        return bind_kernel(_step_batch, eta, wheel_speed, cmd, dt, active, tau, saturated, self._ws)
 
 
 class WheelSpeedPI:
@@ -279,8 +285,7 @@ class WheelSpeedPI:
         dt = _positive("dt", dt)
         self._w[0] = _vector("wheel_speed", wheel_speed, 4)
         b = self.batch
-        _step_batch(self._eta, self._w, self._cmd, dt, self._active, self._tau, self._sat,
-                    b.diag, b.state, b.prm)  # fmt: skip
+        _step_batch(self._eta, self._w, self._cmd, dt, self._active, self._tau, self._sat, b._ws)
         d = b.diag[0].tolist()
         tl, tr = self._tau[0].tolist()
         return TorqueOutput(
