@@ -14,6 +14,10 @@ libm), but three things the laws use do not:
 
 ``py_min``/``py_max`` are Python's two-argument ``min``/``max`` (the first argument wins ties and
 NaN comparisons), so that a clip written ``min(max(x, lo), hi)`` keeps its exact semantics.
+
+Numba's cache is invalidated by a change of a kernel's own file only: after editing a kernel that
+kernels in other files call (these, or ``backstepping._saturate`` for the wheel PI), delete
+``controllers/__pycache__/*.nbi`` so that the callers are compiled again.
 """
 
 from __future__ import annotations

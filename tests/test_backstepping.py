@@ -24,7 +24,7 @@ from controllers.backstepping import (
     saturate_sides,
 )
 from controllers.errors import ControllerError
-from controllers.laws import DIAG, N_DIAG
+from controllers.laws import DIAG, N_DIAG, TorqueLayerBatch
 from controllers.reduced_dynamics import ReducedDynamics, ReducedParams
 from ssmr_mj.paths import scenarios_dir
 
@@ -647,6 +647,7 @@ def test_from_geometry_reads_attributes():
     layer = BacksteppingTorque.from_geometry(BacksteppingParams(), geo)
     assert layer.tau_side_max == 8.0 and layer.I == GEO["I"]
     batch = BacksteppingBatch.from_geometry([BacksteppingParams()] * 3, geo)
+    assert isinstance(batch, TorqueLayerBatch) and not batch.needs_wheel_speed
     assert batch.n == 3 and batch.tau_side_max == 8.0 and batch.diag.shape == (3, N_DIAG)
     assert batch.mu_hat.tolist() == [0.7] * 3 and not batch.mu_hat.flags.writeable
     with pytest.raises(ControllerError, match="tau_max"):

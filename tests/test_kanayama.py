@@ -16,7 +16,7 @@ from controllers.kanayama import (
     KanayamaController,
     KanayamaParams,
 )
-from controllers.laws import N_CMD
+from controllers.laws import N_CMD, KinematicLawBatch
 from controllers.references import Circle, FigureEight, ReferenceBatch
 from controllers.transverse import KinematicLaw
 
@@ -153,6 +153,7 @@ def test_batch_of_different_robots_converges_with_monotone_lyapunov_functions():
 
 def test_batch_inactive_robots_and_bad_input():
     batch = KanayamaBatch([KanayamaParams(), KanayamaParams(kx=10.0)])
+    assert isinstance(batch, KinematicLawBatch)
     rb = ReferenceBatch([Circle()] * 2)
     ref = rb.sample(np.zeros(2))
     q = np.array([[0.0, 1.0, 0.0], [np.nan, 0.0, 0.0]])

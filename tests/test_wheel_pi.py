@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from controllers.errors import ControllerError
-from controllers.laws import DIAG
+from controllers.laws import DIAG, TorqueLayerBatch
 from controllers.reduced_dynamics import ReducedDynamics, ReducedParams
 from controllers.wheel_pi import WheelPIBatch, WheelPIParams, WheelSpeedPI
 
@@ -220,6 +220,7 @@ def test_a_robot_has_the_same_bits_alone_and_at_any_position_of_a_mixed_batch(or
 
 def test_inactive_robots_are_untouched():
     pi = WheelPIBatch([WheelPIParams(), WheelPIParams(ki=9.0)], 0.125, 0.0625, 8.0)
+    assert isinstance(pi, TorqueLayerBatch) and pi.needs_wheel_speed
     eta, w = np.zeros((2, 3)), np.ones((2, 4))
     cmd, tau, sat = np.full((2, 2), 0.3), np.full((2, 2), 5.0), np.zeros(2, bool)
     active = np.array([True, False])
