@@ -1,30 +1,31 @@
-"""Cost of the closed loop: the paper scenario through the runner vs bare stepping of its plant.
+"""Cost of the closed loop against its physics, for one robot and for batches (issue 8 targets).
 
-Run: ``python benchmarks/bench_closed_loop.py [--scenario NAME] [--duration S] [--profile]
-[--top N]``.
+Run: ``python benchmarks/bench_closed_loop.py [--scenario NAME] [--duration S] [--batch-duration S]
+[--sizes 64 256] [--seeds 64] [--profile] [--top N]``.
 
-For the MuJoCo plant and for the ideal plant (the paper's model), in the same process:
+All figures are measured in this one process, the ratios from runs made back to back; the
+scenario is the paper's (``figure-eight``, 60 s) with recording off:
 
-- ``closed loop``: ``ssmr_mj.runner.run`` on the scenario (default ``figure-eight``, its 60 s),
-  recording off: reference, kinematic law, scaling, friction schedules, torque layer (MuJoCo),
-  logging and metrics, plus building the plant (one model compile);
-- ``bare``: the same plant stepped over the same number of physics steps with nothing else: for
-  MuJoCo ``mujoco.mj_step(model, data)`` in a Python loop on the same compiled scene from its
-  ``home`` keyframe with constant wheel torques (a gentle left turn, so the contacts are active);
-  for the ideal plant ``IdealPlant.step()`` under a constant velocity command.
+1. N = 1: ``ssmr_mj.runner.run`` (reference, law, scaling, friction, torque layer, logging,
+   metrics, building the plant) against a Python replay of the run's own logged side torques
+   through ``mujoco.mj_step`` on one MjData (the same number of physics steps, each sample's
+   torques held for its log period). Target <= 3.0, goal <= 2.0.
+2. N = 64 and 256 on all cores: ``run_batch`` of N seeds per robot-step against a raw
+   ``mujoco.batch.Batch.step`` of N robots under the paper run's replayed torques, per
+   robot-step, at the same N. Target <= 1.5, goal <= 1.2. (``--batch-duration``, default 10 s,
+   keeps this part short; the ratio does not depend on it.)
+3. 64 seeds of the paper scenario: 64 sequential single runs against one batch of 64, wall time.
+   Target >= 4, goal >= 6.
 
-Printed: both wall times [s], microseconds per physics step, their ratio, and the closed loop's
-real-time factor (simulated / wall time). With ``--profile`` the MuJoCo closed loop runs once more
-under cProfile and the top N functions by own time (``tottime``) and by cumulative time are
-printed: where the time goes. Timings on a shared machine vary by tens of percent between runs.
+With ``--profile`` the N = 1 run is profiled and its time grouped by layer (plant, torque layer,
+kinematic law, friction, loop, log): where the remaining time goes.
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
-import io
-import math
+import dataclasses
 import pstats
 import sys
 import time
@@ -32,122 +33,166 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from mujoco.batch import Batch
 
 try:  # run as a script from a source checkout without installing the package
     import ssmr_mj  # noqa: F401
 except ModuleNotFoundError:  # pragma: no cover
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from ssmr_mj.errors import InputError, SimulationError, SsmrError
-from ssmr_mj.ideal import IdealPlant
+from ssmr_mj.errors import SimulationError, SsmrError
 from ssmr_mj.model import RobotIds, load_model
-from ssmr_mj.runner import RunResult, run
+from ssmr_mj.runner import RunResult, run, run_batch
 from ssmr_mj.scenario import Scenario, load_scenario, resolve_scene, with_overrides
 
-TAU_L, TAU_R = 1.0, 2.0  # bare MuJoCo loop: constant side torques [N m], a gentle left turn
-OMEGA, V_X = 0.5, 0.3  # bare ideal loop: constant command (omega [rad/s], v_x [m/s]), body frame
+
+def _wheel_torques(result: RunResult) -> np.ndarray:
+    """(n_samples, 4) per-wheel torques [N m] of a run's log: each side's torque split in two."""
+    tau = result.log["torque"]
+    return 0.5 * np.column_stack((tau[:, 0], tau[:, 0], tau[:, 1], tau[:, 1]))
 
 
-def closed_loop(sc: Scenario) -> tuple[float, RunResult]:
-    """Wall time [s] of ``run(sc)`` and its result; a diverged run is an error here."""
-    t0 = time.perf_counter()
-    result = run(sc)
-    wall = time.perf_counter() - t0
-    if result.diverged:
-        raise SimulationError(f"bench: the closed loop diverged: {result.reason}")
-    return wall, result
-
-
-def bare_mujoco(sc: Scenario, steps: int) -> float:
-    """Wall time [s] of ``steps`` bare mj_step calls on the scenario's compiled scene."""
+def replay(sc: Scenario, result: RunResult) -> float:
+    """Wall time [s] of a Python mj_step loop over the run's steps under its logged torques."""
     m = load_model(resolve_scene(sc))
-    d = mujoco.MjData(m)
     ids = RobotIds.resolve(m)
+    d = mujoco.MjData(m)
     mujoco.mj_resetDataKeyframe(m, d, ids.home_key)
-    d.ctrl[ids.ctrl] = (TAU_L / 2, TAU_L / 2, TAU_R / 2, TAU_R / 2)
     mujoco.mj_forward(m, d)
-    step = mujoco.mj_step
+    tau = _wheel_torques(result)
+    k_log = round(sc.rates.log_dt / m.opt.timestep)
+    steps = int(result.metrics["steps"])
+    ctrl, adr, step = d.ctrl, ids.ctrl, mujoco.mj_step
     t0 = time.perf_counter()
-    for _ in range(steps):
+    for k in range(steps):
+        if k % k_log == 0:
+            ctrl[adr] = tau[k // k_log]
         step(m, d)
-    wall = time.perf_counter() - t0
-    if not np.all(np.isfinite(d.qpos)):
-        raise SimulationError("bench: the bare mj_step loop diverged")
-    return wall
-
-
-def bare_ideal(sc: Scenario, steps: int) -> float:
-    """Wall time [s] of ``steps`` IdealPlant.step() calls under a constant command."""
-    plant = IdealPlant.from_model(load_model(resolve_scene(sc)))
-    plant.reset(np.asarray(sc.initial.q, dtype=float))
-    plant.set_velocity(OMEGA, V_X)
-    step = plant.step
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        step()
     return time.perf_counter() - t0
 
 
-def report(label: str, loop_wall: float, bare_wall: float, steps: int, sim_s: float) -> None:
-    """Print one plant's line pair: wall times, us/step, ratio, real-time factor."""
-    us_loop, us_bare = loop_wall / steps * 1e6, bare_wall / steps * 1e6
-    print(f"{label}: {steps} physics steps ({sim_s:g} s simulated)")
-    print(
-        f"  {'closed loop (runner.run)':<28} {loop_wall:8.2f} s {us_loop:9.1f} us/step "
-        f"{sim_s / loop_wall:7.2f} x real time"
-    )
-    print(
-        f"  {'bare stepping':<28} {bare_wall:8.2f} s {us_bare:9.1f} us/step "
-        f"{sim_s / bare_wall:7.2f} x real time"
-    )
-    print(f"  ratio closed loop / bare: {loop_wall / bare_wall:.1f}")
+def raw_batch(sc: Scenario, result: RunResult, n: int) -> float:
+    """Wall time [s] of raw Batch.step for n robots over the run's steps under its torques."""
+    m = load_model(resolve_scene(sc))
+    ids = RobotIds.resolve(m)
+    b = Batch(m, n, nthread=0, persistent=True)
+    b.reset(keyframe=ids.home_key)
+    ctrl = b.bind("ctrl")
+    tau = _wheel_torques(result)
+    k_log = round(sc.rates.log_dt / m.opt.timestep)
+    steps = int(result.metrics["steps"])
+    t0 = time.perf_counter()
+    for k in range(steps):
+        if k % k_log == 0:
+            ctrl[:, ids.ctrl] = tau[k // k_log]
+        b.step()
+    return time.perf_counter() - t0
 
 
-def profile(sc: Scenario, top: int) -> None:
-    """Run ``sc`` under cProfile and print the top functions by own and cumulative time."""
+def seeds(sc: Scenario, n: int) -> list[Scenario]:
+    """n copies of the scenario with seeds 0 .. n-1 (each draws its own mu_i(t))."""
+    return [dataclasses.replace(sc, seed=i) for i in range(n)]
+
+
+def timed(fn, *args):
+    t0 = time.perf_counter()
+    out = fn(*args)
+    return time.perf_counter() - t0, out
+
+
+def _check(results: list[RunResult]) -> None:
+    bad = [r for r in results if r.diverged]
+    if bad:
+        raise SimulationError(f"bench: a run diverged: {bad[0].reason}")
+
+
+def single(sc: Scenario) -> None:
+    wall, result = timed(run, sc)
+    _check([result])
+    steps = int(result.metrics["steps"])
+    rep = replay(sc, result)
+    print(f"1. one robot, {sc.name}, {steps} physics steps ({result.metrics['duration_s']:g} s)")
+    print(f"   closed loop (runner.run)       {wall:7.2f} s  {wall / steps * 1e6:6.1f} us/step")
+    print(f"   replay of its torques, mj_step {rep:7.2f} s  {rep / steps * 1e6:6.1f} us/step")
+    print(f"   ratio closed loop / replay: {wall / rep:.2f}  (target <= 3.0, goal <= 2.0)")
+
+
+def batches(sc: Scenario, sizes: list[int]) -> None:
+    print(f"2. batches of {sc.name} seeds, {sc.duration:g} s each, all cores")
+    for n in sizes:
+        wall, results = timed(run_batch, seeds(sc, n))
+        _check(results)
+        steps = int(results[0].metrics["steps"])
+        raw = raw_batch(sc, results[0], n)
+        per, per_raw = wall / (n * steps) * 1e6, raw / (n * steps) * 1e6
+        print(
+            f"   N = {n:4d}: run_batch {per:5.2f} us/robot-step, raw Batch.step {per_raw:5.2f} "
+            f"us/robot-step, ratio {per / per_raw:.2f}  (target <= 1.5, goal <= 1.2); "
+            f"log {results[0].metrics['samples'] * n:,} samples"
+        )
+
+
+def sequential_vs_batch(sc: Scenario, n: int) -> None:
+    scs = seeds(sc, n)
+    t_seq, singles = timed(lambda: [run(s) for s in scs])
+    _check(singles)
+    t_batch, together = timed(run_batch, scs)
+    _check(together)
+    print(f"3. {n} seeds of {sc.name} ({sc.duration:g} s each)")
+    print(f"   {n} sequential single runs {t_seq:7.1f} s, one batch {t_batch:7.1f} s")
+    print(f"   ratio sequential / batch: {t_seq / t_batch:.2f}  (target >= 4, goal >= 6)")
+
+
+_LAYERS = (
+    ("plant (mujoco.batch step, state read-out)", ("ssmr_mj/plant.py", "mujoco")),
+    ("torque layer", ("controllers/backstepping.py", "controllers/wheel_pi.py")),
+    ("kinematic law, reference, scaling", ("controllers/transverse.py", "controllers/kanayama.py",
+                                           "controllers/references.py", "controllers/scaling.py")),
+    ("friction", ("ssmr_mj/friction.py",)),
+    ("log and metrics", ("ssmr_mj/runlog.py", "ssmr_mj/metrics.py")),
+    ("loop", ("ssmr_mj/loop.py", "ssmr_mj/runner.py")),
+)  # fmt: skip
+
+
+def profile(sc: Scenario) -> None:
     prof = cProfile.Profile()
     prof.enable()
     run(sc)
     prof.disable()
-    for key, title in (("tottime", "own time"), ("cumulative", "cumulative time")):
-        buf = io.StringIO()
-        stats = pstats.Stats(prof, stream=buf).strip_dirs().sort_stats(key)
-        stats.print_stats(top)
-        lines = buf.getvalue().splitlines()
-        start = next(i for i, ln in enumerate(lines) if ln.lstrip().startswith("ncalls"))
-        print(f"profile of the MuJoCo closed loop, top {top} by {title}:")
-        print("\n".join(ln for ln in lines[start:] if ln.strip()))
+    stats = pstats.Stats(prof)
+    total = 0.0
+    by_layer = dict.fromkeys([name for name, _ in _LAYERS] + ["other"], 0.0)
+    for (file, _, func), (_, _, tottime, _, _) in stats.stats.items():  # type: ignore[attr-defined]
+        total += tottime
+        where = f"{file}:{func}"
+        for name, keys in _LAYERS:
+            if any(key in where for key in keys):
+                by_layer[name] += tottime
+                break
+        else:
+            by_layer["other"] += tottime
+    print(f"profile of one run of {sc.name} ({total:.2f} s of own time under cProfile):")
+    for name, t in sorted(by_layer.items(), key=lambda kv: -kv[1]):
+        print(f"   {name:<44} {t:6.2f} s  {100 * t / total:5.1f} %")
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="figure-eight", help="built-in name or file")
     ap.add_argument("--duration", type=float, help="simulated time [s] (default: the scenario's)")
-    ap.add_argument("--profile", action="store_true", help="also profile the MuJoCo closed loop")
-    ap.add_argument("--top", type=int, default=10, help="functions printed by --profile")
+    ap.add_argument("--batch-duration", type=float, default=10.0,
+                    help="simulated time [s] of part 2 (default 10)")  # fmt: skip
+    ap.add_argument("--sizes", type=int, nargs="+", default=[64, 256], help="part 2 batch sizes")
+    ap.add_argument("--seeds", type=int, default=64, help="part 3 runs")
+    ap.add_argument("--profile", action="store_true", help="profile part 1 by layer")
     args = ap.parse_args(argv)
     try:
-        if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-            raise InputError(f"--duration: must be a finite number > 0, got {args.duration}")
-        if args.top < 1:
-            raise InputError(f"--top: must be >= 1, got {args.top}")
-        base = load_scenario(args.scenario)
-        for kind, bare in (("mujoco", bare_mujoco), ("ideal", bare_ideal)):
-            sc = with_overrides(base, plant=kind, duration=args.duration, record=False)
-            loop_wall, result = closed_loop(sc)
-            steps = int(result.metrics["steps"])
-            bare_wall = bare(sc, steps)
-            report(
-                f"{sc.name} on the {kind} plant",
-                loop_wall,
-                bare_wall,
-                steps,
-                float(result.metrics["duration_s"]),
-            )
+        base = with_overrides(load_scenario(args.scenario), record=False, duration=args.duration)
+        single(base)
+        batches(with_overrides(base, duration=args.batch_duration), args.sizes)
+        sequential_vs_batch(base, args.seeds)
         if args.profile:
-            profile(
-                with_overrides(base, plant="mujoco", duration=args.duration, record=False), args.top
-            )
+            profile(base)
     except SsmrError as exc:
         print(f"bench_closed_loop: {exc}", file=sys.stderr)
         return 2

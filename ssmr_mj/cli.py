@@ -62,6 +62,32 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+class ProgressBar:
+    """A one-line progress bar on a terminal (stderr), fed simulated time [s]; silent unless
+    ``enabled`` and stderr is a TTY."""
+
+    def __init__(self, total: float, enabled: bool) -> None:
+        self.total = total
+        self.enabled = enabled and sys.stderr.isatty()
+        self.last = -1
+
+    def update(self, t: float) -> None:
+        """Show progress at simulated time t [s] (redrawn only when the percentage changes)."""
+        if not self.enabled:
+            return
+        pct = int(100 * t / self.total)
+        if pct != self.last:
+            self.last = pct
+            bar = "#" * (pct // 4)
+            sys.stderr.write(f"\r  [{bar:<25}] {pct:3d}%  t = {t:6.1f} s")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        """End the bar's line."""
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
 def _json_safe(x: Any) -> Any:
     if isinstance(x, float) and not math.isfinite(x):
         return None
@@ -121,7 +147,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / f"{sc.name}-{sc.plant.kind}"
     interactive = sys.stderr.isatty() and not os.environ.get("CI")
     print(f"ssmr-mj: running {sc.name} on the {sc.plant.kind} plant for {sc.duration:g} s -> {out}")
-    result = run(sc, progress=interactive)
+    bar = ProgressBar(sc.duration, enabled=interactive and sc.duration > 5.0)
+    try:
+        result = run(sc, progress=bar.update)
+    finally:
+        bar.close()
     problems = write_run(result, out, record=sc.recording.enabled, figures=not args.no_figures)
     m = result.metrics
     print(

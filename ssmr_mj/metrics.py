@@ -1,13 +1,19 @@
-"""The metrics of one run (``metrics.json``), computed from its run log alone.
+"""The metrics of a run (``metrics.json``), computed from its log alone, for one robot or N.
 
-The key names are a contract (DESIGN.md, "Outputs of one run"): scripts and CI checks read them.
+The key names are a contract (``docs/outputs.md``): scripts and CI checks read them.
 Windows: ``*_steady`` keys use the samples with t >= steady_from_s; the ICR keys use the samples
 with |omega| >= ``ICR_OMEGA_MIN`` (p_Ix = -v_y/omega is meaningless near omega = 0). A value that
 does not exist for a plant (torques on a velocity-input plant) is ``null``, never 0.
+
+``compute_metrics_batch`` works on the batch's log arrays, (N, n_max, ...), with robot i's samples
+in 0 .. count[i] - 1: every statistic is a masked reduction along the sample axis, so robot i's
+metrics are the same numbers whether it ran alone or in a batch. ``compute_metrics`` is the batch
+of one.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -17,15 +23,124 @@ from .runlog import RunLog
 #: |omega| [rad/s] from which a sample counts for the ICR metrics.
 ICR_OMEGA_MIN = 0.1
 
-
-def _max_abs(x: np.ndarray) -> float | None:
-    x = x[np.isfinite(x)]
-    return float(np.max(np.abs(x))) if x.size else None
+_NAMES = ("t", "err", "eta", "p_ix", "eta_cmd", "torque", "saturated", "z_s", "s")
 
 
-def _rms(x: np.ndarray) -> float | None:
-    x = x[np.isfinite(x)]
-    return float(np.sqrt(np.mean(x**2))) if x.size else None
+def _max_abs(x: np.ndarray, mask: np.ndarray) -> list[float | None]:
+    """Per row, max |x| over the finite entries where mask; None for a row with none."""
+    ok = mask & np.isfinite(x)
+    m = np.max(np.abs(x), axis=1, where=ok, initial=-np.inf)
+    return [float(v) if c else None for v, c in zip(m, ok.any(axis=1), strict=True)]
+
+
+def _rms(x: np.ndarray, mask: np.ndarray) -> list[float | None]:
+    """Per row, sqrt(mean x^2) over the finite entries where mask; None for a row with none."""
+    ok = mask & np.isfinite(x)
+    n = np.count_nonzero(ok, axis=1)
+    s = np.sum(np.square(x), axis=1, where=ok, initial=0.0)
+    return [float(np.sqrt(v / c)) if c else None for v, c in zip(s, n, strict=True)]
+
+
+def _extreme(x: np.ndarray, mask: np.ndarray, fn: Any, init: float) -> list[float | None]:
+    m = fn(x, axis=1, where=mask, initial=init)
+    return [float(v) if c else None for v, c in zip(m, mask.any(axis=1), strict=True)]
+
+
+def compute_metrics_batch(
+    signals: Mapping[str, np.ndarray],
+    count: np.ndarray | Sequence[int],
+    *,
+    steady_from_s: Sequence[float | None] | None = None,
+    icr_bounds: tuple[float, float],
+    vx_omega_limit: Sequence[float | None],
+) -> list[dict[str, Any]]:
+    """Tracking, skid, ICR, torque and scaling metrics of N robots' logs.
+
+    Args:
+        signals: the log arrays (``ssmr_mj.runlog.SIGNALS`` names), each (N, n_max, ...); robot
+            i's samples are 0 .. count[i] - 1 (later entries are ignored).
+        count: (N,) samples of each robot.
+        steady_from_s: start of each robot's steady window [s]; None (for all or one robot) = the
+            last third of that robot's logged run.
+        icr_bounds: (-b, a) [m], read from the model: the wheelbase, rear to front axle, that
+            p_Ix must stay in (body frame; the paper's (15) prints [-a, b], equal for a = b).
+        vx_omega_limit: each robot's |v_x omega| limit [m/s^2] of the scaling (None: scaling off).
+
+    Returns:
+        One flat, JSON-serialisable dict per robot; see the module docstring for the windows.
+    """
+    t = signals["t"]
+    n_rob, n_max = t.shape
+    count = np.asarray(count, dtype=np.int64)
+    valid = np.arange(n_max)[None, :] < count[:, None]
+    last = np.maximum(count - 1, 0)
+    rows = np.arange(n_rob)
+    t_end = np.where(count > 0, t[rows, last], 0.0)
+    sf = [None] * n_rob if steady_from_s is None else list(steady_from_s)
+    steady_from = np.array(
+        [2.0 * t_end[i] / 3.0 if sf[i] is None else float(sf[i]) for i in range(n_rob)]
+    )
+    steady = valid & (np.where(valid, t, np.inf) >= steady_from[:, None])
+    err, eta = signals["err"], signals["eta"]
+    omega, v_x, v_y = eta[..., 0], eta[..., 1], eta[..., 2]
+    turning = valid & (np.abs(np.where(valid, omega, 0.0)) >= ICR_OMEGA_MIN)
+    p_ix = signals["p_ix"]
+    lo, hi = icr_bounds
+    outside = turning & ((p_ix < lo) | (p_ix > hi))
+    n_turn = np.count_nonzero(turning, axis=1)
+    cmd, torque = signals["eta_cmd"], signals["torque"]
+    pos_err = np.hypot(err[..., 1], err[..., 2])
+    zs = signals["z_s"][rows, last]
+    torque_ok = np.all(np.isfinite(torque) | ~valid[..., None], axis=(1, 2))
+    sat = signals["saturated"]
+    sat_sum = np.sum(sat, axis=1, where=valid, initial=0.0)
+
+    cols = {
+        "err_theta_max_steady": _max_abs(err[..., 0], steady),
+        "err_x_max_steady": _max_abs(err[..., 1], steady),
+        "err_y_max_steady": _max_abs(err[..., 2], steady),
+        "err_pos_rms_steady": _rms(pos_err, steady),
+        "vy_max_abs": _max_abs(v_y, valid),
+        "vy_max_abs_steady": _max_abs(v_y, steady),
+        "p_ix_min": _extreme(p_ix, turning, np.min, np.inf),
+        "p_ix_max": _extreme(p_ix, turning, np.max, -np.inf),
+        "vx_omega_max_abs": _max_abs(v_x * omega, valid),
+        "omega_track_rms": _rms(cmd[..., 0] - omega, valid),
+        "vx_track_rms": _rms(cmd[..., 1] - v_x, valid),
+        "tau_max_abs": _max_abs(torque.reshape(n_rob, -1), np.repeat(valid, 2, axis=1)),
+        "s_min": _extreme(signals["s"], valid, np.min, np.inf),
+    }
+    out = []
+    for i in range(n_rob):
+        c = int(count[i])
+        lim = vx_omega_limit[i]
+        m: dict[str, Any] = {
+            "steady_from_s": float(steady_from[i]),
+            "samples": c,
+            "samples_steady": int(np.count_nonzero(steady[i])),
+        }
+        for key in ("err_theta_max_steady", "err_x_max_steady", "err_y_max_steady"):
+            m[key] = cols[key][i]
+        for key in ("err_pos_rms_steady", "vy_max_abs", "vy_max_abs_steady"):
+            m[key] = cols[key][i]
+        m["p_ix_min"] = cols["p_ix_min"][i]
+        m["p_ix_max"] = cols["p_ix_max"][i]
+        m["icr_samples"] = int(n_turn[i])
+        m["icr_violation_fraction"] = (
+            float(np.count_nonzero(outside[i]) / n_turn[i]) if n_turn[i] else 0.0
+        )
+        m["icr_low"] = float(lo)
+        m["icr_high"] = float(hi)
+        m["vx_omega_max_abs"] = cols["vx_omega_max_abs"][i]
+        m["vx_omega_limit"] = None if lim is None else float(lim)
+        m["zs_final"] = float(zs[i]) if c and np.isfinite(zs[i]) else None
+        m["omega_track_rms"] = cols["omega_track_rms"][i]
+        m["vx_track_rms"] = cols["vx_track_rms"][i]
+        m["tau_max_abs"] = cols["tau_max_abs"][i]
+        m["saturation_fraction"] = float(sat_sum[i] / c) if c and torque_ok[i] else None
+        m["s_min"] = cols["s_min"][i]
+        out.append(m)
+    return out
 
 
 def compute_metrics(
@@ -35,61 +150,19 @@ def compute_metrics(
     icr_bounds: tuple[float, float],
     vx_omega_limit: float | None,
 ) -> dict[str, Any]:
-    """Tracking, skid, ICR, torque and timing metrics of a run.
+    """The metrics of one run log: ``compute_metrics_batch`` of a batch of one.
 
     Args:
         log: the run log (see ``ssmr_mj.runlog.SIGNALS``).
         steady_from_s: start of the steady window [s]; default the last third of the logged run.
-        icr_bounds: (-b, a) [m], read from the model: the wheelbase, rear to front axle, that
-            p_Ix must stay in (body frame; the paper's (15) prints [-a, b], equal for a = b).
+        icr_bounds: (-b, a) [m], the wheelbase p_Ix must stay in (body frame).
         vx_omega_limit: the |v_x omega| limit [m/s^2] the scaling used (None if scaling was off).
-
-    Returns:
-        A flat dict (JSON-serialisable); see the module docstring for the windows.
     """
-    t = log["t"]
-    t_end = float(t[-1]) if len(t) else 0.0
-    if steady_from_s is None:
-        steady_from_s = 2.0 * t_end / 3.0
-    steady = t >= steady_from_s
-    err = log["err"]
-    eta = log["eta"]
-    omega, v_x, v_y = eta[:, 0], eta[:, 1], eta[:, 2]
-    turning = np.abs(omega) >= ICR_OMEGA_MIN
-    p_ix = log["p_ix"][turning]
-    lo, hi = icr_bounds
-    outside = (p_ix < lo) | (p_ix > hi)
-    cmd = log["eta_cmd"]
-    torque = log["torque"]
-    pos_err = np.hypot(err[:, 1], err[:, 2])
-
-    def steady_max(x: np.ndarray) -> float | None:
-        return _max_abs(x[steady])
-
-    return {
-        "steady_from_s": float(steady_from_s),
-        "samples": len(t),
-        "samples_steady": int(np.count_nonzero(steady)),
-        "err_theta_max_steady": steady_max(err[:, 0]),
-        "err_x_max_steady": steady_max(err[:, 1]),
-        "err_y_max_steady": steady_max(err[:, 2]),
-        "err_pos_rms_steady": _rms(pos_err[steady]),
-        "vy_max_abs": _max_abs(v_y),
-        "vy_max_abs_steady": steady_max(v_y),
-        "p_ix_min": float(np.min(p_ix)) if p_ix.size else None,
-        "p_ix_max": float(np.max(p_ix)) if p_ix.size else None,
-        "icr_samples": int(p_ix.size),
-        "icr_violation_fraction": float(np.mean(outside)) if p_ix.size else 0.0,
-        "icr_low": float(lo),
-        "icr_high": float(hi),
-        "vx_omega_max_abs": _max_abs(v_x * omega),
-        "vx_omega_limit": None if vx_omega_limit is None else float(vx_omega_limit),
-        "zs_final": float(log["z_s"][-1]) if len(t) and np.isfinite(log["z_s"][-1]) else None,
-        "omega_track_rms": _rms(cmd[:, 0] - omega),
-        "vx_track_rms": _rms(cmd[:, 1] - v_x),
-        "tau_max_abs": _max_abs(torque),
-        "saturation_fraction": (
-            float(np.mean(log["saturated"])) if np.all(np.isfinite(torque)) and len(t) else None
-        ),
-        "s_min": float(np.min(log["s"])) if len(t) else None,
-    }
+    signals = {name: log[name][None] for name in _NAMES}
+    return compute_metrics_batch(
+        signals,
+        [log.n],
+        steady_from_s=[steady_from_s],
+        icr_bounds=icr_bounds,
+        vx_omega_limit=[vx_omega_limit],
+    )[0]

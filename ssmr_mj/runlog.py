@@ -1,14 +1,20 @@
-"""The log of one run: named arrays on a common time vector, and the run's metadata.
+"""The log of a run: named arrays on a common time vector, and the run's metadata.
 
 This is the contract between the runner (which fills it), ``trajectory.npz`` (which stores it), the
 metrics, the Rerun recording and the figures (which read it). Every signal has its shape, unit and
 frame in ``SIGNALS``; a plant that lacks a signal (the paper's plants have no wheel torques) logs
 NaN there, never zeros.
+
+``BatchLog`` is the log of N robots run together, preallocated for the whole batch before the run
+starts (``BatchLog.nbytes`` says how much, ``check_memory`` refuses a batch that would not fit);
+``BatchLog.run_log(i)`` is robot i's ``RunLog``.
 """
 
 from __future__ import annotations
 
 import json
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -95,3 +101,110 @@ class RunLog:
             signals = {k: f[k] for k in f.files if k != "__meta__"}
             meta = json.loads(str(f["__meta__"])) if "__meta__" in f.files else {}
         return cls(signals, meta)
+
+
+#: Fraction of the memory available when a batch starts that its log may take.
+MEMORY_FRACTION = 0.8
+
+
+def _floats_per_sample(n_bodies: int) -> int:
+    """Float64 values per logged sample of one robot: every signal, plus the 3D body poses."""
+    per = sum(int(np.prod(shape, dtype=int)) for shape, _, _ in SIGNALS.values())
+    return per + 7 * n_bodies  # body_pos (3) and body_quat (4) per body
+
+
+def available_memory() -> int:
+    """Bytes of memory available to a new allocation now: MemAvailable of /proc/meminfo (Linux),
+    else the physical memory (sysconf)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not a POSIX system
+        return 1 << 62
+
+
+def _gib(n: float) -> str:
+    return f"{n / 2**30:.3g} GiB"
+
+
+def check_memory(n_robots: int, n_samples: float, n_bodies: int, what: str) -> float:
+    """Refuse, before anything runs, a log of n_robots x n_samples that would not fit in memory.
+
+    Args:
+        n_robots: robots in the batch.
+        n_samples: samples per robot (the duration over the log period, plus one); a float, so
+            that an absurd duration is measured before it is rounded (1e300 s is refused, not an
+            OverflowError).
+        n_bodies: bodies whose 3D poses are logged (0 on the paper's plants).
+        what: the run's name for the message.
+
+    Returns:
+        The log's size [bytes].
+
+    Raises:
+        InputError: one line with the estimate, when it exceeds ``MEMORY_FRACTION`` of the memory
+            available now.
+    """
+    need = float(n_robots) * float(n_samples) * _floats_per_sample(n_bodies) * 8.0
+    avail = available_memory()
+    if need > MEMORY_FRACTION * avail:
+        per = _floats_per_sample(n_bodies) * 8
+        raise InputError(
+            f"{what}: the log would need {_gib(need)} ({n_robots} robot(s) x {n_samples:.4g} "
+            f"samples x {per} bytes), more than {MEMORY_FRACTION:.0%} of the {_gib(avail)} "
+            "available; shorten the duration, raise rates.log_dt or run fewer robots at once"
+        )
+    return need
+
+
+class BatchLog:
+    """The preallocated log of N robots: ``signals[name]`` has shape (N, n_max, *shape).
+
+    Every value starts as NaN; robot i fills its samples 0 .. ``count[i]`` - 1 in order, and a
+    robot that stops early keeps NaN after its last sample. Names, units and frames: ``SIGNALS``;
+    with bodies, also ``body_pos`` (N, n_max, n_bodies, 3) world [m] and ``body_quat``
+    (N, n_max, n_bodies, 4) w, x, y, z.
+
+    Args:
+        n_robots: N >= 1.
+        n_samples: n_max >= 1, samples per robot.
+        n_bodies: bodies with 3D poses (0: no body arrays).
+    """
+
+    def __init__(self, n_robots: int, n_samples: int, n_bodies: int = 0) -> None:
+        if n_robots < 1 or n_samples < 1 or n_bodies < 0:
+            raise InputError(
+                f"batch log: needs n_robots >= 1, n_samples >= 1, n_bodies >= 0, got "
+                f"{n_robots}, {n_samples}, {n_bodies}"
+            )
+        self.n_robots = int(n_robots)
+        self.n_samples = int(n_samples)
+        self.n_bodies = int(n_bodies)
+        shapes: dict[str, tuple[int, ...]] = {name: shape for name, (shape, _, _) in SIGNALS.items()}
+        if n_bodies:
+            shapes["body_pos"] = (n_bodies, 3)
+            shapes["body_quat"] = (n_bodies, 4)
+        self.signals: dict[str, np.ndarray] = {
+            name: np.full((n_robots, n_samples, *shape), np.nan) for name, shape in shapes.items()
+        }
+        self.count = np.zeros(n_robots, dtype=np.int64)
+
+    @staticmethod
+    def nbytes(n_robots: int, n_samples: int, n_bodies: int = 0) -> int:
+        """Size of the log's arrays [bytes], before allocating them."""
+        return int(n_robots) * int(n_samples) * _floats_per_sample(n_bodies) * 8
+
+    def run_log(self, i: int, meta: dict[str, Any] | None = None) -> RunLog:
+        """Robot i's samples as a ``RunLog`` (copies, so the batch's arrays can be freed)."""
+        n = int(self.count[i])
+        return RunLog({k: v[i, :n].copy() for k, v in self.signals.items()}, dict(meta or {}))
+
+    def run_logs(self, metas: Sequence[dict[str, Any]]) -> list[RunLog]:
+        """Every robot's ``RunLog``, with its metadata."""
+        return [self.run_log(i, metas[i]) for i in range(self.n_robots)]

@@ -562,13 +562,18 @@ class LimitsSection:
         if self.safety > 1.0:
             raise InputError(f"safety: must be in (0, 1], got {self.safety}")
 
-    def resolved(self, geometry: Geometry, mu_low: float | np.ndarray) -> dict[str, float]:
+    def resolved(
+        self, geometry: Geometry, mu_low: float | np.ndarray, a_max: float | None = None
+    ) -> dict[str, float]:
         """The limits with every None filled in from the model and the friction bound.
 
         Args:
             geometry: the robot read from the compiled model.
             mu_low: the lowest friction coefficient each wheel will see (scalar or 4 values in
                 the order fl, rl, rr, fr) [-].
+            a_max: the plant's default |v_x omega| bound [m/s^2] when the section gives none
+                (the MuJoCo plant's measured ICR boundary times ``safety``); None = the
+                friction bound (13).
 
         Returns:
             {"v_max" [m/s], "omega_max" [rad/s], "wheel_speed_max" [rad/s], "a_max" [m/s^2]}.
@@ -585,6 +590,8 @@ class LimitsSection:
         om = self.omega_max if self.omega_max is not None else geometry.r * w / geometry.c
         if self.a_max is not None:
             a = self.a_max
+        elif a_max is not None:
+            a = a_max
         else:
             a = a_max_from_friction(mu.tolist(), geometry.g, geometry.a, geometry.b, self.safety)
         return {"v_max": float(v), "omega_max": float(om), "wheel_speed_max": float(w), "a_max": a}

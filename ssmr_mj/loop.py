@@ -1,0 +1,318 @@
+"""The closed loop of N robots, one physics step at a time: control tick, physics, record.
+
+The structure is dm_control's ``Environment.step``: before the physics (a control tick), the
+physics steps with the torque layer, after them (a logged sample). One iteration ``k`` of
+:meth:`ClosedLoop.run` (physics step dt, from the MJCF; all robots share dt and the rates):
+
+1. :meth:`ClosedLoop.control_tick`, every ``k_ctrl`` steps: each wheel's friction mu_i(t) from the
+   schedules and the terrain under it; the reference at each robot's scaled time tau; the
+   kinematic law at the measured pose; the scaling factor s in (0, 1] (Sec. III.D) and the rate
+   limit; the held command eta*_d = s (omega, v_x) (zero-order hold); the law's state advanced
+   by d tau = s * control_dt; the divergence checks;
+2. :meth:`ClosedLoop.torque_step`, every step on torque plants: the torque layer turns the held
+   command and the measured eta into side torques (velocity plants take eta*_d at the tick);
+3. :meth:`ClosedLoop.record`, every ``k_log`` steps: one sample of every active robot;
+4. the plant steps; each robot's tau advances by s * dt.
+
+Under scaling the whole closed loop runs on the scaled time tau (d tau/dt = s): the reference
+clock, the oscillator and the filter; so the path is kept and the reference is slowed down.
+
+A diverging robot stops alone: a MuJoCo warning or a non-finite state (reported by the plant), a
+law whose conditions fail, or an unstable state (``DIVERGENCE``) stops that robot, keeps its
+samples up to then, and records its reason and step; the others run on. On an unstable state the
+offending sample is logged before the robot stops (as the single-robot runner always did).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from controllers._jit import kernel
+from controllers.laws import CMD, N_CMD
+from controllers.se2 import wrap_angles
+
+from .runlog import BatchLog
+
+#: Thresholds of an unstable state: |v_x|, |v_y| [m/s], |omega| [rad/s], |q~ position| [m].
+DIVERGENCE = {"speed": 10.0, "omega": 100.0, "position_error": 50.0}
+
+_OMEGA, _VX = CMD["omega"], CMD["v_x"]
+_CROSS = CMD["cross"]
+
+
+@dataclass
+class LoopState:
+    """Per-robot state of the loop between ticks (all arrays have the robot first).
+
+    Attributes:
+        active: (N,) robots still running.
+        tau: (N,) scaled time [s] (reference clock).
+        s: (N,) scaling factor of the held command [-].
+        eta_d: (N, 2) held command (omega_d [rad/s], v_xd [m/s]), body frame, after scaling.
+        cmd: (N, N_CMD) the law's last output (``controllers.laws.CMD`` columns).
+        cross: (N, 2) the law's coupling for the torque layer (held).
+        raw_prev: (N, 2) the previous tick's unscaled command (rate limit).
+        dtau_prev: (N,) d tau of the previous tick [s].
+        has_prev: (N,) a previous tick exists (rate limit).
+        rate_misses: (N,) ticks whose rate limit could not be met.
+        sat_steps, torque_steps: (N,) saturated and total torque steps since the last sample.
+        steps: (N,) physics steps each robot completed.
+        reason: one line per robot that stopped early, else None.
+    """
+
+    n: int
+    active: np.ndarray = field(init=False)
+    tau: np.ndarray = field(init=False)
+    s: np.ndarray = field(init=False)
+    eta_d: np.ndarray = field(init=False)
+    cmd: np.ndarray = field(init=False)
+    cross: np.ndarray = field(init=False)
+    raw_prev: np.ndarray = field(init=False)
+    dtau_prev: np.ndarray = field(init=False)
+    has_prev: np.ndarray = field(init=False)
+    rate_misses: np.ndarray = field(init=False)
+    sat_steps: np.ndarray = field(init=False)
+    torque_steps: np.ndarray = field(init=False)
+    steps: np.ndarray = field(init=False)
+    reason: list[str | None] = field(init=False)
+
+    def __post_init__(self) -> None:
+        n = self.n
+        self.active = np.ones(n, dtype=bool)
+        self.tau = np.zeros(n)
+        self.s = np.ones(n)
+        self.eta_d = np.zeros((n, 2))
+        self.cmd = np.full((n, N_CMD), np.nan)
+        self.cross = np.zeros((n, 2))
+        self.raw_prev = np.zeros((n, 2))
+        self.dtau_prev = np.ones(n)
+        self.has_prev = np.zeros(n, dtype=bool)
+        self.rate_misses = np.zeros(n, dtype=np.int64)
+        self.sat_steps = np.zeros(n, dtype=np.int64)
+        self.torque_steps = np.zeros(n, dtype=np.int64)
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.reason = [None] * n
+
+
+def unstable(q: np.ndarray, eta: np.ndarray, err_pos: float, t: float) -> str | None:
+    """The reason a robot's state is unstable (``DIVERGENCE``), else None.
+
+    q (3,) world pose, eta (3,) body velocity, err_pos [m] distance to the reference, t [s].
+    """
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(eta))):
+        return f"non-finite state at t = {t:.3f} s: q = {q}, eta = {eta}"
+    if max(abs(eta[1]), abs(eta[2])) > DIVERGENCE["speed"]:
+        return f"unstable: body speed {eta[1:]} m/s beyond {DIVERGENCE['speed']} at t = {t:.3f} s"
+    if abs(eta[0]) > DIVERGENCE["omega"]:
+        lim = DIVERGENCE["omega"]
+        return f"unstable: yaw rate {eta[0]:.1f} rad/s beyond {lim} at t = {t:.3f} s"
+    if err_pos > DIVERGENCE["position_error"]:
+        return f"unstable: position error {err_pos:.1f} m at t = {t:.3f} s"
+    return None
+
+
+class ClosedLoop:
+    """N robots' closed loop: reference -> kinematic law -> scaling -> torque layer -> plant.
+
+    Args:
+        parts: the batch's components (``ssmr_mj.runner.BatchParts``).
+        log: the preallocated log to fill (``ssmr_mj.runlog.BatchLog``).
+    """
+
+    def __init__(self, parts: Any, log: BatchLog) -> None:
+        self.p = parts
+        self.log = log
+        self.state = LoopState(parts.n)
+        self.dt = float(parts.dt)
+        self.ctrl_dt = parts.k_ctrl * self.dt  # the tick's length in physics steps
+        self._mu = np.zeros((parts.n, 4))
+        self._status = np.zeros(parts.n, dtype=np.int32)
+        self._s_vel = np.ones(parts.n)
+        self._s_rate = np.ones(parts.n)
+        self._met = np.ones(parts.n, dtype=bool)
+        self._du = np.zeros((parts.n, 2))
+        self._tau_side = np.zeros((parts.n, 2))
+        self._sat = np.zeros(parts.n, dtype=bool)
+        self._stopping = np.zeros(parts.n, dtype=bool)
+        self._ref = None
+
+    # ------------------------------------------------------------------ lifecycle
+    def reset(self) -> None:
+        """Every robot to its scenario's initial state; the law and the torque layer restarted."""
+        p = self.p
+        p.plant.reset(p.q0, p.eta0)
+        p.law.reset()
+        if p.layer is not None:
+            p.layer.reset()
+        self.state = LoopState(p.n)
+
+    def _stop(self, i: int, k: int, reason: str) -> None:
+        st = self.state
+        st.active[i] = False
+        st.reason[i] = reason
+        st.steps[i] = k
+
+    def _collect_plant_failures(self, k: int) -> None:
+        """Robots the plant stopped in the last step: stop them with the plant's reason."""
+        p, st = self.p, self.state
+        for i in np.flatnonzero(p.plant.failed & st.active):
+            self._stop(int(i), k, p.plant.reasons[i] or "the plant failed")
+
+    # ------------------------------------------------------------------ the three places
+    def control_tick(self, k: int) -> None:
+        """Before the physics: friction, reference, law, scaling, held command, checks."""
+        p, st = self.p, self.state
+        t = k * self.dt
+        act = st.active
+        if p.terrain is not None:
+            p.terrain.mu(t, p.plant.wheel_contact_xy(), self._mu)
+            p.plant.set_friction(self._mu)
+        ref = p.reference.sample(st.tau, self._ref)
+        self._ref = ref
+        q, eta = p.plant.q, p.plant.eta
+        status = self._status
+        status[:] = 0
+        p.law.compute(q, ref, act, st.cmd, status)
+        for i in np.flatnonzero(act & (status != 0)):
+            self._stop(int(i), k, f"stopped at t = {t:.3f} s: {p.law.describe(status[i], int(i))}")
+        raw = st.cmd[:, _OMEGA : _VX + 1]
+        bad = act & ~np.all(np.isfinite(raw), axis=1)
+        for i in np.flatnonzero(bad):
+            self._stop(int(i), k, f"the kinematic law gave {raw[i]} at t = {t:.3f} s")
+        act = st.active
+        s = self._s_vel
+        s[act] = 1.0
+        if p.scaled.any():
+            p.scale_factors(raw[:, 0], raw[:, 1], p.limits, act & p.scaled, s)
+        if p.rated.any():
+            ok = act & p.rated
+            du = self._du
+            np.divide(raw - st.raw_prev, st.dtau_prev[:, None], out=du)
+            p.rate_limited_factors(
+                s.copy(), raw[:, 0], raw[:, 1], st.eta_d, p.rates, self.ctrl_dt, du,
+                st.has_prev, ok, self._s_rate, self._met,
+            )  # fmt: skip
+            s[ok] = self._s_rate[ok]
+            st.rate_misses[ok & ~self._met] += 1
+            st.raw_prev[ok] = raw[ok]
+            st.dtau_prev[ok] = s[ok] * self.ctrl_dt
+            st.has_prev[ok] = True
+        st.s[act] = s[act]
+        st.eta_d[act] = s[act, None] * raw[act]
+        st.cross[act] = st.cmd[act, _CROSS]
+        p.law.advance(st.s * p.control_dt, act)
+        # unstable states: log this last sample, then stop the robot
+        stopping = self._stopping
+        stopping[:] = False
+        err_pos = np.hypot(q[:, 1] - ref.q[:, 1], q[:, 2] - ref.q[:, 2])
+        for i in np.flatnonzero(act):
+            why = unstable(q[i], eta[i], float(err_pos[i]), t)
+            if why is not None:
+                stopping[i] = True
+                st.reason[i] = why
+        if p.plant.input_kind == "velocity":
+            p.plant.set_velocity(st.eta_d, act & ~stopping)
+
+    def torque_step(self) -> None:
+        """The torque layer, every physics step of a torque plant: held command -> side torques."""
+        p, st = self.p, self.state
+        act = st.active & ~self._stopping
+        layer = p.layer
+        ws = p.plant.wheel_speed if layer.needs_wheel_speed else None
+        layer.step(p.plant.eta, ws, st.eta_d, st.cross, self.dt, act, self._tau_side, self._sat)
+        p.plant.set_side_torques(self._tau_side, act)
+        st.sat_steps += self._sat & act
+        st.torque_steps += act
+
+    def record(self, k: int, which: np.ndarray) -> None:
+        """After the physics: one sample of the robots in ``which`` (N,) bool, at their next row."""
+        p, st, log = self.p, self.state, self.log
+        if not which.any():
+            return
+        row = int(log.count[which][0])  # robots still running share their sample count
+        a = log.signals
+        t = k * self.dt
+        ref, cmd = self._ref, st.cmd
+        w = which
+        a["t"][w, row] = t
+        a["tau"][w, row] = st.tau[w]
+        a["s"][w, row] = st.s[w]
+        a["q_r"][w, row] = ref.q[w]
+        q = p.plant.q
+        a["err"][w, row] = np.column_stack(
+            (wrap_angles(q[w, 0] - ref.q[w, 0]), q[w, 1] - ref.q[w, 1], q[w, 2] - ref.q[w, 2])
+        )
+        a["eta_cmd"][w, row] = st.eta_d[w]
+        a["Omega"][w, row] = cmd[w, CMD["Omega"]]
+        for name in ("q_tilde", "z", "xi", "phi"):
+            a[name][w, row] = cmd[w, CMD[name]]
+        a["z_s"][w, row] = cmd[w, CMD["z_s"]]
+        p.plant.measure(a, row, w)
+        if p.plant.input_kind == "torque":
+            a["torque"][w, row] = self._tau_side[w]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                a["saturated"][w, row] = np.where(
+                    st.torque_steps[w] > 0, st.sat_steps[w] / st.torque_steps[w], np.nan
+                )
+            st.sat_steps[w] = 0
+            st.torque_steps[w] = 0
+        log.count[w] += 1
+
+    # ------------------------------------------------------------------ the run
+    def run(self, progress: Callable[[float], None] | None = None) -> None:
+        """Step every robot from its initial state to the end of the run (or until it stops).
+
+        Args:
+            progress: called with the simulated time [s] after each logged sample.
+        """
+        p, st = self.p, self.state
+        dt, n_steps, k_ctrl, k_log = self.dt, p.n_steps, p.k_ctrl, p.k_log
+        torque = p.plant.input_kind == "torque"
+        plant = p.plant
+        last_clock = 0
+        for k in range(n_steps + 1):
+            tick = k % k_ctrl == 0
+            logged = k % k_log == 0
+            if tick or logged:
+                # tau advances by s * dt each step (in a kernel: the same sum, once per tick)
+                advance_clock(st.tau, st.s, dt, k - last_clock, st.active)
+                last_clock = k
+                self._collect_plant_failures(k)
+                if not st.active.any():
+                    break
+            if tick:
+                self.control_tick(k)
+                if self._stopping.any():
+                    self.record(k, self._stopping & st.active)
+                    for i in np.flatnonzero(self._stopping & st.active):
+                        self._stop(int(i), k, st.reason[i] or "unstable")
+                    self._stopping[:] = False
+            if torque:
+                self.torque_step()
+            if logged:
+                self.record(k, st.active)
+                if progress is not None:
+                    progress(k * dt)
+            if k == n_steps:
+                break
+            plant.step(st.active)
+        st.steps[st.active] = k
+
+
+@kernel
+def advance_clock(tau: np.ndarray, s: np.ndarray, dt: float, m: int, active: np.ndarray) -> None:
+    """tau_i += s_i dt, m times, for the active robots: the scaled clock over m physics steps.
+
+    The same m additions as one per step (so the same bits), done once per tick or sample.
+    """
+    for i in range(tau.shape[0]):
+        if active[i]:
+            h = s[i] * dt
+            x = tau[i]
+            for _ in range(m):
+                x += h
+            tau[i] = x
