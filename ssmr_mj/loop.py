@@ -25,6 +25,7 @@ offending sample is logged before the robot stops (as the single-robot runner al
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,8 +33,8 @@ from typing import Any
 import numpy as np
 
 from controllers._jit import kernel
+from controllers._pymath import py_remainder
 from controllers.laws import CMD, N_CMD
-from controllers.se2 import wrap_angles
 
 from .runlog import BatchLog
 
@@ -59,7 +60,8 @@ class LoopState:
         dtau_prev: (N,) d tau of the previous tick [s].
         has_prev: (N,) a previous tick exists (rate limit).
         rate_misses: (N,) ticks whose rate limit could not be met.
-        sat_steps, torque_steps: (N,) saturated and total torque steps since the last sample.
+        sat_steps: (N,) saturated torque steps since the last sample.
+        last_sample: (N,) the physics step of each robot's last sample (-1: none yet).
         steps: (N,) physics steps each robot completed.
         reason: one line per robot that stopped early, else None.
     """
@@ -76,7 +78,7 @@ class LoopState:
     has_prev: np.ndarray = field(init=False)
     rate_misses: np.ndarray = field(init=False)
     sat_steps: np.ndarray = field(init=False)
-    torque_steps: np.ndarray = field(init=False)
+    last_sample: np.ndarray = field(init=False)
     steps: np.ndarray = field(init=False)
     reason: list[str | None] = field(init=False)
 
@@ -93,7 +95,7 @@ class LoopState:
         self.has_prev = np.zeros(n, dtype=bool)
         self.rate_misses = np.zeros(n, dtype=np.int64)
         self.sat_steps = np.zeros(n, dtype=np.int64)
-        self.torque_steps = np.zeros(n, dtype=np.int64)
+        self.last_sample = np.full(n, -1, dtype=np.int64)
         self.steps = np.zeros(n, dtype=np.int64)
         self.reason = [None] * n
 
@@ -138,7 +140,11 @@ class ClosedLoop:
         self._tau_side = np.zeros((parts.n, 2))
         self._sat = np.zeros(parts.n, dtype=bool)
         self._stopping = np.zeros(parts.n, dtype=bool)
-        self._ref = None
+        self._moving = np.ones(parts.n, dtype=bool)  # active and not stopping: gets torques
+        self._err = np.zeros((parts.n, 3))
+        self._ref = parts.reference.sample(np.zeros(parts.n))
+        self._layer_step: Callable[[], None] | None = None
+        self._known_failed = 0
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self) -> None:
@@ -146,9 +152,17 @@ class ClosedLoop:
         p = self.p
         p.plant.reset(p.q0, p.eta0)
         p.law.reset()
+        self.state = st = LoopState(p.n)
+        self._moving[:] = True
+        self._known_failed = 0
         if p.layer is not None:
             p.layer.reset()
-        self.state = LoopState(p.n)
+            ws = p.plant.wheel_speed if p.layer.needs_wheel_speed else None
+            # the torque layer's per-step call, its arrays bound once (updated in place)
+            self._layer_step = p.layer.bind(
+                p.plant.eta, ws, st.eta_d, st.cross, self.dt, self._moving, self._tau_side,
+                self._sat,
+            )  # fmt: skip
 
     def _stop(self, i: int, k: int, reason: str) -> None:
         st = self.state
@@ -156,11 +170,15 @@ class ClosedLoop:
         st.reason[i] = reason
         st.steps[i] = k
 
-    def _collect_plant_failures(self, k: int) -> None:
-        """Robots the plant stopped in the last step: stop them with the plant's reason."""
+    def _collect_plant_failures(self) -> None:
+        """Robots the plant stopped in a step: stop them with its reason, at their last good
+        step (``plant.t``)."""
         p, st = self.p, self.state
+        self._known_failed = p.plant.n_failed
         for i in np.flatnonzero(p.plant.failed & st.active):
-            self._stop(int(i), k, p.plant.reasons[i] or "the plant failed")
+            steps = round(float(p.plant.t[i]) / self.dt)
+            self._stop(int(i), steps, p.plant.reasons[i] or "the plant failed")
+        self._moving &= st.active
 
     # ------------------------------------------------------------------ the three places
     def control_tick(self, k: int) -> None:
@@ -186,15 +204,16 @@ class ClosedLoop:
         act = st.active
         s = self._s_vel
         s[act] = 1.0
+        omega, v_x = np.ascontiguousarray(raw[:, 0]), np.ascontiguousarray(raw[:, 1])
         if p.scaled.any():
-            p.scale_factors(raw[:, 0], raw[:, 1], p.limits, act & p.scaled, s)
+            p.scale_factors(omega, v_x, p.limits, act & p.scaled, s)
         if p.rated.any():
             ok = act & p.rated
             du = self._du
             np.divide(raw - st.raw_prev, st.dtau_prev[:, None], out=du)
             p.rate_limited_factors(
-                s.copy(), raw[:, 0], raw[:, 1], st.eta_d, p.rates, self.ctrl_dt, du,
-                st.has_prev, ok, self._s_rate, self._met,
+                s.copy(), omega, v_x, st.eta_d, p.rates, self.ctrl_dt, du, st.has_prev, ok,
+                self._s_rate, self._met,
             )  # fmt: skip
             s[ok] = self._s_rate[ok]
             st.rate_misses[ok & ~self._met] += 1
@@ -214,22 +233,28 @@ class ClosedLoop:
             if why is not None:
                 stopping[i] = True
                 st.reason[i] = why
+        np.logical_and(act, ~stopping, out=self._moving)
         if p.plant.input_kind == "velocity":
-            p.plant.set_velocity(st.eta_d, act & ~stopping)
+            p.plant.set_velocity(st.eta_d, self._moving)
 
     def torque_step(self) -> None:
-        """The torque layer, every physics step of a torque plant: held command -> side torques."""
-        p, st = self.p, self.state
-        act = st.active & ~self._stopping
-        layer = p.layer
-        ws = p.plant.wheel_speed if layer.needs_wheel_speed else None
-        layer.step(p.plant.eta, ws, st.eta_d, st.cross, self.dt, act, self._tau_side, self._sat)
-        p.plant.set_side_torques(self._tau_side, act)
-        st.sat_steps += self._sat & act
-        st.torque_steps += act
+        """The torque layer, every physics step of a torque plant: held command -> side torques
+        of the moving robots (bound once in :meth:`reset`: one kernel call), counted when
+        saturated."""
+        self._layer_step()  # type: ignore[misc]
+        self.p.plant.set_side_torques(self._tau_side, self._moving)
+        np.add(self.state.sat_steps, self._sat, out=self.state.sat_steps)
 
-    def record(self, k: int, which: np.ndarray) -> None:
-        """After the physics: one sample of the robots in ``which`` (N,) bool, at their next row."""
+    def measure(self, which: np.ndarray) -> None:
+        """Before the tick: the plant's state at t_k (pose, velocity, wheels, loads) of the robots
+        in ``which`` (N,) bool into their next row (counted by :meth:`record`)."""
+        if which.any():
+            self.p.plant.measure(self.log.signals, int(self.log.count[which][0]), which)
+
+    def record(self, k: int, which: np.ndarray, measured: bool) -> None:
+        """After the torque layer: one sample of the robots in ``which`` (N,) bool, at their next
+        row: the tick's command and law outputs, the torques and the friction in force from t_k
+        on, and (unless ``measured`` before the tick) the plant's state."""
         p, st, log = self.p, self.state, self.log
         if not which.any():
             return
@@ -242,24 +267,27 @@ class ClosedLoop:
         a["tau"][w, row] = st.tau[w]
         a["s"][w, row] = st.s[w]
         a["q_r"][w, row] = ref.q[w]
-        q = p.plant.q
-        a["err"][w, row] = np.column_stack(
-            (wrap_angles(q[w, 0] - ref.q[w, 0]), q[w, 1] - ref.q[w, 1], q[w, 2] - ref.q[w, 2])
-        )
+        tracking_error(p.plant.q, ref.q, self._err)
+        a["err"][w, row] = self._err[w]
         a["eta_cmd"][w, row] = st.eta_d[w]
         a["Omega"][w, row] = cmd[w, CMD["Omega"]]
         for name in ("q_tilde", "z", "xi", "phi"):
             a[name][w, row] = cmd[w, CMD[name]]
         a["z_s"][w, row] = cmd[w, CMD["z_s"]]
-        p.plant.measure(a, row, w)
+        if not measured:
+            p.plant.measure(a, row, w)
+        if p.terrain is not None:  # the friction set at this tick (the plant read the one before)
+            a["mu"][w, row] = self._mu[w]
         if p.plant.input_kind == "torque":
             a["torque"][w, row] = self._tau_side[w]
+            # torque steps since the last sample: one per physics step the robot moved, the
+            # step of that sample included (the torque layer runs before the sample), this
+            # one's only when it moved
+            steps = k - st.last_sample[w] - 1 + self._moving[w]
             with np.errstate(invalid="ignore", divide="ignore"):
-                a["saturated"][w, row] = np.where(
-                    st.torque_steps[w] > 0, st.sat_steps[w] / st.torque_steps[w], np.nan
-                )
+                a["saturated"][w, row] = np.where(steps > 0, st.sat_steps[w] / steps, np.nan)
             st.sat_steps[w] = 0
-            st.torque_steps[w] = 0
+        st.last_sample[w] = k
         log.count[w] += 1
 
     # ------------------------------------------------------------------ the run
@@ -274,6 +302,7 @@ class ClosedLoop:
         torque = p.plant.input_kind == "torque"
         plant = p.plant
         last_clock = 0
+        k = 0
         for k in range(n_steps + 1):
             tick = k % k_ctrl == 0
             logged = k % k_log == 0
@@ -281,25 +310,33 @@ class ClosedLoop:
                 # tau advances by s * dt each step (in a kernel: the same sum, once per tick)
                 advance_clock(st.tau, st.s, dt, k - last_clock, st.active)
                 last_clock = k
-                self._collect_plant_failures(k)
+                if plant.n_failed != self._known_failed:
+                    self._collect_plant_failures()
                 if not st.active.any():
                     break
+            if logged:
+                self.measure(st.active)
             if tick:
                 self.control_tick(k)
-                if self._stopping.any():
-                    self.record(k, self._stopping & st.active)
-                    for i in np.flatnonzero(self._stopping & st.active):
+                stop = self._stopping & st.active
+                if stop.any():  # log the offending sample, then stop
+                    self.record(k, stop, measured=logged)
+                    for i in np.flatnonzero(stop):
                         self._stop(int(i), k, st.reason[i] or "unstable")
                     self._stopping[:] = False
+                if not st.active.any():
+                    break
             if torque:
                 self.torque_step()
             if logged:
-                self.record(k, st.active)
+                self.record(k, st.active, measured=True)
                 if progress is not None:
                     progress(k * dt)
             if k == n_steps:
                 break
-            plant.step(st.active)
+            plant.step(self._moving)
+        if plant.n_failed != self._known_failed:
+            self._collect_plant_failures()
         st.steps[st.active] = k
 
 
@@ -316,3 +353,16 @@ def advance_clock(tau: np.ndarray, s: np.ndarray, dt: float, m: int, active: np.
             for _ in range(m):
                 x += h
             tau[i] = x
+
+
+@kernel
+def tracking_error(q: np.ndarray, q_r: np.ndarray, out: np.ndarray) -> None:
+    """The logged error (theta - theta_r wrapped to (-pi, pi], X - X_r, Y - Y_r), world frame,
+    of poses q (N, 3) against q_r (N, 3) [rad, m, m] (``controllers.se2.wrap_angle``'s exact
+    remainder)."""
+    two_pi = 2.0 * math.pi
+    for i in range(q.shape[0]):
+        w = py_remainder(q[i, 0] - q_r[i, 0], two_pi)
+        out[i, 0] = math.pi if w == -math.pi else w
+        out[i, 1] = q[i, 1] - q_r[i, 1]
+        out[i, 2] = q[i, 2] - q_r[i, 2]

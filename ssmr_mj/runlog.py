@@ -46,7 +46,7 @@ SIGNALS: dict[str, tuple[tuple[int, ...], str, str]] = {
     "wheel_slip": ((4,), "m/s", "longitudinal slip r*w_i - v_xi"),
     "wheel_vy": ((4,), "m/s", "lateral contact velocity v_y + omega x_i, body frame"),
     "wheel_normal": ((4,), "N", "normal force N_i"),
-    "mu": ((4,), "-", "friction coefficient in force at each wheel"),
+    "mu": ((4,), "-", "friction coefficient in force at each wheel from t on"),
     "wheel_xy": ((4, 2), "m", "wheel contact points (X, Y), world frame"),
 }
 
@@ -186,7 +186,9 @@ class BatchLog:
         self.n_robots = int(n_robots)
         self.n_samples = int(n_samples)
         self.n_bodies = int(n_bodies)
-        shapes: dict[str, tuple[int, ...]] = {name: shape for name, (shape, _, _) in SIGNALS.items()}
+        shapes: dict[str, tuple[int, ...]] = {
+            name: shape for name, (shape, _, _) in SIGNALS.items()
+        }
         if n_bodies:
             shapes["body_pos"] = (n_bodies, 3)
             shapes["body_quat"] = (n_bodies, 4)

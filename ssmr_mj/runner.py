@@ -118,9 +118,7 @@ def _resolve(scenario: Scenario, model: Any, scene: Path, geometry: Geometry) ->
         lim = ls.resolved(geometry, mu_low, a_max=ls.safety * measured)
     else:
         lim = ls.resolved(geometry, mu_low)
-    limits = (
-        VelocityLimits(c=geometry.c, r=geometry.r, **lim) if scenario.limits.scaling else None
-    )
+    limits = VelocityLimits(c=geometry.c, r=geometry.r, **lim) if scenario.limits.scaling else None
     rates = (
         RateLimits(ls.accel_max, ls.alpha_max)
         if ls.scaling and ls.accel_max is not None and ls.alpha_max is not None
@@ -228,11 +226,11 @@ def build_batch(scenarios: Sequence[Scenario], *, nthread: int = 0) -> BatchPart
     n = len(scenarios)
 
     if kind == "mujoco":
-        plant: Any = MujocoBatchPlant(scenes[0], n=n, nthread=nthread)
+        plant: Any = MujocoBatchPlant(model, n=n, nthread=nthread)
     elif kind == "ideal":
-        plant = IdealBatchPlant.from_model(model, n)
+        plant = IdealBatchPlant.from_model(model, n=n)
     else:
-        plant = UnicycleBatchPlant.from_model(model, n)
+        plant = UnicycleBatchPlant.from_model(model, n=n)
 
     if first.controller.kind == "transverse":
         law: Any = TransverseBatch([sc.controller.transverse for sc in scenarios])
@@ -246,11 +244,19 @@ def build_batch(scenarios: Sequence[Scenario], *, nthread: int = 0) -> BatchPart
             g = geometry
             layer = BacksteppingBatch(
                 [sc.torque_layer.backstepping for sc in scenarios],
-                g.m, g.I, g.c, g.r, side, a=g.a, b=g.b, g=g.g,
-            )  # fmt: skip
+                g.m,
+                g.I,
+                g.c,
+                g.r,
+                side,
+                a=g.a,
+                b=g.b,
+                g=g.g,
+            )
         else:
-            layer = WheelPIBatch([sc.torque_layer.wheel_pi for sc in scenarios], geometry.c,
-                                 geometry.r, side)  # fmt: skip
+            layer = WheelPIBatch(
+                [sc.torque_layer.wheel_pi for sc in scenarios], geometry.c, geometry.r, side
+            )
 
     terrains = [p.terrain for p in parts]
     terrain = (
@@ -258,7 +264,7 @@ def build_batch(scenarios: Sequence[Scenario], *, nthread: int = 0) -> BatchPart
     )
     scaled = np.array([p.limits is not None for p in parts])
     limits = pack_limits(
-        [p.limits if p.limits is not None else _UNLIMITED(geometry) for p in parts]
+        [p.limits if p.limits is not None else _unlimited(geometry) for p in parts]
     )
     rated = np.array([p.rates is not None for p in parts])
     rates = np.array(
@@ -271,13 +277,32 @@ def build_batch(scenarios: Sequence[Scenario], *, nthread: int = 0) -> BatchPart
     )
     bodies = tuple(plant.body_names) if plant.input_kind == "torque" else ()
     return BatchParts(
-        scenarios, parts, model, geometry, plant, ReferenceBatch([sc.reference for sc in scenarios]),
-        law, layer, terrain, q0, eta0, scaled, limits, rated, rates, dt, first.rates.control_dt,
-        n_steps, k_ctrl, k_log, n_steps // k_log + 1, bodies,
-    )  # fmt: skip
+        scenarios,
+        parts,
+        model,
+        geometry,
+        plant,
+        ReferenceBatch([sc.reference for sc in scenarios]),
+        law,
+        layer,
+        terrain,
+        q0,
+        eta0,
+        scaled,
+        limits,
+        rated,
+        rates,
+        dt,
+        first.rates.control_dt,
+        n_steps,
+        k_ctrl,
+        k_log,
+        n_steps // k_log + 1,
+        bodies,
+    )
 
 
-def _UNLIMITED(g: Geometry) -> VelocityLimits:  # noqa: N802 - a placeholder row, never used
+def _unlimited(g: Geometry) -> VelocityLimits:
     """A limits row for a robot with scaling off (its row is never read)."""
     return VelocityLimits(1.0, 1.0, 1.0, 1.0, g.c, g.r)
 
@@ -296,8 +321,9 @@ def _identity(scenario: Scenario, has_layer: bool, dt: float) -> dict[str, Any]:
     }
 
 
-def run_meta(scenario: Scenario, parts: Parts, has_layer: bool, dt: float,
-             bodies: Sequence[str]) -> dict[str, Any]:  # fmt: skip
+def run_meta(
+    scenario: Scenario, parts: Parts, has_layer: bool, dt: float, bodies: Sequence[str]
+) -> dict[str, Any]:
     """Metadata stored with the log: what ran, the bounds, patches and the bodies' names."""
     g = parts.geometry
     return {
@@ -348,15 +374,20 @@ def run_batch(
     wall = time.perf_counter() - wall0
     st = loop.state
     has_layer = bp.layer is not None
-    metas = [run_meta(sc, p, has_layer, bp.dt, bp.bodies) for sc, p in zip(bp.scenarios, bp.parts)]
+    metas = [
+        run_meta(sc, p, has_layer, bp.dt, bp.bodies)
+        for sc, p in zip(bp.scenarios, bp.parts, strict=True)
+    ]
     metrics = compute_metrics_batch(
         log.signals,
         log.count,
         steady_from_s=[sc.steady_from_s for sc in bp.scenarios],
         icr_bounds=(-bp.geometry.b, bp.geometry.a),
-        vx_omega_limit=[p.a_max if sc.limits.scaling else None
-                        for sc, p in zip(bp.scenarios, bp.parts)],
-    )  # fmt: skip
+        vx_omega_limit=[
+            p.a_max if sc.limits.scaling else None
+            for sc, p in zip(bp.scenarios, bp.parts, strict=True)
+        ],
+    )
     results = []
     for i, sc in enumerate(bp.scenarios):
         steps = int(st.steps[i])

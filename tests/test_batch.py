@@ -84,9 +84,10 @@ def test_batch_equals_single_runs(eight) -> None:
         assert not together.diverged, together.reason
         assert together.metrics["batch_size"] == len(scenarios)
         _same(single, together)
-    # the eight really differ (else the test above would prove little)
-    finals = {tuple(r.log["q"][-1].round(9)) for r in batch}
-    assert len(finals) == len(scenarios)
+    # the eight really differ (else the test above would prove little): in the path or in the
+    # friction they met (the paper's plant is blind to mu while no axle slides)
+    prints = {(*r.log["q"][-1].round(9), *r.log["mu"].sum(axis=0).round(9)) for r in batch}
+    assert len(prints) == len(scenarios)
 
 
 def test_results_do_not_depend_on_order_or_threads(eight) -> None:
