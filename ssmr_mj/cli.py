@@ -6,6 +6,8 @@
     ssmr-mj plot RUN_DIR [RUN_DIR ...] [--out FILE]
     ssmr-mj list
     ssmr-mj bench
+    ssmr-mj sweep FILE [--out DIR] [--dask ADDRESS | --dask local:N] [--batch-size N]
+                       [--record worst|all|none] [--no-figures] [--force]
 
 Exit codes: 0 success; 1 the run failed or diverged (what was computed is still written);
 2 bad input (one line on stderr, no traceback).
@@ -59,6 +61,9 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("list", help="list the built-in scenarios")
     sub.add_parser("bench", help="run the benchmarks under benchmarks/ (source checkout only)")
+    from .sweep.cli import add_parser as _add_sweep
+
+    _add_sweep(sub)
     return p
 
 
@@ -193,6 +198,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from .sweep.cli import command
+
+    return command(args)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``ssmr-mj`` console script; returns the exit code."""
     args = _parser().parse_args(argv)
@@ -202,6 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         "plot": _cmd_plot,
         "list": _cmd_list,
         "bench": _cmd_bench,
+        "sweep": _cmd_sweep,
     }[args.command]
     try:
         return handler(args)

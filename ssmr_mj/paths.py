@@ -33,3 +33,8 @@ def scenarios_dir() -> Path:
 def default_scene() -> Path:
     """The default scene: ``models/mms/scene.xml``."""
     return models_dir() / "mms" / "scene.xml"
+
+
+def sweeps_dir() -> Path:
+    """The folder that holds the built-in sweep files (``ssmr-mj sweep NAME``)."""
+    return _data_dir("sweeps")

@@ -1,4 +1,4 @@
-"""A small TOML writer for the sweep's own files (the resolved ``sweep.toml``) and for showing values.
+"""A small TOML writer for the sweep's own files (the resolved ``sweep.toml``) and for values.
 
 Scenario files are written by ``ssmr_mj.scenario.to_toml``; this writes plain data: top-level
 scalars, then one ``[table]`` per top-level table with quoted dotted keys and inline values.
@@ -22,7 +22,7 @@ def _key(k: str) -> str:
 
 
 def inline(v: Any) -> str:
-    """``v`` as an inline TOML value: ``{ kind = "constant", mu = 0.4 }``, ``[1.0, 2.0]``, ``true``."""
+    """``v`` as an inline TOML value: ``{ kind = "constant", mu = 0.4 }``, ``[1.0, 2.0]``."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int):

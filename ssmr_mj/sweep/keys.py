@@ -32,7 +32,7 @@ _INDEX = re.compile(r"\[(\d+)\]")
 
 
 def parse_key(key: str, where: str) -> Path:
-    """``"initial.q[0]"`` -> ``("initial", "q", 0)``; ScenarioError naming ``where`` if malformed."""
+    """``"initial.q[0]"`` -> ``("initial", "q", 0)``; ScenarioError at ``where`` if malformed."""
     if not isinstance(key, str) or not key:
         raise ScenarioError(f"{where}: a key must be a non-empty dotted name, got {key!r}")
     out: list[str | int] = []

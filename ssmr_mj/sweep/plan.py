@@ -220,7 +220,7 @@ def expand(spec: SweepSpec, *, force: bool = False) -> list[Run]:
         if o.value.kind == "choice":
             for k, v in enumerate(o.value.args):
                 d = copy.deepcopy(set_data)
-                b = _Blame(o, label=f'{o.where(spec.where)}: choice[{k}]')
+                b = _Blame(o, label=f"{o.where(spec.where)}: choice[{k}]")
                 _apply_checked(d, b, v, spec)
                 _checked(d, base, [b, *set_blames], spec, f'random."{o.key}": choice[{k}]')
 

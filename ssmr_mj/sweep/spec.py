@@ -1,4 +1,4 @@
-"""The sweep file: a base scenario, fixed overrides, grid axes and random draws (``sweeps/README.md``).
+"""The sweep file: a base scenario, fixed overrides, grid axes, random draws (sweeps/README.md).
 
 ``load_spec(path)`` reads and checks the file itself (its keys, types, the distributions, that
 every override key is in the scenario schema); ``ssmr_mj.sweep.plan`` then expands it into runs
@@ -128,7 +128,7 @@ class Override:
     value: Any
 
     def where(self, spec_where: str, index: int | None = None) -> str:
-        """``sweep.toml: grid."friction.all"[1]``: the location of this key (and value) in messages."""
+        """``sweep.toml: grid."friction.all"[1]``: this key (and value) in messages."""
         at = f"[{index}]" if index is not None else ""
         return f'{spec_where}: {self.section}."{self.key}"{at}'
 
@@ -294,7 +294,7 @@ def _str(data: Mapping[str, Any], key: str, default: str, where: str) -> str:
 
 def _load_base(base: Any, folder: Path | None, where: str) -> tuple[str, Scenario]:
     if not isinstance(base, str) or not base.strip():
-        raise SweepError(f"{where}: base: expected a built-in scenario name or a path, got {base!r}")
+        raise SweepError(f"{where}: base: expected a built-in scenario or a path, got {base!r}")
     target: str | Path = base
     if _looks_like_path(base) and not Path(base).is_absolute() and folder is not None:
         beside = folder / base
@@ -355,7 +355,7 @@ def _distribution(value: Any, loc: str) -> Distribution:
     if not isinstance(value, Mapping):
         names = ", ".join(DISTRIBUTIONS)
         raise SweepError(
-            f"{loc}: expected a distribution table {{ uniform | normal | integers | choice = [...] }}"
+            f"{loc}: expected a distribution table {{ NAME = [...] }}"
             f", got {_kind(value)} {value!r} (one of {names})"
         )
     if len(value) != 1:

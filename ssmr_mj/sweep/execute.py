@@ -1,0 +1,317 @@
+"""Batches of runs, and the executors that run them: here, or one Dask task per batch.
+
+A batch is runs that share what ``engine.batch_key`` names, at most as many as fit in memory.
+``run_batch_task`` is what runs a batch (in this process or on a Dask worker) and returns one
+``RunRecord`` per run: the metrics, the few columns the sweep derives from the log, the robot's
+path (decimated) for the recording, and the full log only when asked (``--record all``).
+
+Executors yield ``(batch, records)`` as batches finish, in the order they finish:
+
+- ``LocalExecutor``: the batch engine in this process, on all cores (``nthread=0``);
+- ``DaskExecutor``: ``--dask tcp://HOST:PORT`` connects to a running scheduler (unreachable: a
+  ``SweepError`` within ``CONNECT_TIMEOUT_S``); ``--dask local:N`` starts a
+  ``distributed.LocalCluster`` of N worker processes on 127.0.0.1. Every batch is one task; a task
+  whose worker dies is rescheduled by the scheduler on another worker (Dask's own retry of lost
+  tasks, ``distributed.scheduler.allowed-failures``), so no finished result is lost and none is
+  delivered twice.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import SsmrError
+from ..runlog import RunLog
+from ..scenario import Scenario
+from . import engine
+from .plan import Run
+from .spec import SweepError
+
+__all__ = [
+    "CONNECT_TIMEOUT_S",
+    "MAX_AUTO_BATCH",
+    "PATH_RATE_HZ",
+    "Batch",
+    "DaskExecutor",
+    "LocalExecutor",
+    "RunRecord",
+    "make_batches",
+    "open_executor",
+    "run_batch_task",
+]
+
+#: Seconds to reach a Dask scheduler before ``--dask ADDRESS`` is refused (exit 2 within 10 s).
+CONNECT_TIMEOUT_S = 6.0
+#: Most robots in an automatically sized batch (``--batch-size`` may ask for more).
+MAX_AUTO_BATCH = 64
+#: Rate of the robots' paths kept for the sweep's recording [Hz].
+PATH_RATE_HZ = 20.0
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Runs run together: they share ``engine.batch_key``.
+
+    Attributes:
+        number: the batch's position in this invocation's plan (0, 1, ...).
+        runs: the runs, in index order.
+    """
+
+    number: int
+    runs: tuple[Run, ...]
+
+    @property
+    def scenarios(self) -> list[Scenario]:
+        return [r.scenario for r in self.runs]
+
+    @property
+    def run_ids(self) -> list[str]:
+        return [r.run_id for r in self.runs]
+
+
+@dataclass
+class RunRecord:
+    """What a run sends back.
+
+    Attributes:
+        run_id: the run.
+        metrics: its ``metrics.json`` dict.
+        derived: columns the sweep derives from the log (``DERIVED``).
+        path: (k, 3) samples (t [s], X [m], Y [m]) of the world-frame path at ``PATH_RATE_HZ``.
+        log: the full log (``--record all`` only), else None.
+    """
+
+    run_id: str
+    metrics: dict[str, Any]
+    derived: dict[str, float | None]
+    path: np.ndarray
+    log: RunLog | None = field(default=None, repr=False)
+
+
+#: Columns derived from each run's log, name -> meaning (documented in sweeps/README.md).
+DERIVED: dict[str, str] = {
+    "mu_low": "lowest friction coefficient any wheel had at any logged sample [-]",
+    "icr_margin": "min(p_ix_min - icr_low, icr_high - p_ix_max) [m]: < 0 once the ICR left the "
+    "wheelbase (turning samples, |omega| >= metrics.ICR_OMEGA_MIN)",
+    "err_pos_max_steady": "max |(X - X_r, Y - Y_r)| over the steady window [m]",
+}
+
+
+def _finite_min(x: np.ndarray) -> float | None:
+    x = x[np.isfinite(x)]
+    return float(np.min(x)) if x.size else None
+
+
+def derive(metrics: dict[str, Any], log: RunLog) -> dict[str, float | None]:
+    """The ``DERIVED`` columns of one run."""
+    lo, hi = metrics.get("p_ix_min"), metrics.get("p_ix_max")
+    margin = None
+    if lo is not None and hi is not None:
+        margin = float(min(lo - metrics["icr_low"], metrics["icr_high"] - hi))
+    t = log["t"]
+    steady = t >= float(metrics.get("steady_from_s") or 0.0)
+    err = log["err"][steady]
+    pos = np.hypot(err[:, 1], err[:, 2]) if len(err) else np.zeros(0)
+    pos = pos[np.isfinite(pos)]
+    return {
+        "mu_low": _finite_min(np.asarray(log["mu"]).ravel()) if log.n else None,
+        "icr_margin": margin,
+        "err_pos_max_steady": float(np.max(pos)) if pos.size else None,
+    }
+
+
+def _path(log: RunLog) -> np.ndarray:
+    t = log["t"]
+    if not len(t):
+        return np.zeros((0, 3))
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    step = max(1, round(1.0 / (PATH_RATE_HZ * dt)))
+    idx = np.arange(0, len(t), step)
+    if idx[-1] != len(t) - 1:
+        idx = np.append(idx, len(t) - 1)
+    return np.column_stack([t[idx], log["q"][idx, 1], log["q"][idx, 2]])
+
+
+def run_batch_task(
+    scenarios: Sequence[Scenario], run_ids: Sequence[str], keep_logs: bool, nthread: int = 0
+) -> list[RunRecord]:
+    """Run one batch on the batch engine and return one record per run (in order).
+
+    Module-level, so that Dask ships it to the workers by reference.
+    """
+    try:
+        results = engine.run_batch(list(scenarios), nthread=nthread)
+    except SsmrError as exc:  # refused at build time: name the runs (exit 2)
+        ids = f"{run_ids[0]}" if len(run_ids) == 1 else f"{run_ids[0]} .. {run_ids[-1]}"
+        raise SweepError(f"the engine refused the batch of runs {ids}: {exc}") from None
+    out = []
+    for rid, res in zip(run_ids, results, strict=True):
+        out.append(
+            RunRecord(
+                rid,
+                dict(res.metrics),
+                derive(res.metrics, res.log),
+                _path(res.log),
+                res.log if keep_logs else None,
+            )
+        )
+    return out
+
+
+def make_batches(
+    runs: Sequence[Run], *, batch_size: int | None, workers: int, memory: int
+) -> tuple[list[Batch], list[str]]:
+    """Group runs by ``engine.batch_key`` (plan order kept) and cut each group into batches.
+
+    Args:
+        runs: the runs still to do.
+        batch_size: robots per batch asked for (None: automatic, ``MAX_AUTO_BATCH`` at most, and
+            small enough that every worker gets at least two batches).
+        workers: executors that run batches at once.
+        memory: bytes one batch may use on the smallest worker.
+
+    Returns:
+        The batches, and notes (one line each) on sizes lowered to fit in memory.
+    """
+    groups: dict[tuple[Any, ...], list[Run]] = {}
+    for r in runs:
+        groups.setdefault(engine.batch_key(r.scenario), []).append(r)
+    batches: list[Batch] = []
+    notes: list[str] = []
+    for group in groups.values():
+        fit = engine.max_batch_for_memory([r.scenario for r in group], memory)
+        if batch_size is None:
+            size = min(MAX_AUTO_BATCH, fit, max(1, math.ceil(len(group) / (2 * max(workers, 1)))))
+            if workers == 1:
+                size = min(MAX_AUTO_BATCH, fit)
+        else:
+            size = batch_size
+            if size > fit:
+                notes.append(
+                    f"--batch-size {batch_size} lowered to {fit}: a batch of {batch_size} "
+                    f"{group[0].scenario.duration:g} s runs would not fit in memory"
+                )
+                size = fit
+        for k in range(0, len(group), size):
+            batches.append(Batch(len(batches), tuple(group[k : k + size])))
+    return batches, notes
+
+
+class LocalExecutor:
+    """Batches run one after the other in this process, each on all cores."""
+
+    workers = 1
+    description = "local"
+
+    def memory(self) -> int:
+        return engine._available_memory()
+
+    def run(self, batches: Sequence[Batch], keep_logs: bool) -> Iterator[tuple[Batch, list]]:
+        for b in batches:
+            yield b, run_batch_task(b.scenarios, b.run_ids, keep_logs, 0)
+
+    def close(self) -> None:
+        pass
+
+
+def _import_distributed() -> Any:
+    try:
+        import distributed
+    except ImportError:
+        raise SweepError(
+            "--dask needs Dask distributed, which is not installed: pip install 'ssmr-mj[dask]'"
+        ) from None
+    return distributed
+
+
+class DaskExecutor:
+    """One Dask task per batch, on a running scheduler or on a LocalCluster started here.
+
+    Args:
+        address: ``tcp://HOST:PORT`` (or any address ``distributed.Client`` takes), or
+            ``local:N`` to start N worker processes (one thread each) on 127.0.0.1.
+        connect_timeout: seconds to reach the scheduler [s].
+    """
+
+    def __init__(self, address: str, connect_timeout: float = CONNECT_TIMEOUT_S) -> None:
+        distributed = _import_distributed()
+        self.cluster: Any = None
+        self.description = f"dask {address}"
+        for name in ("distributed", "tornado", "asyncio"):
+            logging.getLogger(name).setLevel(logging.CRITICAL)  # one line of ours, not theirs
+        if address.startswith("local:"):
+            n_text = address.split(":", 1)[1]
+            if not n_text.isdigit() or int(n_text) < 1:
+                raise SweepError(f"--dask {address}: local:N needs N >= 1 worker processes")
+            self.cluster = distributed.LocalCluster(
+                n_workers=int(n_text),
+                threads_per_worker=1,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                silence_logs=logging.CRITICAL,
+            )
+            self.client = distributed.Client(self.cluster)
+        else:
+            try:
+                self.client = distributed.Client(
+                    address, timeout=connect_timeout, set_as_default=False
+                )
+            except (OSError, TimeoutError, ValueError) as exc:
+                msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                raise SweepError(
+                    f"--dask {address}: cannot reach the scheduler within {connect_timeout:g} s "
+                    f"({msg})"
+                ) from None
+        info = self.client.scheduler_info(n_workers=-1)
+        workers = list(info.get("workers", {}).values())
+        self.workers = max(1, len(workers))
+        self.nthreads = min((int(w.get("nthreads", 1)) for w in workers), default=1)
+        limits = [int(w.get("memory_limit") or 0) for w in workers]
+        self._memory = min((m for m in limits if m > 0), default=engine._available_memory())
+
+    def memory(self) -> int:
+        return self._memory
+
+    def run(self, batches: Sequence[Batch], keep_logs: bool) -> Iterator[tuple[Batch, list]]:
+        distributed = _import_distributed()
+        futures = {}
+        for b in batches:
+            f = self.client.submit(
+                run_batch_task,
+                b.scenarios,
+                b.run_ids,
+                keep_logs,
+                self.nthreads,
+                pure=False,
+                key=f"ssmr-sweep-batch-{b.number}-{os.getpid()}-{id(b):x}",
+            )
+            futures[f] = b
+        try:
+            for f in distributed.as_completed(list(futures)):
+                b = futures.pop(f)
+                yield b, f.result()
+                f.release()
+        finally:
+            for f in futures:
+                f.cancel()
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self.client.close(timeout=5)
+        if self.cluster is not None:
+            with contextlib.suppress(Exception):
+                self.cluster.close(timeout=10)
+
+
+def open_executor(dask: str | None) -> LocalExecutor | DaskExecutor:
+    """The executor of ``--dask`` (None: local)."""
+    return LocalExecutor() if dask is None else DaskExecutor(dask)
