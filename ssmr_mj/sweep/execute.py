@@ -19,6 +19,7 @@ Executors yield ``(batch, records)`` as batches finish, in the order they finish
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import math
 import os
@@ -30,7 +31,7 @@ import numpy as np
 
 from ..errors import SsmrError
 from ..runlog import RunLog
-from ..scenario import Scenario
+from ..scenario import Scenario, resolve_scene
 from . import engine
 from .plan import Run
 from .spec import SweepError
@@ -98,19 +99,31 @@ class RunRecord:
 
 #: Columns derived from each run's log, name -> meaning (documented in sweeps/README.md).
 DERIVED: dict[str, str] = {
-    "mu_low": "lowest friction coefficient any wheel had at any logged sample [-]",
+    "mu_low": "lowest friction coefficient the run's schedules and patches can give a wheel [-] "
+    "(the MJCF's mu where none is given): the mu of the corrected (13)",
     "icr_margin": "min(p_ix_min - icr_low, icr_high - p_ix_max) [m]: < 0 once the ICR left the "
     "wheelbase (turning samples, |omega| >= metrics.ICR_OMEGA_MIN)",
     "err_pos_max_steady": "max |(X - X_r, Y - Y_r)| over the steady window [m]",
 }
 
 
-def _finite_min(x: np.ndarray) -> float | None:
-    x = x[np.isfinite(x)]
-    return float(np.min(x)) if x.size else None
+@functools.lru_cache(maxsize=8)
+def _model_mu(scene: str) -> float:
+    """The MJCF's wheel friction coefficient [-] (the runner's mu when no schedule is given)."""
+    from ..model import RobotIds, load_model
+
+    model = load_model(scene)
+    return float(model.geom_friction[int(RobotIds.resolve(model).wheel_geoms[0]), 0])
 
 
-def derive(metrics: dict[str, Any], log: RunLog) -> dict[str, float | None]:
+def mu_low(sc: Scenario) -> float:
+    """The lowest mu any wheel of ``sc`` can have: its friction model's lower bound [-]."""
+    mu_model = _model_mu(str(resolve_scene(sc)))
+    terrain = sc.terrain_model(mu_model)
+    return float(terrain.bounds[0]) if terrain is not None else mu_model
+
+
+def derive(sc: Scenario, metrics: dict[str, Any], log: RunLog) -> dict[str, float | None]:
     """The ``DERIVED`` columns of one run."""
     lo, hi = metrics.get("p_ix_min"), metrics.get("p_ix_max")
     margin = None
@@ -122,7 +135,7 @@ def derive(metrics: dict[str, Any], log: RunLog) -> dict[str, float | None]:
     pos = np.hypot(err[:, 1], err[:, 2]) if len(err) else np.zeros(0)
     pos = pos[np.isfinite(pos)]
     return {
-        "mu_low": _finite_min(np.asarray(log["mu"]).ravel()) if log.n else None,
+        "mu_low": mu_low(sc),
         "icr_margin": margin,
         "err_pos_max_steady": float(np.max(pos)) if pos.size else None,
     }
@@ -153,12 +166,12 @@ def run_batch_task(
         ids = f"{run_ids[0]}" if len(run_ids) == 1 else f"{run_ids[0]} .. {run_ids[-1]}"
         raise SweepError(f"the engine refused the batch of runs {ids}: {exc}") from None
     out = []
-    for rid, res in zip(run_ids, results, strict=True):
+    for rid, sc, res in zip(run_ids, scenarios, results, strict=True):
         out.append(
             RunRecord(
                 rid,
                 dict(res.metrics),
-                derive(res.metrics, res.log),
+                derive(sc, res.metrics, res.log),
                 _path(res.log),
                 res.log if keep_logs else None,
             )

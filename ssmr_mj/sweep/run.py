@@ -125,7 +125,11 @@ def run_sweep(
     store = Store(out_dir, spec, runs, force)
     store.check()
     outcome = Outcome(out_dir, len(runs))
-    executor = open_executor(dask) if store.pending_before_open() else None
+    try:
+        executor = open_executor(dask) if store.pending_before_open() else None
+    except BaseException:
+        store.close()
+        raise
     try:
         store.open()
         for note in store.notes:

@@ -116,6 +116,7 @@ class Store:
         self._lock: Any = None
         self._changed = False
         self._dropped_files = False
+        self._old_varied: list[str] = []
         self._last_results = 0.0
         self._columns = {k: column_values(self.runs, k) for k in spec.varied}
 
@@ -143,6 +144,7 @@ class Store:
                 old_hash = old["spec_hash"]
             except (OSError, ValueError, KeyError, TypeError):
                 raise SweepError(f"{self.where}: manifest.json is unreadable") from None
+            self._old_varied = [str(k) for k in old.get("varied", [])]
             if old_hash != h:
                 if not self.force:
                     raise SweepError(
@@ -234,7 +236,7 @@ class Store:
                     continue
                 if rid in self.rows:
                     continue  # never twice: the first part that holds a run wins
-                self.rows[rid] = row
+                self.rows[rid] = self._refreshed(row)
                 if rid in paths:
                     self.paths[rid] = paths[rid]
         if dropped:
@@ -242,6 +244,17 @@ class Store:
                 f"dropped {dropped} finished run(s) that are not in the changed spec (--force)"
             )
         self._dropped_files = bool(dropped)
+
+    def _refreshed(self, row: dict[str, Any]) -> dict[str, Any]:
+        """A stored row with this spec's index, sample and varied columns (a run kept through
+        ``--force`` on a changed spec gets the new spec's columns; the results are its own)."""
+        run = self.by_id[row["run_id"]]
+        out: dict[str, Any] = {"run_id": run.run_id, "index": run.index, "sample": run.sample}
+        for key, (_, cells) in self._columns.items():
+            out[key] = cells[run.run_id]
+        skip = {"run_id", "index", "sample", *self._old_varied, *self._columns}
+        out.update({k: v for k, v in row.items() if k not in skip})
+        return out
 
     def _compact(self) -> None:
         """One part of the rows that stay, then the old parts go (a crash in between leaves
