@@ -3,8 +3,8 @@
 - ``hist_<column>.png``: the distribution of each ``[figures] histograms`` column over the runs;
 - ``heatmap_<metric>.png``: for a two-axis grid (or ``[figures] heatmap``), the median of the
   metric over the samples (and any other axes) in each cell, annotated with the diverged count;
-- ``scatter_<x>__<y>.png``: one column against another, coloured by a third (default: the first
-  grid key); the default one is the ICR margin against the lowest mu, with the wheelbase's edge
+- ``scatter_<x>__<y>[__by_<colour>].png``: one column against another, coloured by a third
+  (default: the first grid key); the default one is the ICR margin against the lowest mu, with the wheelbase's edge
   (margin 0) drawn. Diverged runs are red crosses wherever their values are finite.
 """
 
@@ -147,7 +147,7 @@ def _heatmap(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out: Path) -> P
             grid[i, j] = float(np.median(a))
     if not np.any(np.isfinite(grid)):
         return None
-    fig = Figure(figsize=(max(5.0, 1.0 + 1.1 * len(xs)), max(3.2, 1.2 + 0.55 * len(ys))))
+    fig = Figure(figsize=(max(5.0, 1.0 + 1.1 * len(xs)), max(3.8, 1.4 + 0.55 * len(ys))))
     ax = fig.add_subplot()
     im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
     fig.colorbar(im, ax=ax, label=f"median {_label(metric)}")
@@ -213,7 +213,8 @@ def _scatter(
     ax.grid(alpha=0.3)
     ax.set_title(_title(spec, rows, f"{cy} against {cx}"), fontsize=9)
     fig.tight_layout()
-    return _save(fig, out / f"scatter_{_fname(cx)}__{_fname(cy)}.png")
+    by = f"__by_{_fname(cols[2])}" if len(cols) > 2 else ""
+    return _save(fig, out / f"scatter_{_fname(cx)}__{_fname(cy)}{by}.png")
 
 
 def write_figures(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out: Path) -> list[Path]:

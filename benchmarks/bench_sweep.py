@@ -1,0 +1,151 @@
+"""Cost of the sweep's machinery: ``ssmr-mj sweep`` against the batch engine on the same scenarios.
+
+Run: ``python benchmarks/bench_sweep.py [--runs 64] [--duration 60] [--plant mujoco] [--quick]
+[--no-cli] [--no-dask]``. ``--quick`` is 16 runs x 10 s (a minute or two instead of half an hour).
+
+The study: the paper scenario (``figure-eight``) with a random initial heading, N samples. Timed,
+in one process, one after the other (printed side by side, as ratios of this one measurement):
+
+- ``run_batch``: the N scenarios of the sweep (``expand``) run directly on the batch engine,
+  ``ssmr_mj.runner.run_batch``, in the batches the sweep makes (the reference);
+- ``sweep local``: ``run_sweep`` of the same file on this machine, ``--record none --no-figures``:
+  expanding and validating the spec, exporting every scenario, the batches, the durable parts and
+  the results. Target: at most 1.25x the reference;
+- ``sweep local, outputs``: the same with the default outputs (summary, figures, the recording
+  with the worst run run again);
+- ``sweep dask local:2``: on a ``distributed.LocalCluster`` of 2 worker processes started by the
+  sweep (the start is counted);
+- ``ssmr-mj run x N``: N sequential ``ssmr-mj run`` calls of the exported scenarios
+  (``--no-record --no-figures``), each a new process, as a user without the sweep would.
+
+Runs per minute are given for each. Timings on a shared 2-core machine vary by tens of percent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+try:  # run as a script from a source checkout without installing the package
+    import ssmr_mj  # noqa: F401
+except ModuleNotFoundError:  # pragma: no cover
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from ssmr_mj.sweep import engine, expand, load_spec
+from ssmr_mj.sweep.execute import LocalExecutor, make_batches
+from ssmr_mj.sweep.run import run_sweep
+
+SPEC = """\
+base = "figure-eight"
+name = "bench"
+samples = {runs}
+seed = 1
+[set]
+duration = {duration}
+"plant.kind" = "{plant}"
+"recording.enabled" = false
+[random]
+"initial.q[0]" = {{ uniform = [-3.141592653589793, 3.141592653589793] }}
+"""
+
+
+def _timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--runs", type=int, default=64)
+    p.add_argument("--duration", type=float, default=60.0)
+    p.add_argument("--plant", default="mujoco", choices=["mujoco", "ideal", "unicycle"])
+    p.add_argument("--quick", action="store_true", help="16 runs x 10 s")
+    p.add_argument("--no-cli", action="store_true", help="skip the sequential ssmr-mj run calls")
+    p.add_argument("--no-dask", action="store_true", help="skip the Dask LocalCluster")
+    args = p.parse_args(argv)
+    if args.quick:
+        args.runs, args.duration = 16, 10.0
+    shim = engine.run_batch is not getattr(engine.runner, "run_batch", None)
+    print(
+        f"sweep of {args.runs} {args.plant} runs x {args.duration:g} s "
+        f"(batch engine: {'SHIM, runner.run one after the other' if shim else 'run_batch'})"
+    )
+    tmp = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
+    try:
+        spec_path = tmp / "bench.toml"
+        spec_path.write_text(SPEC.format(runs=args.runs, duration=args.duration, plant=args.plant))
+        runs = expand(load_spec(spec_path))
+        batches, _ = make_batches(runs, batch_size=None, workers=1, memory=LocalExecutor().memory())
+        sizes = [len(b.runs) for b in batches]
+        engine.run_batch([runs[0].scenario])  # warm-up: imports, numba caches, model compile
+
+        def direct() -> None:
+            for b in batches:
+                engine.run_batch(b.scenarios)
+
+        quiet = {"echo": lambda s: None}
+        rows: list[tuple[str, float]] = [("run_batch", _timed(direct))]
+        rows.append(
+            (
+                "sweep local",
+                _timed(
+                    lambda: run_sweep(
+                        spec_path, out=tmp / "a", record="none", figures=False, **quiet
+                    )
+                ),
+            )
+        )
+        rows.append(
+            ("sweep local, outputs", _timed(lambda: run_sweep(spec_path, out=tmp / "b", **quiet)))
+        )
+        if not args.no_dask:
+            rows.append(
+                (
+                    "sweep dask local:2",
+                    _timed(
+                        lambda: run_sweep(
+                            spec_path,
+                            out=tmp / "c",
+                            dask="local:2",
+                            record="none",
+                            figures=False,
+                            **quiet,
+                        )
+                    ),
+                )
+            )
+        if not args.no_cli:
+            exe = [sys.executable, "-m", "ssmr_mj.cli", "run"]
+            env = {**os.environ, "CI": "1"}
+
+            def cli() -> None:
+                for r in runs:
+                    scenario = tmp / "a" / "scenarios" / f"{r.run_id}.toml"
+                    subprocess.run(
+                        [*exe, str(scenario), "--out", str(tmp / "cli"), "--no-record",
+                         "--no-figures"],
+                        check=False, capture_output=True, env=env,
+                    )  # fmt: skip
+
+            rows.append((f"ssmr-mj run x {args.runs}", _timed(cli)))
+        ref = rows[0][1]
+        print(f"batches: {len(sizes)} of {sizes}")
+        print(f"{'':26s} {'wall [s]':>9s} {'x run_batch':>12s} {'runs/min':>9s}")
+        for name, wall in rows:
+            print(f"{name:26s} {wall:9.2f} {wall / ref:12.3f} {60.0 * args.runs / wall:9.1f}")
+        overhead = rows[1][1] / ref
+        print(f"machinery overhead: {overhead:.3f}x (target <= 1.25x)")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
