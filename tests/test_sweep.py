@@ -359,7 +359,7 @@ def test_a_bad_key_or_value_is_named_by_file_and_key(tmp_path, capsys, body, mes
         ('base = "figure-eight"\nsamples = 0\n', "samples: must be >= 1, got 0"),
         ('base = "figure-eight"\nsamples = -2\n', "samples: must be >= 1, got -2"),
         ('base = "figure-eight"\nsampels = 2\n', "sampels: unknown key (did you mean 'samples'?)"),
-        ('samples = 2\n', "base: missing required key"),
+        ("samples = 2\n", "base: missing required key"),
         ('base = "figure-nine"\n', "base: figure-nine: no such scenario file or built-in name"),
         ('base = "figure-eight"\nseed = -1\n', "seed: must be >= 0, got -1"),
         ('base = "figure-eight"\n[grid\n', "malformed TOML"),
@@ -390,7 +390,9 @@ def test_an_unreachable_scheduler_exits_2_within_10_s_with_one_line(tmp_path):
         port = s.getsockname()[1]
     spec = _write(tmp_path, HEAD)
     t0 = time.monotonic()
-    res = _cli("sweep", str(spec), "--out", str(tmp_path / "o"), "--dask", f"tcp://127.0.0.1:{port}")
+    res = _cli(
+        "sweep", str(spec), "--out", str(tmp_path / "o"), "--dask", f"tcp://127.0.0.1:{port}"
+    )
     elapsed = time.monotonic() - t0
     assert res.returncode == EXIT_BAD_INPUT, res.stderr
     assert elapsed < 10.0, elapsed

@@ -4,8 +4,9 @@
 - ``heatmap_<metric>.png``: for a two-axis grid (or ``[figures] heatmap``), the median of the
   metric over the samples (and any other axes) in each cell, annotated with the diverged count;
 - ``scatter_<x>__<y>[__by_<colour>].png``: one column against another, coloured by a third
-  (default: the first grid key); the default one is the ICR margin against the lowest mu, with the wheelbase's edge
-  (margin 0) drawn. Diverged runs are red crosses wherever their values are finite.
+  (default: the first grid key); the default one is the ICR margin against the lowest mu, with
+  the wheelbase's edge (margin 0) drawn. Diverged runs are red crosses where their values are
+  finite.
 """
 
 from __future__ import annotations
