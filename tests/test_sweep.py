@@ -181,26 +181,26 @@ def test_local_and_a_dask_localcluster_with_a_lost_worker_give_identical_rows(lo
         threads_per_worker=1,
         processes=True,
         host="127.0.0.1",
-        dashboard_address=None,
+        dashboard_address=":0",
         silence_logs=50,
     )
-    client = distributed.Client(cluster)
     killed: list[str] = []
 
     def kill_a_busy_worker(batch, store):
-        # after the first batch: kill a worker that is running a task; the scheduler must
-        # run that task again elsewhere, and no run may come back twice
+        # after the first batch: kill -9 a worker process that is running a task; the scheduler
+        # must run that task again on the other (or the restarted) worker, and no run may come
+        # back twice (the scheduler's state is read in this process: a LocalCluster's)
         if killed:
             return
         deadline = time.monotonic() + 20
         while time.monotonic() < deadline:
-            busy = [w for w, keys in client.processing().items() if keys]
-            if busy:
-                pid = client.run(os.getpid, workers=[busy[0]])[busy[0]]
-                os.kill(pid, signal.SIGKILL)
-                killed.append(busy[0])
-                return
-            time.sleep(0.05)
+            busy = {a for a, ws in cluster.scheduler.workers.items() if ws.processing}
+            for nanny in cluster.workers.values():
+                if nanny.worker_address in busy and nanny.process is not None:
+                    os.kill(nanny.process.process.pid, signal.SIGKILL)
+                    killed.append(nanny.worker_address)
+                    return
+            time.sleep(0.02)
 
     try:
         outcome = run_sweep(
@@ -214,7 +214,6 @@ def test_local_and_a_dask_localcluster_with_a_lost_worker_give_identical_rows(lo
             echo=lambda s: None,
         )
     finally:
-        client.close()
         cluster.close(timeout=20)
     assert killed, "no worker was busy after the first batch"
     assert outcome.exit_code == EXIT_OK and outcome.ran == N_RUNS
@@ -473,3 +472,18 @@ def test_errors_are_ssmr_errors_with_one_line(tmp_path):
     msg = str(info.value)
     assert "\n" not in msg
     assert msg.endswith('grid."initial.q"[0]: expected an array of 3 elements, got 2: [0.0, 1.0]')
+
+
+def test_the_shipped_studies_expand_to_the_issue_s_run_counts():
+    from ssmr_mj.sweep.cli import builtin_sweeps, resolve_sweep
+
+    assert builtin_sweeps() == ["gains", "robustness"]
+    robust = load_spec(resolve_sweep("robustness"))
+    runs = expand(robust)
+    assert len(runs) == 256 and robust.grid_shape == (2, 8) and robust.samples == 16
+    assert {r.scenario.duration for r in runs} == {30.0}
+    lows = {r.scenario.friction.table(0)["all"].get("lo", r.scenario.friction.all.get("mu"))
+            for r in runs}  # fmt: skip
+    assert min(lows) == 0.2 and max(lows) == 1.0
+    gains = load_spec(resolve_sweep("gains"))
+    assert gains.n_runs == 36 and len(expand(gains)) == 36

@@ -269,10 +269,10 @@ class DaskExecutor:
                 threads_per_worker=1,
                 processes=True,
                 host="127.0.0.1",
-                dashboard_address=None,
+                dashboard_address=":0",  # a free port: never clash with another cluster
                 silence_logs=logging.CRITICAL,
             )
-            self.client = distributed.Client(self.cluster)
+            self.client = distributed.Client(self.cluster, set_as_default=False)
         else:
             try:
                 self.client = distributed.Client(
@@ -309,7 +309,7 @@ class DaskExecutor:
             )
             futures[f] = b
         try:
-            for f in distributed.as_completed(list(futures)):
+            for f in distributed.as_completed(list(futures), loop=self.client.loop):
                 b = futures.pop(f)
                 yield b, f.result()
                 f.release()
