@@ -11,6 +11,8 @@ in one process, one after the other (printed side by side, as ratios of this one
 - ``sweep local``: ``run_sweep`` of the same file on this machine, ``--record none --no-figures``:
   expanding and validating the spec, exporting every scenario, the batches, the durable parts and
   the results. Target: at most 1.25x the reference;
+- ``machinery alone``: the same sweep with ``run_batch`` replaced by the results computed above
+  (handed back at once): what the sweep itself costs, free of the machine's noise;
 - ``sweep local, outputs``: the same with the default outputs (summary, figures, the recording
   with the worst run run again);
 - ``sweep dask local:2``: on a ``distributed.LocalCluster`` of 2 worker processes started by the
@@ -18,7 +20,8 @@ in one process, one after the other (printed side by side, as ratios of this one
 - ``ssmr-mj run x N``: N sequential ``ssmr-mj run`` calls of the exported scenarios
   (``--no-record --no-figures``), each a new process, as a user without the sweep would.
 
-Runs per minute are given for each. Timings on a shared 2-core machine vary by tens of percent.
+The reference and the sweep are timed twice, alternating, the faster kept. Runs per minute
+are given for each. Timings on a shared 2-core machine vary by tens of percent.
 """
 
 from __future__ import annotations
@@ -91,17 +94,30 @@ def main(argv: list[str] | None = None) -> int:
                 engine.run_batch(b.scenarios)
 
         quiet = {"echo": lambda s: None}
-        rows: list[tuple[str, float]] = [("run_batch", _timed(direct))]
-        rows.append(
-            (
-                "sweep local",
-                _timed(
-                    lambda: run_sweep(
-                        spec_path, out=tmp / "a", record="none", figures=False, **quiet
-                    )
-                ),
-            )
-        )
+
+        def sweep_local(k: int) -> None:
+            shutil.rmtree(tmp / f"a{k}", ignore_errors=True)
+            run_sweep(spec_path, out=tmp / f"a{k}", record="none", figures=False, **quiet)
+
+        # the reference and the sweep alternate, twice; the faster of each pair is kept (a
+        # shared machine's load comes and goes)
+        t_direct, t_sweep = [], []
+        for k in range(2):
+            t_direct.append(_timed(direct))
+            t_sweep.append(_timed(lambda k=k: sweep_local(k)))
+        rows: list[tuple[str, float]] = [("run_batch", min(t_direct))]
+        rows.append(("sweep local", min(t_sweep)))
+        # the machinery alone: the same sweep with the engine's results handed back at once
+        results = {}
+        for b in batches:
+            results.update(zip(b.run_ids, engine.run_batch(b.scenarios), strict=True))
+        real = engine.run_batch
+        by_name = {r.scenario.name: results[r.run_id] for r in runs}
+        engine.run_batch = lambda scs, **kw: [by_name[s.name] for s in scs]
+        try:
+            machinery = _timed(lambda: sweep_local(9))
+        finally:
+            engine.run_batch = real
         rows.append(
             ("sweep local, outputs", _timed(lambda: run_sweep(spec_path, out=tmp / "b", **quiet)))
         )
@@ -127,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
 
             def cli() -> None:
                 for r in runs:
-                    scenario = tmp / "a" / "scenarios" / f"{r.run_id}.toml"
+                    scenario = tmp / "a0" / "scenarios" / f"{r.run_id}.toml"
                     subprocess.run(
                         [*exe, str(scenario), "--out", str(tmp / "cli"), "--no-record",
                          "--no-figures"],
@@ -142,6 +158,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{name:26s} {wall:9.2f} {wall / ref:12.3f} {60.0 * args.runs / wall:9.1f}")
         overhead = rows[1][1] / ref
         print(f"machinery overhead: {overhead:.3f}x (target <= 1.25x)")
+        print(
+            f"machinery alone (engine results handed back at once): {machinery:.3f} s, "
+            f"{1000 * machinery / args.runs:.1f} ms per run"
+        )
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0
