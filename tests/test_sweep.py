@@ -160,6 +160,42 @@ def test_summary_quantiles_and_rates_are_those_of_the_rows(local):
     assert len(csv) == N_RUNS + 1 and csv[0].startswith('"run_id"')
 
 
+def test_the_recording_holds_every_path_and_the_worst_run(local):
+    from rerun.chunk import RrdReader
+
+    _, out, _ = local
+    rows = _rows(out)
+    paths: dict[str, np.ndarray] = {}
+    for p in sorted((out / "parts").glob("*.npz")):
+        with np.load(p) as f:
+            paths.update({k: f[k] for k in f.files})
+    strips, entities, worst = {}, set(), ""
+    for ch in RrdReader(str(out / "recording.rrd")).store().stream():
+        ent = ch.entity_path.lstrip("/")
+        entities.add(ent)
+        rb = ch.to_record_batch()
+        if ent.startswith("world/sweep/paths/"):
+            cell = rb.column("LineStrips3D:strips")[0].values[0].values
+            strips[ent.rsplit("/", 1)[1]] = np.array(cell.to_pylist())
+        if ent == "sweep/worst" and "TextDocument:text" in rb.schema.names:
+            worst = rb.column("TextDocument:text")[0][0].as_py()
+    assert set(strips) == {r["run_id"] for r in rows}
+    for rid, strip in strips.items():  # each strip is the run's path, world frame, on the floor
+        np.testing.assert_allclose(strip[:, :2], paths[rid][:, 1:], rtol=0, atol=1e-6)
+    summary = json.loads((out / "summary.json").read_text())
+    assert worst.startswith(summary["recorded_run"] + ": largest err_pos_rms_steady")
+    assert {"world/sweep/robots", "plots/errors", "plots/icr", "world/trail"} <= entities
+
+
+def test_record_all_writes_every_run_s_recording(tmp_path):
+    spec = _write(tmp_path, HEAD + '[grid]\n"limits.scaling" = [true, false]\n')
+    outcome = run_sweep(spec, out=tmp_path / "o", record="all", figures=False, echo=lambda s: 0)
+    assert outcome.exit_code == EXIT_OK, outcome.problems
+    ids = {r["run_id"] for r in _rows(tmp_path / "o")}
+    assert {p.stem for p in (tmp_path / "o" / "recordings").glob("*.rrd")} == ids
+    assert (tmp_path / "o" / "recording.rrd").stat().st_size > 0
+
+
 def test_a_row_equals_ssmr_mj_run_of_its_exported_scenario(local, tmp_path):
     _, out, _ = local
     row = _rows(out)[-1]
@@ -487,3 +523,43 @@ def test_the_shipped_studies_expand_to_the_issue_s_run_counts():
     assert min(lows) == 0.2 and max(lows) == 1.0
     gains = load_spec(resolve_sweep("gains"))
     assert gains.n_runs == 36 and len(expand(gains)) == 36
+
+
+def test_a_batch_lost_on_the_cluster_stops_the_sweep_with_exit_1_and_resumes(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+    from ssmr_mj.sweep import engine
+
+    spec = _write(tmp_path, HEAD + '[grid]\n"limits.scaling" = [true, false]\n')
+    real = engine.run_batch
+
+    def flaky(scenarios, **kw):  # the second run's batch fails on the worker (not bad input)
+        if any(s.name.endswith("-0001") for s in scenarios):
+            raise RuntimeError("worker fell over")
+        return real(scenarios, **kw)
+
+    monkeypatch.setattr(engine, "run_batch", flaky)
+    # in-process workers (threads), so that they run the patched engine
+    cluster = distributed.LocalCluster(
+        n_workers=1, processes=False, dashboard_address=":0", silence_logs=50
+    )
+    try:
+        lost = run_sweep(
+            spec,
+            out=tmp_path / "o",
+            dask=cluster.scheduler_address,
+            batch_size=1,
+            record="none",
+            figures=False,
+            echo=lambda s: None,
+        )
+    finally:
+        cluster.close(timeout=20)
+    assert lost.interrupted and lost.exit_code == EXIT_FAILED
+    assert (
+        len(lost.problems) == 1
+        and "was lost on the cluster: RuntimeError: worker fell" in (lost.problems[0])
+    )
+    assert set(_parts_rows(tmp_path / "o")) <= {expand(load_spec(spec))[0].run_id}
+    monkeypatch.setattr(engine, "run_batch", real)
+    again = run_sweep(spec, out=tmp_path / "o", record="none", figures=False, echo=lambda s: 0)
+    assert again.exit_code == EXIT_OK and len(_parts_rows(tmp_path / "o")) == 2

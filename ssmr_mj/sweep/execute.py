@@ -41,6 +41,7 @@ __all__ = [
     "MAX_AUTO_BATCH",
     "PATH_RATE_HZ",
     "Batch",
+    "BatchLost",
     "DaskExecutor",
     "LocalExecutor",
     "RunRecord",
@@ -218,6 +219,11 @@ def make_batches(
     return batches, notes
 
 
+class BatchLost(Exception):
+    """A batch's result could not be had (its task failed on the cluster, it killed its workers,
+    the scheduler went away); what finished before it is stored, and a resume runs the rest."""
+
+
 class LocalExecutor:
     """Batches run one after the other in this process, each on all cores."""
 
@@ -311,7 +317,18 @@ class DaskExecutor:
         try:
             for f in distributed.as_completed(list(futures), loop=self.client.loop):
                 b = futures.pop(f)
-                yield b, f.result()
+                try:
+                    records = f.result()
+                except SsmrError:
+                    raise  # the engine refused the batch: bad input, exit 2
+                except Exception as exc:  # lost: KilledWorker, a failed task, a lost scheduler
+                    ids = f"{b.run_ids[0]} .. {b.run_ids[-1]}"
+                    msg = str(exc).splitlines()[0] if str(exc) else ""
+                    raise BatchLost(
+                        f"the batch of runs {ids} was lost on the cluster: "
+                        f"{type(exc).__name__}: {msg}"
+                    ) from None
+                yield b, records
                 f.release()
         finally:
             for f in futures:

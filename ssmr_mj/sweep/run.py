@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from ..scenario import display_path
-from .execute import Batch, make_batches, open_executor
+from .execute import Batch, BatchLost, make_batches, open_executor
 from .plan import expand
 from .spec import SweepError, load_spec
 from .store import Store, atomic_write
@@ -161,6 +161,9 @@ def run_sweep(
                         on_batch(batch, store)
             except KeyboardInterrupt:
                 outcome.interrupted = True
+            except BatchLost as exc:
+                outcome.interrupted = True
+                outcome.problems.append(str(exc))
             finally:
                 bar.close()
     finally:
