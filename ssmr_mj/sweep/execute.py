@@ -23,6 +23,8 @@ import functools
 import logging
 import math
 import os
+import re
+import socket
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -251,6 +253,18 @@ def _import_distributed() -> Any:
     return distributed
 
 
+def _probe(address: str, timeout: float) -> None:
+    """Refuse a ``tcp://HOST:PORT`` nobody listens on (refused, unknown host) with one line."""
+    m = re.fullmatch(r"tcp://\[?([^\]/]+?)\]?:(\d+)/?", address)
+    if m is None:
+        return  # another protocol or form: distributed.Client says what it thinks of it
+    try:
+        socket.create_connection((m.group(1), int(m.group(2))), timeout=timeout).close()
+    except OSError as exc:
+        reason = exc.strerror or str(exc) or type(exc).__name__
+        raise SweepError(f"--dask {address}: cannot reach the scheduler ({reason})") from None
+
+
 class DaskExecutor:
     """One Dask task per batch, on a running scheduler or on a LocalCluster started here.
 
@@ -280,15 +294,16 @@ class DaskExecutor:
             )
             self.client = distributed.Client(self.cluster, set_as_default=False)
         else:
+            _probe(address, connect_timeout)  # a refused port fails at once, not after the timeout
             try:
                 self.client = distributed.Client(
                     address, timeout=connect_timeout, set_as_default=False
                 )
-            except (OSError, TimeoutError, ValueError) as exc:
+            except Exception as exc:  # timeout, refused, or something that is not a scheduler
                 msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
                 raise SweepError(
                     f"--dask {address}: cannot reach the scheduler within {connect_timeout:g} s "
-                    f"({msg})"
+                    f"({type(exc).__name__}: {msg})"
                 ) from None
         info = self.client.scheduler_info(n_workers=-1)
         workers = list(info.get("workers", {}).values())
