@@ -20,17 +20,69 @@ Settings, and why:
   robot's result depend on its position in the batch (lane vs. remainder).
 
 ``NUMBA_DISABLE_JIT=1`` runs every kernel as plain Python, for debugging.
+
+The cache: numba keys a cached kernel on its own source file only, so a kernel that calls a
+kernel of another file (``controllers._pymath``, say) would keep stale machine code after that
+other file changed. The cache therefore lives in a folder named by a fingerprint of every source
+file of the package (``controllers/`` and ``ssmr_mj/``): any change compiles everything afresh
+(about 10 s, once). The folder is ``$XDG_CACHE_HOME/ssmr-mj/numba-<numba>-<fingerprint>`` (else
+``~/.cache/...``, else the temporary folder); set ``NUMBA_CACHE_DIR`` to choose another.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
+import tempfile
+from pathlib import Path
 
 os.environ.setdefault("NUMBA_DISABLE_INTEL_SVML", "1")
 
 import numba  # after the environment is set
 
-__all__ = ["kernel"]
+__all__ = ["cache_dir", "fingerprint", "kernel"]
+
+
+def fingerprint(top: Path | None = None) -> str:
+    """A hash of every Python source of the package's kernels: ``controllers/`` and ``ssmr_mj/``
+    under ``top`` (default: the folder that holds this package)."""
+    top = Path(__file__).resolve().parent.parent if top is None else Path(top)
+    h = hashlib.sha256()
+    for root in (top / "controllers", top / "ssmr_mj"):
+        for f in sorted(root.rglob("*.py")) if root.is_dir() else ():
+            h.update(str(f.relative_to(root.parent)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _writable(d: Path) -> bool:
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=d, prefix=".probe-")
+        probe.close()
+        return True
+    except OSError:
+        return False
+
+
+def cache_dir() -> Path | None:
+    """The folder of the compiled kernels' cache (None: numba's own default, as a last resort)."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return Path(os.environ["NUMBA_CACHE_DIR"])
+    name = f"numba-{numba.__version__}-{fingerprint()}"
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    bases = [Path(xdg)] if xdg else []
+    bases += [Path.home() / ".cache", Path(tempfile.gettempdir())]
+    for base in bases:
+        d = base / "ssmr-mj" / name
+        if _writable(d):
+            return d
+    return None
+
+
+_CACHE = cache_dir()
+if _CACHE is not None and not os.environ.get("NUMBA_CACHE_DIR"):
+    numba.config.CACHE_DIR = str(_CACHE)
 
 
 def kernel(fn=None, **options):
