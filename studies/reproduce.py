@@ -12,7 +12,7 @@ Kanayama baseline (``figure-eight-kanayama``) this runs the closed loop through 
 - the ``mujoco`` plant (contact physics, with the backstepping torque layer),
 
 each with the velocity scaling of Sec. III.D on and off, and writes a markdown table of the
-metrics the paper's Figs. 3-8 speak about (``metrics.json`` names, DESIGN.md "Outputs of one run")
+metrics the paper's Figs. 3-8 speak about (``metrics.json`` names, docs/outputs.md)
 with a commentary whose every verdict is computed from the numbers of this run:
 
 - tracking errors bounded (Fig. 3): steady max |theta - theta_r|, |X - X_r|, |Y - Y_r| over the

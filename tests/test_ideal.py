@@ -26,7 +26,7 @@ from ssmr_mj.ideal import (
 )
 from ssmr_mj.plant_base import BatchPlant, Geometry, Plant, measurement_buffers
 
-# The paper's a = b = 0.075 m, m = 14 kg, g = 9.81 m/s^2 (Sec. IV); c, r as in DESIGN.md.
+# The paper's a = b = 0.075 m, m = 14 kg, g = 9.81 m/s^2 (Sec. IV); c, r as in models/mms/README.md.
 GEO = Geometry(
     a=0.075, b=0.075, c=0.125, r=0.0625, m=14.0, I=0.3, g=9.81, tau_max=4.0, wheel_speed_max=15.0
 )
