@@ -1,0 +1,202 @@
+"""Finding and loading scenarios: built-in names, ``.toml`` files and ``.py`` scripts."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import re
+import sys
+import tomllib
+import traceback
+from pathlib import Path
+
+from controllers.errors import ControllerError
+
+from ..errors import InputError, ScenarioError
+from ..friction import wheel_friction_from_dict
+from ..paths import models_dir, scenarios_dir
+from .convert import _suggest, _wrap_component_error, display_path, from_dict
+from .schema import Scenario
+
+_DEFINES_SCENARIO = re.compile(r"^def scenario\(", re.MULTILINE)
+
+
+def _is_scenario_script(path: Path) -> bool:
+    """A ``.py`` file is a scenario when it defines ``scenario()`` at top level (read, not run)."""
+    try:
+        return bool(_DEFINES_SCENARIO.search(path.read_text(encoding="utf-8")))
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def builtin_names() -> list[str]:
+    """Names of the built-in scenarios in scenarios_dir() ('_' of the file name written as '-').
+
+    Every ``.toml`` file, and every ``.py`` file that defines ``scenario()`` (other scripts in the
+    folder, such as measurement scripts, are not scenarios).
+    """
+    d = scenarios_dir()
+    names = {p.stem.replace("_", "-") for p in d.glob("*.toml")}
+    names |= {p.stem.replace("_", "-") for p in d.glob("*.py") if _is_scenario_script(p)}
+    return sorted(names)
+
+
+def _not_a_directory(p: Path) -> None:
+    if p.is_dir():
+        raise ScenarioError(
+            f"{p}: is a directory, not a scenario file (give a .toml or .py file in it, "
+            "or a built-in name: ssmr-mj list)"
+        )
+
+
+def _resolve(path_or_name: str | Path) -> Path:
+    p = Path(path_or_name)
+    if p.suffix in (".toml", ".py") or len(p.parts) > 1:
+        _not_a_directory(p)
+        if not p.is_file():
+            raise ScenarioError(f"{p}: no such scenario file")
+        return p
+    stem = str(path_or_name).replace("-", "_")
+    for ext in (".toml", ".py"):  # a built-in name wins over a folder of that name
+        cand = scenarios_dir() / f"{stem}{ext}"
+        if cand.is_file():
+            return cand
+    if p.is_file():
+        return p
+    _not_a_directory(p)
+    names = builtin_names()
+    hint = _suggest(str(path_or_name), names)
+    raise ScenarioError(
+        f"{path_or_name}: no such scenario file or built-in name{hint}; "
+        f"built-ins: {', '.join(names)}"
+    )
+
+
+_TOML_POS = re.compile(r"\(at line (\d+), column (\d+)\)")
+
+
+def _check_friction(sc: Scenario, where: str) -> None:
+    table = sc.friction.table(sc.seed)
+    if table is not None:
+        wheel_friction_from_dict(table, f"{where}: friction")
+
+
+def resolve_scene(scenario: Scenario) -> Path:
+    """The scene file of ``scenario``: absolute, next to the scenario file, or in models_dir()."""
+    scene = Path(scenario.plant.scene)
+    if scene.is_absolute():
+        cands = [scene]
+    else:
+        cands = []
+        if scenario.source is not None:
+            cands.append(Path(scenario.source).parent / scene)
+        cands.append(models_dir() / scene)
+    for c in cands:
+        if c.is_file():
+            return c
+    where = display_path(scenario.source) if scenario.source is not None else scenario.name
+    tried = ", ".join(display_path(c) for c in cands)
+    raise ScenarioError(
+        f"{where}: plant.scene: no such file {scenario.plant.scene!r} (tried {tried})"
+    )
+
+
+def _validate(sc: Scenario, where: str) -> Scenario:
+    _check_friction(sc, where)
+    resolve_scene(sc)
+    return sc
+
+
+def _load_toml(path: Path) -> Scenario:
+    where = display_path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"{where}: cannot read: {exc.strerror or exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{where}: not UTF-8 text: {exc.reason}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        msg = str(exc)
+        m = _TOML_POS.search(msg)
+        if m:
+            bare = _TOML_POS.sub("", msg).strip()
+            pos = f"{where}:{m.group(1)}:{m.group(2)}"
+            raise ScenarioError(f"{pos}: malformed TOML: {bare}") from None
+        raise ScenarioError(f"{where}: malformed TOML: {msg}") from None
+    if not data:
+        raise ScenarioError(
+            f"{where}: holds no settings (empty, or only comments); start from a built-in: "
+            f"ssmr-mj show figure-eight > {where}"
+        )
+    data.setdefault("name", path.stem.replace("_", "-"))
+    sc = from_dict(Scenario, data, where)
+    sc = dataclasses.replace(sc, source=path)
+    return _validate(sc, where)
+
+
+def _script_failure(exc: BaseException, path: Path, where: str) -> str:
+    """One line for an exception raised by a scenario script: ``file:line: Type: message``.
+
+    The line is the script's own innermost line in the traceback (for a SyntaxError, the line
+    the parser names). A validation error of the package's components (a bad value given to a
+    Scenario, a gain class) already names its key, and keeps that message without the type.
+    """
+    line: int | None = None
+    target = path.resolve()
+    if isinstance(exc, SyntaxError) and exc.filename and Path(exc.filename).resolve() == target:
+        line = exc.lineno
+        text = exc.msg
+    else:
+        for frame in traceback.extract_tb(exc.__traceback__):
+            if Path(frame.filename).resolve() == target:
+                line = frame.lineno
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    loc = f"{where}:{line}" if line is not None else where
+    if isinstance(exc, InputError | ControllerError):
+        names = [f.name for f in dataclasses.fields(Scenario)]
+        return str(_wrap_component_error(exc, names, loc))
+    return f"{loc}: {type(exc).__name__}: {text}" if text else f"{loc}: {type(exc).__name__}"
+
+
+def _load_py(path: Path) -> Scenario:
+    where = display_path(path)
+    mod_name = f"_ssmr_scenario_{abs(hash(str(path.resolve())))}"
+    spec = importlib.util.spec_from_file_location(mod_name, path)
+    if spec is None or spec.loader is None:
+        raise ScenarioError(f"{where}: cannot load as a Python module")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[mod_name] = module  # dataclasses defined in the script look their module up
+    try:
+        spec.loader.exec_module(module)
+        fn = getattr(module, "scenario", None)
+        if not callable(fn):
+            raise ScenarioError(f"{where}: defines no function scenario() -> Scenario")
+        sc = fn()
+    except ScenarioError:
+        raise
+    except Exception as exc:
+        raise ScenarioError(_script_failure(exc, path, where)) from None
+    finally:
+        sys.modules.pop(mod_name, None)
+    if not isinstance(sc, Scenario):
+        raise ScenarioError(f"{where}: scenario() returned {type(sc).__name__}, not a Scenario")
+    sc = dataclasses.replace(sc, source=path)
+    return _validate(sc, where)
+
+
+def load_scenario(path_or_name: str | Path) -> Scenario:
+    """Load a scenario from a built-in name (``"figure-eight"``), a ``.toml`` or a ``.py`` path.
+
+    A built-in name maps to ``scenarios_dir() / name.replace('-', '_')`` with ``.toml`` (or
+    ``.py``). A ``.py`` file must define ``scenario() -> Scenario``.
+
+    Raises:
+        ScenarioError: missing file, unknown name, malformed TOML (``file:line:col: ...``), an
+            unknown key, a wrong type or an out-of-range value (``file: dotted.key: ...``).
+    """
+    path = _resolve(path_or_name)
+    if path.suffix == ".py":
+        return _load_py(path)
+    return _load_toml(path)
