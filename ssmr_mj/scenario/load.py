@@ -6,7 +6,6 @@ import dataclasses
 import importlib.util
 import re
 import sys
-import tomllib
 import traceback
 from pathlib import Path
 
@@ -17,6 +16,7 @@ from ..friction import wheel_friction_from_dict
 from ..paths import models_dir, scenarios_dir
 from .convert import _suggest, _wrap_component_error, display_path, from_dict
 from .schema import Scenario
+from .toml import read_toml
 
 _DEFINES_SCENARIO = re.compile(r"^def scenario\(", re.MULTILINE)
 
@@ -72,9 +72,6 @@ def _resolve(path_or_name: str | Path) -> Path:
     )
 
 
-_TOML_POS = re.compile(r"\(at line (\d+), column (\d+)\)")
-
-
 def _check_friction(sc: Scenario, where: str) -> None:
     table = sc.friction.table(sc.seed)
     if table is not None:
@@ -109,22 +106,7 @@ def _validate(sc: Scenario, where: str) -> Scenario:
 
 def _load_toml(path: Path) -> Scenario:
     where = display_path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{where}: cannot read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{where}: not UTF-8 text: {exc.reason}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        msg = str(exc)
-        m = _TOML_POS.search(msg)
-        if m:
-            bare = _TOML_POS.sub("", msg).strip()
-            pos = f"{where}:{m.group(1)}:{m.group(2)}"
-            raise ScenarioError(f"{pos}: malformed TOML: {bare}") from None
-        raise ScenarioError(f"{where}: malformed TOML: {msg}") from None
+    data = read_toml(path, where)
     if not data:
         raise ScenarioError(
             f"{where}: holds no settings (empty, or only comments); start from a built-in: "

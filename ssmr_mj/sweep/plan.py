@@ -37,8 +37,8 @@ from ..errors import SsmrError
 from ..friction import wheel_friction_from_dict
 from ..paths import models_dir
 from ..scenario import Scenario, from_dict, resolve_scene, to_dict, to_toml
+from ..scenario.toml import inline
 from . import keys as K
-from ._toml import inline
 from .spec import Override, SweepError, SweepSpec, _schema_table
 
 __all__ = ["Run", "expand", "run_seed", "sample_rng"]

@@ -15,7 +15,6 @@ import hashlib
 import json
 import math
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +24,7 @@ import numpy as np
 
 from ..errors import ScenarioError, SsmrError
 from ..scenario import Scenario, builtin_names, display_path, load_scenario, to_toml
+from ..scenario.toml import read_toml
 from . import keys as K
 
 __all__ = [
@@ -253,28 +253,6 @@ def _looks_like_path(s: str) -> bool:
 # --------------------------------------------------------------------------------------------
 # reading the file
 
-_TOML_POS = re.compile(r"\(at line (\d+), column (\d+)\)")
-
-
-def _read_toml(path: Path, where: str) -> dict[str, Any]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SweepError(f"{where}: no such sweep file") from None
-    except OSError as exc:
-        raise SweepError(f"{where}: cannot read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError as exc:
-        raise SweepError(f"{where}: not UTF-8 text: {exc.reason}") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        msg = str(exc)
-        m = _TOML_POS.search(msg)
-        if m:
-            bare = _TOML_POS.sub("", msg).strip()
-            raise SweepError(f"{where}:{m.group(1)}:{m.group(2)}: malformed TOML: {bare}") from None
-        raise SweepError(f"{where}: malformed TOML: {msg}") from None
-
 
 def _int(data: Mapping[str, Any], key: str, default: int, low: int, where: str) -> int:
     v = data.get(key, default)
@@ -448,7 +426,7 @@ def load_spec(path: str | Path) -> SweepSpec:
     """
     p = Path(path)
     where = display_path(p)
-    data = _read_toml(p, where)
+    data = read_toml(p, where, SweepError, missing="no such sweep file")
     for k in data:
         if k not in _TOP:
             raise SweepError(f"{where}: {k}: unknown key{_suggest(k, _TOP)}")

@@ -36,7 +36,7 @@ import pyarrow.parquet as pq
 
 from .. import __version__
 from ..scenario import display_path
-from . import _toml
+from ..scenario import toml as _toml
 from .execute import DERIVED, RunRecord
 from .plan import Run
 from .spec import SweepError, SweepSpec
