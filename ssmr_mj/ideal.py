@@ -42,7 +42,7 @@ from controllers._jit import kernel
 
 from . import model as _model
 from .errors import InputError, SimulationError
-from .friction import wheel_point, wheel_points_batch
+from .friction.terrain import wheel_point, wheel_points_batch
 from .plant_base import (
     MEASURED,
     Geometry,
