@@ -29,6 +29,7 @@ from controllers._jit import kernel
 from controllers.errors import ControllerError
 
 __all__ = [
+    "REFERENCE_KINDS",
     "Circle",
     "FigureEight",
     "FixedPoint",
@@ -456,7 +457,16 @@ class FixedPoint(_Sampled):
         return KIND_FIXED_POINT, (*self.q, 0.0, 0.0)
 
 
-_KINDS = (FigureEight, Circle, Line, FixedPoint)
+#: The references by the name a scenario gives them (``[reference] kind = "figure-eight"``). A new
+#: reference is a class here (its ``_row`` and, for a new formula, a branch of the sampling
+#: kernel) and one entry in this table.
+REFERENCE_KINDS: dict[str, type] = {
+    "figure-eight": FigureEight,
+    "circle": Circle,
+    "line": Line,
+    "point": FixedPoint,
+}
+_KINDS = tuple(REFERENCE_KINDS.values())
 
 
 class ReferenceBatch:

@@ -6,7 +6,7 @@ What TOML can't say briefly: 64 terrain patches computed in a loop. A scenario s
 
 from __future__ import annotations
 
-from ssmr_mj.friction import Patch
+from ssmr_mj.friction import Constant, Patch
 from ssmr_mj.scenario import FrictionSection, PlantSection, Scenario
 
 TILE = 0.25  # tile edge [m]
@@ -32,6 +32,6 @@ def scenario() -> Scenario:
         description="Figure-eight over an 8 x 8 checkerboard of mu 0.4 / 1.0 tiles (0.25 m)",
         duration=60.0,
         plant=PlantSection(kind="mujoco"),
-        friction=FrictionSection(all={"kind": "constant", "mu": 0.7}),
+        friction=FrictionSection(all=Constant(0.7)),
         terrain=patches,
     )

@@ -234,7 +234,7 @@ def test_mujoco_run_end_to_end_default_folder_and_torque_bounds(
     assert 0.0 <= m["saturation_fraction"] <= 1.0
     sched = load_scenario("figure-eight").friction.all
     assert sched is not None
-    assert np.all((d["mu"] >= sched["lo"]) & (d["mu"] <= sched["hi"]))
+    assert np.all((d["mu"] >= sched.lo) & (d["mu"] <= sched.hi))
 
 
 # --------------------------------------------------------------------------------------------
@@ -391,7 +391,7 @@ def test_seed_redraws_friction_and_repeats_bit_for_bit(tmp_path: Path) -> None:
     sched = load_scenario("figure-eight").friction.all
     assert sched is not None
     for d in (da, dc):
-        assert np.all((d["mu"] >= sched["lo"]) & (d["mu"] <= sched["hi"]))
+        assert np.all((d["mu"] >= sched.lo) & (d["mu"] <= sched.hi))
         assert np.ptp(d["mu"], axis=0).min() > 0  # it varies in time on every wheel
     assert np.max(np.abs(da["mu"] - dc["mu"])) > 0.01
 

@@ -18,13 +18,10 @@ from ssmr_mj.friction import (
     Terrain,
     TerrainBatch,
     WheelFriction,
-    patch_from_dict,
-    schedule_from_dict,
-    terrain_from_dict,
-    wheel_friction_from_dict,
     wheel_points,
 )
 from ssmr_mj.plant_base import WHEELS, Geometry
+from ssmr_mj.scenario import FrictionSection, Scenario, from_dict
 
 LO, HI = 0.4, 1.0  # the paper's range 0.4 < mu_i < 1
 
@@ -199,76 +196,98 @@ def test_wheel_points_rigid_layout() -> None:
         assert np.cross(np.append(fwd, 0), np.append(p[0] - q[1:], 0))[2] > 0  # FL is left
 
 
-# ------------------------------------------------------------------------------ dicts
+# ------------------------------------------------------------------------------ tables
 
+# Schedules and patches are read from TOML tables by the scenario's one converter
+# (``ssmr_mj.scenario.from_dict``): there is no second reader.
 
 DOC_TOML = """
+name = "doc"
 [friction]
 all = {kind = "random", lo = 0.4, hi = 1.0, correlation_time = 2.0, seed = 0}
 fl = {kind = "constant", mu = 0.5}
-patches = [{x_min = 0.0, x_max = 1.0, y_min = -0.5, y_max = 0.5, mu = 0.4}]
+[[terrain]]
+x_min = 0.0
+x_max = 1.0
+y_min = -0.5
+y_max = 0.5
+mu = 0.4
 """
 
 
-def test_dicts_build_the_same_objects() -> None:
-    tab = tomllib.loads(DOC_TOML)["friction"]
-    terr = terrain_from_dict(tab, "friction")
+def test_tables_build_the_same_objects() -> None:
+    sc = from_dict(Scenario, tomllib.loads(DOC_TOML), "doc.toml")
+    terr = sc.terrain_model()
     assert terr.base.schedules[0] == Constant(0.5)
     for i in (1, 2, 3):
         assert terr.base.schedules[i] == SmoothRandom(0.4, 1.0, 0, 2.0, stream=i)
     assert terr.patches == (Patch(0.0, 1.0, -0.5, 0.5, 0.4),)
-    assert schedule_from_dict(
-        {"kind": "steps", "times": [0, 1], "values": [0.7, 0.4]}, "x"
-    ) == Steps((0.0, 1.0), (0.7, 0.4))
-    assert schedule_from_dict(
-        {"kind": "sinusoid", "mean": 0.7, "amplitude": 0.1, "period": 3}, "x"
-    ) == Sinusoid(0.7, 0.1, 3.0, 0.0)
+    steps = {"kind": "steps", "times": [0, 1], "values": [0.7, 0.4]}
+    assert from_dict(FrictionSection, {"all": steps}).all == Steps((0.0, 1.0), (0.7, 0.4))
+    sinus = {"kind": "sinusoid", "mean": 0.7, "amplitude": 0.1, "period": 3}
+    assert from_dict(FrictionSection, {"all": sinus}).all == Sinusoid(0.7, 0.1, 3.0, 0.0)
     mus = (1, 2, 3, 4)
     four = {w: {"kind": "constant", "mu": m} for w, m in zip(WHEELS, mus, strict=True)}
-    assert wheel_friction_from_dict(four, "f").mu(0.0).tolist() == [1, 2, 3, 4]
+    assert from_dict(FrictionSection, four).wheels(0).mu(0.0).tolist() == [1, 2, 3, 4]
+
+
+RANDOM = {"kind": "random", "lo": 0.4, "hi": 1.0, "correlation_time": 2.0}
+
+
+def test_a_random_schedule_takes_the_scenario_seed_and_the_wheel_stream() -> None:
+    """Without a seed a random schedule is drawn with the scenario's; independent wheels get
+    their index as the stream, unless a per-wheel schedule gives its own; shared wheels get 0."""
+    indep = from_dict(FrictionSection, {"all": RANDOM}).wheels(7)
+    assert indep.schedules == tuple(SmoothRandom(0.4, 1.0, 7, 2.0, stream=i) for i in range(4))
+    shared = from_dict(FrictionSection, {"all": RANDOM, "independent": False}).wheels(7)
+    assert shared.schedules == (SmoothRandom(0.4, 1.0, 7, 2.0),) * 4
+    mu = shared.evaluate(np.linspace(0.0, 10.0, 50))
+    assert np.array_equal(mu[:, 0], mu[:, 3])
+    per_wheel = {w: RANDOM for w in WHEELS} | {"fr": {**RANDOM, "seed": 3, "stream": 9}}
+    got = from_dict(FrictionSection, per_wheel).wheels(7).schedules
+    assert got[:3] == tuple(SmoothRandom(0.4, 1.0, 7, 2.0, stream=i) for i in range(3))
+    assert got[3] == SmoothRandom(0.4, 1.0, 3, 2.0, stream=9)
 
 
 @pytest.mark.parametrize(
-    ("d", "fragment"),
+    ("d", "message"),
     [
-        ({"kind": "constant", "mu": 0.7, "mue": 1}, "s.w: unknown key 'mue'"),
-        ({"kind": "constant"}, "s.w: missing key 'mu'"),
-        ({"kind": "friction"}, "s.w.kind: unknown kind 'friction'"),
-        ({"mu": 0.7}, "s.w: missing key 'kind'"),
-        ({"kind": "constant", "mu": "0.7"}, "s.w.mu: must be a number"),
-        ({"kind": "constant", "mu": True}, "s.w.mu: must be a number"),
-        ({"kind": "constant", "mu": -0.7}, "s.w: Constant.mu: must be > 0"),
-        ({"kind": "steps", "times": 1.0, "values": [0.5]}, "s.w.times: must be a list"),
-        ({"kind": "steps", "times": [1, 0], "values": [1, 2]}, "strictly increasing"),
+        ({"kind": "constant", "mu": 0.7, "mue": 1}, "s: all.mue: unknown key (did you mean 'mu'?)"),
+        ({"kind": "constant"}, "s: all.mu: missing required key"),
         (
-            {"kind": "random", "lo": 0.4, "hi": 1, "correlation_time": 1, "seed": 1.5},
-            "s.w.seed: must be an integer",
+            {"kind": "friction"},
+            "s: all.kind: must be one of 'constant', 'steps', 'sinusoid', 'random', got 'friction'",
         ),
-        ({"kind": "random", "lo": 1, "hi": 1, "correlation_time": 1, "seed": 0}, "SmoothRandom.hi"),
+        ({"mu": 0.7}, "s: all.kind: missing required key (one of 'constant', 'steps', "),
+        ({"kind": "constant", "mu": "0.7"}, "s: all.mu: expected a number, got a string '0.7'"),
+        ({"kind": "constant", "mu": True}, "s: all.mu: expected a number, got a boolean True"),
+        ({"kind": "constant", "mu": -0.7}, "s: all.mu: must be > 0, got -0.7"),
+        ({"kind": "steps", "times": 1.0, "values": [0.5]}, "s: all.times: expected an array"),
+        ({"kind": "steps", "times": [1, 0], "values": [1, 2]}, "s: all.times: must be strictly"),
+        ({**RANDOM, "seed": 1.5}, "s: all.seed: expected an integer, got a float 1.5"),
+        ({**RANDOM, "lo": 1, "hi": 1}, "s: all.hi: must be > lo = 1.0, got 1.0"),
     ],
 )
-def test_dict_errors_name_the_key(d: dict, fragment: str) -> None:
+def test_table_errors_name_the_key(d: dict, message: str) -> None:
     with pytest.raises(ScenarioError) as e:
-        schedule_from_dict(d, "s.w")
-    assert fragment in str(e.value)
-    assert str(e.value).startswith("s.w")
+        from_dict(FrictionSection, {"all": d}, "s")
+    assert str(e.value).startswith(message), str(e.value)
 
 
 CONST1 = {"kind": "constant", "mu": 1}
 
 
-def test_wheel_and_patch_dict_errors() -> None:
-    with pytest.raises(ScenarioError, match=r"^f: missing key 'all' or wheel\(s\) rr, fr"):
-        wheel_friction_from_dict({"fl": CONST1, "rl": CONST1}, "f")
-    with pytest.raises(ScenarioError, match=r"^f: unknown key 'front'"):
-        wheel_friction_from_dict({"front": {}}, "f")
-    with pytest.raises(ScenarioError, match=r"^f\.patches\[0\]: missing key 'mu'"):
-        terrain_from_dict(
-            {"all": CONST1, "patches": [{"x_min": 0, "x_max": 1, "y_min": 0, "y_max": 1}]},
-            "f",
-        )
-    with pytest.raises(ScenarioError, match=r"^p: Patch.x_max: must be > x_min"):
-        patch_from_dict({"x_min": 1, "x_max": 1, "y_min": 0, "y_max": 1, "mu": 0.5}, "p")
+def test_wheel_and_patch_table_errors() -> None:
+    with pytest.raises(ScenarioError, match=r"^f: missing key 'all' or wheel\(s\) rr, fr$"):
+        from_dict(FrictionSection, {"fl": CONST1, "rl": CONST1}, "f")
+    with pytest.raises(ScenarioError, match=r"^f: front: unknown key$"):
+        from_dict(FrictionSection, {"front": {}}, "f")
+    with pytest.raises(ScenarioError, match=r"^p: mu: missing required key$"):
+        from_dict(Patch, {"x_min": 0, "x_max": 1, "y_min": 0, "y_max": 1}, "p")
+    with pytest.raises(ScenarioError, match=r"^p: x_max: must be > x_min = 1.0, got 1.0$"):
+        from_dict(Patch, {"x_min": 1, "x_max": 1, "y_min": 0, "y_max": 1, "mu": 0.5}, "p")
+    with pytest.raises(InputError, match=r"^all: must be a friction schedule .*, got dict$"):
+        FrictionSection(all=CONST1)  # type: ignore[arg-type]
 
 
 # ------------------------------------------------------------------------------ bad input

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from ssmr_mj.errors import InputError, ScenarioError
-from ssmr_mj.friction import Patch, wheel_points
+from ssmr_mj.friction import Patch, RandomSchedule, wheel_points
 from ssmr_mj.paths import default_scene, models_dir, scenarios_dir
 from ssmr_mj.plant_base import WHEELS, Geometry
 from ssmr_mj.scenario import (
@@ -89,7 +89,7 @@ def test_shipped_scenario_loads_and_round_trips(name):
     assert to_toml(again) == to_toml(sc)
     # loading twice is bit-identical, friction signals included
     sc2 = load_scenario(name)
-    assert sc2 == sc
+    assert sc2 == sc and hash(sc2) == hash(sc)  # the dataclass hash: every section is typed
     t = np.linspace(0.0, sc.duration, 301)
     m1, m2 = sc.terrain_model(0.7), sc2.terrain_model(0.7)
     if m1 is not None:
@@ -116,8 +116,8 @@ def test_figure_eight_is_the_papers_section_iv():
     assert sc.torque_layer.kind == "backstepping"
     assert sc.limits.scaling is True
     # mu_i(t) strictly inside (0.4, 1) at every sample of the run, different on each wheel
-    assert sc.friction.all["kind"] == "random"
-    assert (sc.friction.all["lo"], sc.friction.all["hi"]) == (0.4, 1.0)
+    assert isinstance(sc.friction.all, RandomSchedule) and sc.friction.all.seed is None
+    assert (sc.friction.all.lo, sc.friction.all.hi) == (0.4, 1.0)
     terrain = sc.terrain_model()
     t = np.arange(0.0, sc.duration + 1e-9, 0.01)
     mu = terrain.base.evaluate(t)
@@ -572,15 +572,15 @@ def test_generic_from_dict_types_and_round_trip():
         from_dict(_Outer, {"count": 1, "opt": "x"}, "f.toml")
 
 
-def test_friction_section_table_injects_the_seed_only_where_missing():
+def test_friction_section_draws_with_the_seed_only_where_missing():
     fs = FrictionSection(
-        all={"kind": "random", "lo": 0.4, "hi": 1.0, "correlation_time": 1.0},
-        fr={"kind": "random", "lo": 0.4, "hi": 1.0, "correlation_time": 1.0, "seed": 5},
+        all=RandomSchedule(0.4, 1.0, correlation_time=1.0),
+        fr=RandomSchedule(0.4, 1.0, correlation_time=1.0, seed=5),
     )
-    tab = fs.table(11)
-    assert tab["all"]["seed"] == 11 and tab["fr"]["seed"] == 5
-    assert "seed" not in fs.all  # the section itself is not mutated
-    assert FrictionSection().table(1) is None
+    wheels = fs.wheels(11)
+    assert [s.seed for s in wheels.schedules] == [11, 11, 11, 5]
+    assert fs.all.seed is None  # the section itself is not changed
+    assert FrictionSection().wheels(1) is None
 
 
 # ------------------------------------------------------------------ mu outside the paper's range

@@ -25,6 +25,7 @@ import pytest
 
 from ssmr_mj.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
 from ssmr_mj.errors import SsmrError
+from ssmr_mj.friction import Constant
 from ssmr_mj.sweep import expand, load_spec
 from ssmr_mj.sweep.plan import run_seed
 from ssmr_mj.sweep.run import run_sweep
@@ -346,7 +347,7 @@ HEAD = 'base = "figure-eight"\n[set]\nduration = 1.0\n"plant.kind" = "ideal"\n'
         (
             '[grid]\n"friction.all" = [{ kind = "constant", mu = 0.4 }, '
             '{ kind = "constant", mu = -0.1 }]\n',
-            'grid."friction.all"[1]: Constant.mu: must be > 0, got -0.1',
+            'grid."friction.all"[1]: mu: must be > 0, got -0.1',
         ),
         (
             '[grid]\n"limits.scalingg" = [true]\n',
@@ -498,7 +499,7 @@ def test_a_table_for_a_scenario_table_sets_only_the_keys_it_names(tmp_path):
     sc = run.scenario
     assert sc.plant.kind == "ideal" and sc.plant.scene == "mms/scene.xml"
     assert sc.controller.transverse.eps == 0.1 and sc.controller.transverse.rho == 0.2
-    assert sc.friction.all == {"kind": "constant", "mu": 0.6}
+    assert sc.friction.all == Constant(0.6)
 
 
 def test_errors_are_ssmr_errors_with_one_line(tmp_path):
@@ -518,7 +519,7 @@ def test_the_shipped_studies_expand_to_the_issue_s_run_counts():
     runs = expand(robust)
     assert len(runs) == 256 and robust.grid_shape == (2, 8) and robust.samples == 16
     assert {r.scenario.duration for r in runs} == {30.0}
-    lows = {r.scenario.friction.table(0)["all"].get("lo", r.scenario.friction.all.get("mu"))
+    lows = {getattr(r.scenario.friction.all, "lo", getattr(r.scenario.friction.all, "mu", None))
             for r in runs}  # fmt: skip
     assert min(lows) == 0.2 and max(lows) == 1.0
     gains = load_spec(resolve_sweep("gains"))

@@ -18,29 +18,33 @@ This module describes such variation, independent of any simulator:
 - ``wheel_points(q, geometry)``: world (X, Y) of the four wheel contacts from the pose, so the
   paper's idealised plants can use terrain patches too (the MuJoCo plant measures them).
 
-Dict schema (TOML tables), read by ``schedule_from_dict``, ``wheel_friction_from_dict``,
-``patch_from_dict`` and ``terrain_from_dict``; every key is listed, unknown keys are errors::
+In a scenario (``ssmr_mj.scenario``'s ``[friction]`` and ``[[terrain]]``, read by its one converter)
+a schedule is a table whose ``kind`` picks a class of ``SCHEDULE_KINDS``, its other keys the
+class's fields::
 
-    {kind = "constant", mu = 0.7}
-    {kind = "steps", times = [0.0, 5.0, 10.0], values = [0.7, 0.4, 1.0]}
-    {kind = "sinusoid", mean = 0.7, amplitude = 0.2, period = 10.0, phase = 0.0}
-    {kind = "random", lo = 0.4, hi = 1.0, correlation_time = 2.0, seed = 0}
-        # optional: modes = 32, stream = 0
+    {kind = "constant", mu = 0.7}                                            # Constant
+    {kind = "steps", times = [0.0, 5.0, 10.0], values = [0.7, 0.4, 1.0]}     # Steps
+    {kind = "sinusoid", mean = 0.7, amplitude = 0.2, period = 10.0}          # Sinusoid
+    {kind = "random", lo = 0.4, hi = 1.0, correlation_time = 2.0}           # RandomSchedule
 
-    # wheel friction / terrain table, e.g. [friction] in a scenario:
-    all = {kind = "random", lo = 0.4, hi = 1.0, correlation_time = 2.0, seed = 0}
-    fl = {kind = "constant", mu = 0.5}     # optional per-wheel overrides: fl, rl, rr, fr
-    independent = true                     # optional (default true), see WheelFriction.uniform
-    patches = [{x_min = 0.0, x_max = 1.0, y_min = -0.5, y_max = 0.5, mu = 0.4}]   # terrain only
+``RandomSchedule`` is a ``SmoothRandom`` whose seed (and stream) may be left out: the scenario
+draws it with its own seed.
 
-Errors: a bad value at construction raises ``ssmr_mj.errors.InputError`` naming the parameter;
-the dict readers raise ``ssmr_mj.errors.ScenarioError`` whose message starts with ``where``.
+Errors: a bad value at construction raises ``ssmr_mj.errors.InputError`` naming the parameter.
 """
 
 from __future__ import annotations
 
-from .dicts import patch_from_dict, schedule_from_dict, terrain_from_dict, wheel_friction_from_dict
-from .schedules import Constant, Schedule, Sinusoid, SmoothRandom, Steps
+from .schedules import (
+    SCHEDULE_KINDS,
+    Constant,
+    RandomSchedule,
+    Schedule,
+    ScheduleSpec,
+    Sinusoid,
+    SmoothRandom,
+    Steps,
+)
 from .terrain import (
     Patch,
     Terrain,
@@ -50,18 +54,17 @@ from .terrain import (
 )
 
 __all__ = [
+    "SCHEDULE_KINDS",
     "Constant",
     "Patch",
+    "RandomSchedule",
     "Schedule",
+    "ScheduleSpec",
     "Sinusoid",
     "SmoothRandom",
     "Steps",
     "Terrain",
     "TerrainBatch",
     "WheelFriction",
-    "patch_from_dict",
-    "schedule_from_dict",
-    "terrain_from_dict",
-    "wheel_friction_from_dict",
     "wheel_points",
 ]

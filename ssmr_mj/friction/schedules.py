@@ -344,3 +344,53 @@ def _seq(name: str, value: Any) -> tuple[float, ...]:
     if isinstance(value, str | bytes) or not isinstance(value, Sequence | np.ndarray):
         raise InputError(f"{name}: must be a list of numbers, got {type(value).__name__}")
     return tuple(_real(f"{name}[{k}]", v) for k, v in enumerate(value))
+
+
+@dataclass(frozen=True)
+class RandomSchedule:
+    """A ``SmoothRandom`` whose seed and stream may be left to its user: a scenario's
+    ``{kind = "random", ...}`` table, drawn by ``draw`` (a scenario gives its ``seed``, and the
+    wheel index as the stream of independent wheels).
+
+    Attributes:
+        lo, hi, correlation_time, modes: as ``SmoothRandom``.
+        seed: the draw's seed; None = the scenario's ``seed`` (so ``--seed`` re-draws it).
+        stream: the draw's stream; None = the wheel's index 0..3 on independent wheels, else 0.
+    """
+
+    lo: float
+    hi: float
+    correlation_time: float
+    seed: int | None = None
+    stream: int | None = None
+    modes: int = 32
+
+    def __post_init__(self) -> None:
+        self.draw(0, 0)  # SmoothRandom's own checks; its bounds do not depend on seed and stream
+
+    def draw(self, seed: int, stream: int = 0) -> SmoothRandom:
+        """The schedule: this one's own seed and stream where given, else ``seed``, ``stream``."""
+        return SmoothRandom(
+            self.lo,
+            self.hi,
+            self.seed if self.seed is not None else seed,
+            self.correlation_time,
+            self.stream if self.stream is not None else stream,
+            self.modes,
+        )
+
+
+#: What a scenario's schedule table holds: a schedule, or a random one still to be drawn.
+ScheduleSpec = Constant | Steps | Sinusoid | RandomSchedule
+
+#: The schedules a scenario names by ``kind`` (``ssmr_mj.scenario``'s ``[friction]`` tables):
+#: kind -> class, whose fields are the table's other keys. A new schedule kind is a class above
+#: (a frozen dataclass with ``evaluate`` and ``bounds``, checked in ``__post_init__``) and one entry
+#: here; ``ssmr_mj.friction.terrain._ScheduleStack`` calls it alone, or stacks it once it has a
+#: formula that broadcasts over stacked schedules.
+SCHEDULE_KINDS: dict[str, type] = {
+    "constant": Constant,
+    "steps": Steps,
+    "sinusoid": Sinusoid,
+    "random": RandomSchedule,
+}

@@ -13,10 +13,9 @@ import copy
 import dataclasses
 import difflib
 import math
-import re
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
@@ -171,32 +170,56 @@ def _convert(value: Any, tp: Any, where: str) -> Any:
     raise ScenarioError(f"{where}: type {_type_name(tp)} cannot be read from TOML")
 
 
-def _wrap_component_error(exc: Exception, names: list[str], where: str) -> ScenarioError:
-    """A component's own validation message, re-anchored at ``where`` plus the field it names."""
+def component_error(exc: Exception, fields: Collection[str], where: str) -> ScenarioError:
+    """A component's own validation message, anchored at ``where`` and the field it refuses.
+
+    Every class of the schema starts its message with the name of the field it refuses: ``eps_s
+    must be > 0, got -1`` (``controllers._checks``), ``SmoothRandom.hi: must be > lo = 1.0, got
+    0.4`` (the class's name before it), ``metrics.steady_from: ...`` (a field of a nested section).
+    So the field is read from the message's first word (one of ``fields``), not searched for in
+    its text; a message about no single field (``accel_max, alpha_max: give both or neither``)
+    is anchored at the table itself.
+    """
     msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
     file = where.split(": ", 1)[0]
     if isinstance(exc, ScenarioError) and file and msg.startswith(file):
         return exc  # already anchored
-    # The field the message is about: the earliest whole-word mention of a field name.
-    best: tuple[int, str] | None = None
-    for name in names:
-        m = re.search(rf"(?<!\w){re.escape(name)}(?!\w)", msg)
-        if m and (best is None or m.start() < best[0]):
-            best = (m.start(), name)
-    if best is None:
+    head, _, rest = msg.partition(" ")
+    name = head.removesuffix(":")
+    owner, dot, inner = name.partition(".")
+    if dot and _field_of(owner) not in fields and _field_of(inner) in fields:
+        name = inner  # "SmoothRandom.hi" -> "hi"
+    if not rest or _field_of(name) not in fields:
         return ScenarioError(f"{where}: {msg}")
-    start, name = best
-    rest = msg[start + len(name) :]
-    if rest.startswith(".") and (start == 0 or msg[:start].rstrip().endswith(":")):
-        return ScenarioError(f"{_child(where, name)}{rest}")  # "metrics.steady_from: ..."
-    if start == 0 or msg[:start].rstrip().endswith((":", ".")):
-        # "eps_s must be > 0" / "TransverseParams.eps_s: must be > 0" -> "must be > 0"
-        rest = rest.lstrip(" :=")
-        return ScenarioError(f"{_child(where, name)}: {rest}")
-    return ScenarioError(f"{_child(where, name)}: {msg}")
+    return ScenarioError(f"{_child(where, name)}: {rest}")
 
 
-def _kinds(f: dataclasses.Field) -> dict[str, type] | None:
+def _field_of(name: str) -> str:
+    """The field a dotted key starts with: ``"values[2]"`` -> ``"values"``, ``"a.b"`` -> ``"a"``."""
+    return name.split(".", 1)[0].split("[", 1)[0]
+
+
+def one_of(kinds: Mapping[str, type], default: str | None) -> Any:
+    """A field that holds one object of the classes ``kinds`` ({kind name: class}): "pick one
+    kind". In TOML it is a table whose ``kind`` key picks the class and whose other keys are that
+    class's fields (``{ kind = "constant", mu = 0.7 }``).
+
+    Args:
+        kinds: the kinds, in the order messages list them.
+        default: the kind the field defaults to (built with that class's defaults), or None (the
+            field is optional and defaults to None).
+    """
+    if default is None:
+        return dataclasses.field(default=None, metadata={"kinds": kinds})
+    return dataclasses.field(default_factory=kinds[default], metadata={"kinds": kinds})
+
+
+def kind_of(kinds: Mapping[str, type], obj: Any) -> str | None:
+    """The kind name of ``obj`` among ``kinds`` (its exact class), None if it is none of them."""
+    return next((k for k, c in kinds.items() if type(obj) is c), None)
+
+
+def _kinds(f: dataclasses.Field) -> Mapping[str, type] | None:
     return f.metadata.get("kinds")
 
 
@@ -244,7 +267,7 @@ def from_dict(cls: type, data: Mapping[str, Any], where: str = "") -> Any:
     try:
         return cls(**kwargs)
     except _COMPONENT_ERRORS as exc:
-        raise _wrap_component_error(exc, list(fields), where) from None
+        raise component_error(exc, fields, where) from None
 
 
 def _from_tagged(kinds: Mapping[str, type], value: Any, where: str) -> Any:
@@ -291,7 +314,7 @@ def to_dict(obj: Any) -> dict[str, Any]:
             continue
         kinds = _kinds(f)
         if kinds is not None:
-            kind = next((k for k, c in kinds.items() if type(value) is c), None)
+            kind = kind_of(kinds, value)
             if kind is None:
                 raise TypeError(f"{f.name}: {type(value).__name__} is none of {list(kinds)}")
             out[f.name] = {"kind": kind, **to_dict(value)}

@@ -12,9 +12,8 @@ from pathlib import Path
 from controllers.errors import ControllerError
 
 from ..errors import InputError, ScenarioError
-from ..friction import wheel_friction_from_dict
 from ..paths import models_dir, scenarios_dir
-from .convert import _suggest, _wrap_component_error, display_path, from_dict
+from .convert import _suggest, component_error, display_path, from_dict
 from .schema import Scenario
 from .toml import read_toml
 
@@ -72,12 +71,6 @@ def _resolve(path_or_name: str | Path) -> Path:
     )
 
 
-def _check_friction(sc: Scenario, where: str) -> None:
-    table = sc.friction.table(sc.seed)
-    if table is not None:
-        wheel_friction_from_dict(table, f"{where}: friction")
-
-
 def resolve_scene(scenario: Scenario) -> Path:
     """The scene file of ``scenario``: absolute, next to the scenario file, or in models_dir()."""
     scene = Path(scenario.plant.scene)
@@ -99,7 +92,6 @@ def resolve_scene(scenario: Scenario) -> Path:
 
 
 def _validate(sc: Scenario, where: str) -> Scenario:
-    _check_friction(sc, where)
     resolve_scene(sc)
     return sc
 
@@ -138,7 +130,7 @@ def _script_failure(exc: BaseException, path: Path, where: str) -> str:
     loc = f"{where}:{line}" if line is not None else where
     if isinstance(exc, InputError | ControllerError):
         names = [f.name for f in dataclasses.fields(Scenario)]
-        return str(_wrap_component_error(exc, names, loc))
+        return str(component_error(exc, names, loc))
     return f"{loc}: {type(exc).__name__}: {text}" if text else f"{loc}: {type(exc).__name__}"
 
 

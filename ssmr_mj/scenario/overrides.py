@@ -6,7 +6,7 @@ import dataclasses
 from typing import Any, get_type_hints
 
 from ..errors import ScenarioError
-from .convert import _COMPONENT_ERRORS, _child, _convert, _kinds, _suggest, _wrap_component_error
+from .convert import _COMPONENT_ERRORS, _child, _convert, _kinds, _suggest, component_error, kind_of
 from .schema import Scenario
 
 #: Shortcuts of with_overrides for the CLI: keyword -> (section, field).
@@ -50,7 +50,7 @@ def with_overrides(scenario: Scenario, **overrides: Any) -> Scenario:
             f = next(f for f in dataclasses.fields(Scenario) if f.name == key)
             kinds = _kinds(f)
             if kinds is not None:
-                if not any(type(value) is c for c in kinds.values()):
+                if kind_of(kinds, value) is None:
                     names = ", ".join(c.__name__ for c in kinds.values())
                     raise ScenarioError(f"{at}: expected one of {names}")
                 changes[key] = value
@@ -62,7 +62,7 @@ def with_overrides(scenario: Scenario, **overrides: Any) -> Scenario:
     try:
         return dataclasses.replace(scenario, **changes)
     except _COMPONENT_ERRORS as exc:
-        raise _wrap_component_error(exc, list(top), where) from None
+        raise component_error(exc, top, where) from None
 
 
 def _override_error(exc: Exception, at: str) -> ScenarioError:

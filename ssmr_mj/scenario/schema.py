@@ -4,15 +4,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+
+from controllers.references import REFERENCE_KINDS, Reference
 
 from ..errors import InputError, ScenarioError
-from ..friction import Patch, Terrain, WheelFriction, wheel_friction_from_dict
+from ..friction import Patch, Terrain, WheelFriction
 from ..plant_base import WHEELS
-from .convert import display_path
+from .convert import display_path, one_of
 from .limits import LimitsSection
 from .sections import (
-    REFERENCE_KINDS,
     ControllerSection,
     FrictionSection,
     InitialSection,
@@ -23,7 +23,6 @@ from .sections import (
     TorqueLayerSection,
     _positive_fields,
 )
-from .toml import to_toml
 
 
 @dataclass(frozen=True)
@@ -48,10 +47,7 @@ class Scenario:
     description: str = ""
     duration: float = 60.0
     seed: int = 0
-    reference: Any = field(
-        default_factory=lambda: REFERENCE_KINDS["figure-eight"](),
-        metadata={"kinds": REFERENCE_KINDS},
-    )
+    reference: Reference = one_of(REFERENCE_KINDS, "figure-eight")
     initial: InitialSection = field(default_factory=InitialSection)
     plant: PlantSection = field(default_factory=PlantSection)
     controller: ControllerSection = field(default_factory=ControllerSection)
@@ -82,9 +78,6 @@ class Scenario:
         sf = self.metrics.steady_from
         return float(sf) if sf is not None else 2.0 * self.duration / 3.0
 
-    def __hash__(self) -> int:  # friction holds dicts
-        return hash(to_toml(self))
-
     def terrain_model(self, mu_model: float | None = None) -> Terrain | None:
         """The friction of the run: the wheels' schedules plus the ``[[terrain]]`` patches.
 
@@ -97,21 +90,19 @@ class Scenario:
             (the MJCF's friction holds).
 
         Raises:
-            ScenarioError: a bad schedule, or patches without a schedule and without mu_model.
+            ScenarioError: patches without a schedule and without mu_model.
         """
         where = display_path(self.source) if self.source is not None else self.name
-        table = self.friction.table(self.seed)
-        if table is None:
+        wheels = self.friction.wheels(self.seed)
+        if wheels is None:
             if not self.terrain:
                 return None
             if mu_model is None:
                 raise ScenarioError(
                     f"{where}: terrain: patches need a [friction] schedule or the model's mu"
                 )
-            base = WheelFriction.constant(mu_model)
-        else:
-            base = wheel_friction_from_dict(table, f"{where}: friction")
-        return Terrain(base, tuple(self.terrain))
+            wheels = WheelFriction.constant(mu_model)
+        return Terrain(wheels, tuple(self.terrain))
 
 
 #: The paper's range of the friction coefficients (Sec. IV assumes 0.4 < mu_i < 1) [-]. A mu
@@ -133,12 +124,12 @@ def mu_warnings(scenario: Scenario) -> list[str]:
     where = display_path(scenario.source) if scenario.source is not None else scenario.name
     lo_ok, hi_ok = PAPER_MU_RANGE
     out: list[str] = []
-    table = scenario.friction.table(scenario.seed)
-    if table is not None:
-        wheels = wheel_friction_from_dict(table, f"{where}: friction")
+    friction = scenario.friction
+    wheels = friction.wheels(scenario.seed)
+    if wheels is not None:
         by_key: dict[str, list[int]] = {}
         for i, w in enumerate(WHEELS):
-            by_key.setdefault(w if w in table else "all", []).append(i)
+            by_key.setdefault(w if getattr(friction, w) is not None else "all", []).append(i)
         for key, idx in by_key.items():
             bounds = [wheels.schedules[i].bounds for i in idx]
             lo, hi = min(b[0] for b in bounds), max(b[1] for b in bounds)

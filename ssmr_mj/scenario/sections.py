@@ -1,21 +1,31 @@
-"""The scenario's sections (one frozen dataclass per TOML table) but ``[limits]``."""
+"""The scenario's sections (one frozen dataclass per TOML table) but ``[limits]``.
+
+"Pick one kind" has one style: a table of kinds (name -> class) per choice, read and written by the
+converter (``ssmr_mj.scenario.convert``): ``REFERENCE_KINDS`` (``controllers.references``) and
+``SCHEDULE_KINDS`` (``ssmr_mj.friction``) for a field holding the chosen object (``one_of``: its
+table's ``kind`` key picks the class, the other keys are its fields), ``CONTROLLER_KINDS`` and
+``TORQUE_LAYER_KINDS`` for a section whose ``kind`` picks one of its sub-tables (every kind's
+parameters are kept, one sub-table each, so that switching ``kind`` in an override or a sweep
+keeps each kind's gains: the layout of ``[controller]`` and ``[torque_layer]``).
+"""
 
 from __future__ import annotations
 
-import copy
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args, get_type_hints
 
 from controllers._checks import positive
 from controllers.backstepping import BacksteppingParams
 from controllers.kanayama import KanayamaParams
-from controllers.references import Circle, FigureEight, FixedPoint, Line
 from controllers.transverse import TransverseParams
 from controllers.wheel_pi import WheelPIParams
 
 from ..errors import InputError
+from ..friction import SCHEDULE_KINDS, RandomSchedule, ScheduleSpec, WheelFriction
 from ..plant_base import WHEELS
+from .convert import one_of
 
 
 def _positive_fields(obj: Any, *names: str) -> None:
@@ -24,15 +34,6 @@ def _positive_fields(obj: Any, *names: str) -> None:
         v = getattr(obj, name)
         if v is not None:
             positive(name, v, InputError)
-
-
-#: [reference] kind -> class (its fields are the table's other keys).
-REFERENCE_KINDS: dict[str, type] = {
-    "figure-eight": FigureEight,
-    "circle": Circle,
-    "line": Line,
-    "point": FixedPoint,
-}
 
 
 # --------------------------------------------------------------------------------------------
@@ -76,6 +77,20 @@ class PlantSection:
     scene: str = "mms/scene.xml"
 
 
+#: The kinematic laws by the name ``[controller] kind`` gives them -> their parameter class.
+CONTROLLER_KINDS: dict[str, type] = {"transverse": TransverseParams, "kanayama": KanayamaParams}
+#: The torque layers by the name ``[torque_layer] kind`` gives them -> their parameter class.
+TORQUE_LAYER_KINDS: dict[str, type] = {
+    "backstepping": BacksteppingParams,
+    "wheel-pi": WheelPIParams,
+}
+
+
+def sub_table(kind: str) -> str:
+    """The sub-table (and field) of a kind's parameters: its name with '-' written '_'."""
+    return kind.replace("-", "_")
+
+
 @dataclass(frozen=True)
 class ControllerSection:
     """``[controller]``: the kinematic law; the sub-table of the chosen kind is used.
@@ -93,7 +108,7 @@ class ControllerSection:
     @property
     def params(self) -> Any:
         """The parameters of the chosen kind."""
-        return getattr(self, self.kind)
+        return getattr(self, sub_table(self.kind))
 
 
 @dataclass(frozen=True)
@@ -114,12 +129,25 @@ class TorqueLayerSection:
     @property
     def params(self) -> Any:
         """The parameters of the chosen kind."""
-        return getattr(self, self.kind.replace("-", "_"))
+        return getattr(self, sub_table(self.kind))
+
+
+def _check_kinds(section: type, kinds: Mapping[str, type]) -> None:
+    """A section's ``kind`` choices and sub-tables are those of its kinds table (at import)."""
+    hints = get_type_hints(section)
+    assert get_args(hints["kind"]) == tuple(kinds), (section, kinds)
+    for kind, cls in kinds.items():
+        assert hints[sub_table(kind)] is cls, (section, kind)
+
+
+_check_kinds(ControllerSection, CONTROLLER_KINDS)
+_check_kinds(TorqueLayerSection, TORQUE_LAYER_KINDS)
 
 
 @dataclass(frozen=True)
 class FrictionSection:
-    """``[friction]``: per-wheel friction schedules mu_i(t) in ``ssmr_mj.friction``'s dict schema.
+    """``[friction]``: per-wheel friction schedules mu_i(t), each a table whose ``kind`` picks
+    one of ``ssmr_mj.friction.SCHEDULE_KINDS`` (constant, steps, sinusoid, random).
 
     A ``kind = "random"`` schedule without ``seed`` takes the scenario's ``seed`` (so ``--seed``
     re-draws it); with an explicit ``seed`` it is fixed.
@@ -128,42 +156,56 @@ class FrictionSection:
         all: schedule of every wheel not named below; None = keep the MJCF's friction.
         fl, rl, rr, fr: schedule of one wheel (paper's wheels 1..4); overrides ``all``. Without
             ``all``, either none or all four must be given.
-        independent: a random ``all`` schedule is drawn independently per wheel (else one signal
-            shared by the four wheels).
+        independent: a random schedule is drawn independently per wheel (its ``stream`` is the
+            wheel's index 0..3 unless a per-wheel schedule gives its own), else one signal shared
+            by the wheels.
     """
 
-    all: dict[str, Any] | None = None
-    fl: dict[str, Any] | None = None
-    rl: dict[str, Any] | None = None
-    rr: dict[str, Any] | None = None
-    fr: dict[str, Any] | None = None
+    all: ScheduleSpec | None = one_of(SCHEDULE_KINDS, None)
+    fl: ScheduleSpec | None = one_of(SCHEDULE_KINDS, None)
+    rl: ScheduleSpec | None = one_of(SCHEDULE_KINDS, None)
+    rr: ScheduleSpec | None = one_of(SCHEDULE_KINDS, None)
+    fr: ScheduleSpec | None = one_of(SCHEDULE_KINDS, None)
     independent: bool = True
 
-    __hash__ = None  # type: ignore[assignment]  # holds dicts
+    def __post_init__(self) -> None:
+        for key in ("all", *WHEELS):
+            v = getattr(self, key)
+            if v is not None and type(v) not in SCHEDULE_KINDS.values():
+                names = ", ".join(c.__name__ for c in SCHEDULE_KINDS.values())
+                raise InputError(
+                    f"{key}: must be a friction schedule ({names}), got {type(v).__name__}"
+                )
+        missing = [w for w in WHEELS if getattr(self, w) is None]
+        if self.all is None and 0 < len(missing) < len(WHEELS):
+            raise InputError(f"missing key 'all' or wheel(s) {', '.join(missing)}")
 
     @property
     def given(self) -> bool:
         """Whether any schedule is given (else the MJCF's friction holds)."""
         return any(getattr(self, k) is not None for k in ("all", *WHEELS))
 
-    def table(self, seed: int) -> dict[str, Any] | None:
-        """The table for ``ssmr_mj.friction.wheel_friction_from_dict``; None if none is given.
+    def wheels(self, seed: int) -> WheelFriction | None:
+        """The four wheels' schedules; None if none is given (the MJCF's friction holds).
 
         Args:
-            seed: the scenario's seed, given to random schedules that have no ``seed`` of their own.
+            seed: the scenario's seed, drawn by random schedules that have no ``seed`` of their
+                own.
         """
         if not self.given:
             return None
-        out: dict[str, Any] = {}
-        for key in ("all", *WHEELS):
-            d = getattr(self, key)
-            if d is not None:
-                d = copy.deepcopy(d)
-                if isinstance(d, dict) and d.get("kind") == "random" and "seed" not in d:
-                    d["seed"] = seed
-                out[key] = d
-        out["independent"] = self.independent
-        return out
+        if self.all is not None:
+            base = self.all.draw(seed) if isinstance(self.all, RandomSchedule) else self.all
+            schedules = list(WheelFriction.uniform(base, self.independent).schedules)
+        else:
+            schedules = [None] * len(WHEELS)
+        for i, w in enumerate(WHEELS):
+            spec = getattr(self, w)
+            if isinstance(spec, RandomSchedule):
+                schedules[i] = spec.draw(seed, i if self.independent else 0)
+            elif spec is not None:
+                schedules[i] = spec
+        return WheelFriction(tuple(schedules))  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)

@@ -73,7 +73,7 @@ def _toml_fields(cls: type) -> dict[str, tuple[Any, dataclasses.Field]]:
 
 
 def _free(tp: Any) -> bool:
-    """A type whose content the schema does not describe (free tables: friction schedules)."""
+    """A type whose content the schema does not describe (a free table, ``dict``)."""
     return tp is Any or tp is dict or get_origin(tp) in (dict, Mapping) or tp is Mapping
 
 
@@ -82,7 +82,8 @@ def check_key(path: Path, where: str) -> None:
 
     Tables of the schema (the sections, the component parameter classes, the ``kind``-tagged
     reference) must have the named field; arrays take ``[i]`` (the length is checked when the key
-    is set); free tables (friction schedules) take any key, checked by the loader with the value.
+    is set); free tables (``dict`` fields, none in the shipped schema) take any key, checked by the
+    loader with the value.
 
     Raises:
         ScenarioError: ``where: not a scenario key (did you mean 'limits.scaling'?)``.

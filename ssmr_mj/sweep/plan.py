@@ -1,10 +1,10 @@
 """Expand a sweep spec into runs: the grid's cartesian product times the samples, seeded draws.
 
-Every generated scenario is validated by the scenario loader (``ssmr_mj.scenario.from_dict``, the
-friction schedules and the scene, as ``load_scenario`` does) before anything runs, and the
+Every generated scenario is validated by the scenario loader (``ssmr_mj.scenario.from_dict`` and
+the scene, as ``load_scenario`` does) before anything runs, and the
 loader's message is re-anchored at the sweep file and the key that produced the value::
 
-    sweep.toml: grid."friction.all"[1]: Constant.mu: must be > 0, got -0.1
+    sweep.toml: grid."friction.all"[1]: mu: must be > 0, got -0.1
 
 Run order and identity (a contract, ``sweeps/README.md``):
 
@@ -34,7 +34,6 @@ from typing import Any
 import numpy as np
 
 from ..errors import SsmrError
-from ..friction import wheel_friction_from_dict
 from ..paths import models_dir
 from ..scenario import Scenario, from_dict, resolve_scene, to_dict, to_toml
 from ..scenario.toml import inline
@@ -100,9 +99,6 @@ def _validate(data: dict[str, Any], base: Scenario) -> Scenario:
     """The scenario of ``data``, validated as ``load_scenario`` validates a file; messages are
     anchored at ``_AT`` (``"@: limits.safety: must be in (0, 1], got 1.2"``)."""
     sc = from_dict(Scenario, data, _AT)
-    table = sc.friction.table(sc.seed)
-    if table is not None:
-        wheel_friction_from_dict(table, f"{_AT}: friction")
     probe = dataclasses.replace(sc, source=base.source)
     try:
         scene = resolve_scene(probe)

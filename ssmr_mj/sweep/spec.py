@@ -290,7 +290,8 @@ def _is_distribution(v: Any) -> bool:
 
 def _schema_table(path: K.Path) -> bool:
     """Whether ``path`` names a scenario table of the schema (a section or parameter class, not a
-    free table or the kind-tagged reference): a table given there sets the keys it names."""
+    free table or a choice of kind, the reference or a friction schedule): a table given there
+    sets the keys it names."""
     tp: Any = Scenario
     for part in path:
         if not (isinstance(tp, type) and dataclasses.is_dataclass(tp)) or isinstance(part, int):
