@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import importlib.util
-import re
 import sys
 import traceback
 from pathlib import Path
@@ -17,15 +17,15 @@ from .convert import _suggest, component_error, display_path, from_dict
 from .schema import Scenario
 from .toml import read_toml
 
-_DEFINES_SCENARIO = re.compile(r"^def scenario\(", re.MULTILINE)
-
 
 def _is_scenario_script(path: Path) -> bool:
-    """A ``.py`` file is a scenario when it defines ``scenario()`` at top level (read, not run)."""
+    """A ``.py`` file is a scenario when it defines ``scenario()`` at top level (parsed, not run;
+    a file that does not parse is not listed, and says why when it is loaded by its path)."""
     try:
-        return bool(_DEFINES_SCENARIO.search(path.read_text(encoding="utf-8")))
-    except (OSError, UnicodeDecodeError):
+        tree = ast.parse(path.read_bytes(), filename=str(path))
+    except (OSError, SyntaxError, ValueError):
         return False
+    return any(isinstance(n, ast.FunctionDef) and n.name == "scenario" for n in tree.body)
 
 
 def builtin_names() -> list[str]:
