@@ -58,7 +58,7 @@ def _log_paths(
             continue
         strip = np.column_stack([p[:, 1], p[:, 2], np.full(len(p), 0.002)])
         rec.log(
-            f"world/sweep/paths/{_rec._entity_part(row['run_id'])}",
+            f"world/sweep/paths/{_rec.entity_part(row['run_id'])}",
             rr.LineStrips3D([strip], colors=[_colour(row)], radii=[0.003]),
             static=True,
         )
@@ -129,8 +129,8 @@ def write_sweep_recording(
     if worst is not None and log is not None and log.n >= 1:
         rec.log("sweep/worst", rr.TextDocument(f"{worst.run_id}: {why}"), static=True)
         meta = log.meta
-        _rec._log_motion(rec, log, model, float(worst.scenario.recording.rate_3d))
-        _rec._log_series(
+        _rec.log_motion(rec, log, model, float(worst.scenario.recording.rate_3d))
+        _rec.log_series(
             rec, log, float(meta.get("icr_low", np.nan)), float(meta.get("icr_high", np.nan))
         )
     rec.flush()

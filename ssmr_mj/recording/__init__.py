@@ -1,0 +1,176 @@
+"""Rerun recordings (``recording.rrd``) of one run log, written headless, and the viewer launcher.
+
+The recording is the 3D scene and the paper's signals on one timeline ``sim_time`` (a duration,
+seconds of simulation time). Entity paths are a contract (``ENTITIES``, listed in docs/outputs.md):
+
+3D, under ``world/`` (world frame, z up, metres):
+
+- ``world/floor``: the floor (the model's plane geom, or a box spanning the run when it is
+  infinite or there is no model), static;
+- ``world/patches``: friction patches of ``meta["patches"]`` on the floor, labelled with mu, static;
+- ``world/reference``: the reference path (X_r, Y_r) as a line strip, static;
+- ``world/robot/<body>``: one entity per body with its pose over time (``Transform3D``), and the
+  body's geoms from the compiled model under it (``world/robot/<body>/<geom>``, static, in the body
+  frame). With ``body_pos``/``body_quat`` in the log every body named in ``meta["bodies"]`` moves
+  with its logged pose; without them (the velocity-input plants) the chassis (the model's free
+  body) is placed at (X, Y, z0) with yaw theta from ``q``, and all robot geoms ride on it;
+- ``world/trail``: the path driven so far (a line strip growing with time);
+- ``world/icr``: the instantaneous centre of rotation, the pose applied to (p_Ix, 0), shown while
+  |omega| >= ``ICR_OMEGA_MIN`` (empty otherwise);
+- ``world/wheel_contacts``: the four wheel contact points ``wheel_xy``.
+
+3D data are sampled at ``rate_3d`` [Hz] (default 30 Hz), the time series at every logged sample.
+
+Time series (``rr.Scalars``, names and colours in static ``rr.SeriesLines``):
+
+- ``plots/errors``: theta - theta_r [rad], X - X_r [m], Y - Y_r [m] (paper Figs. 3, 7);
+- ``plots/velocities``: omega [rad/s], v_x [m/s], v_y [m/s] measured, omega_d, v_xd commanded
+  (Figs. 4, 8);
+- ``plots/aux``: z1, z2, z3 (Fig. 5);
+- ``plots/icr``: p_Ix [m] with its bounds, rear axle -b and front axle a (Fig. 6);
+- ``plots/zs``: z_s [m] (Fig. 6);
+- ``plots/torques``: tau_L, tau_R [N m] (NaN on velocity-input plants);
+- ``plots/wheels``: N_1..N_4 [N]; ``plots/wheels/mu``: mu_1..mu_4 [-];
+- ``plots/scaling``: the scaling factor s [-].
+
+NaN samples (p_Ix at omega ~ 0, torques of the paper's plants) are logged as NaN, never replaced.
+Poses that are not finite (the tail of a diverged run) are left out of the 3D view only.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+import rerun as rr
+
+from ..errors import InputError
+from ..runlog import RunLog
+from .entities import APP_ID, ENTITIES, RECORDING_NAME, TIMELINE
+from .geometry import VISIBLE_GROUPS, entity_part
+from .series import default_blueprint, log_series
+from .viewer import (
+    has_display,
+    resolve_recording,
+    serve_web,
+    stop_web,
+    view,
+    viewer_command,
+    web_viewer_command,
+    web_viewer_url,
+)
+from .world import TRAIL_DECIMATE, line_strips_arrow, log_motion
+
+__all__ = [
+    "APP_ID",
+    "ENTITIES",
+    "RECORDING_NAME",
+    "TIMELINE",
+    "TRAIL_DECIMATE",
+    "VISIBLE_GROUPS",
+    "default_blueprint",
+    "entity_part",
+    "has_display",
+    "line_strips_arrow",
+    "log_motion",
+    "log_series",
+    "resolve_recording",
+    "serve_web",
+    "stop_web",
+    "view",
+    "viewer_command",
+    "web_viewer_command",
+    "web_viewer_url",
+    "write_recording",
+]
+
+
+def _check_log(log: RunLog, rate_3d: float) -> None:
+    if not isinstance(log, RunLog):
+        raise InputError(f"recording: expected a RunLog, got {type(log).__name__}")
+    if not (isinstance(rate_3d, int | float) and math.isfinite(rate_3d) and rate_3d > 0):
+        raise InputError(f"recording: rate_3d must be a finite positive rate [Hz], got {rate_3d!r}")
+    t = np.asarray(log["t"], dtype=np.float64)
+    if log.n < 1:
+        raise InputError("recording: the run log has no samples")
+    if not np.all(np.isfinite(t)):
+        raise InputError("recording: the time vector 't' has non-finite samples")
+    if log.n > 1 and not np.all(np.diff(t) > 0):
+        raise InputError("recording: the time vector 't' is not strictly increasing")
+    for name in ("q", "q_r"):
+        if name not in log.signals:
+            raise InputError(f"recording: the run log has no signal {name!r}")
+    has_pos = "body_pos" in log.signals
+    has_quat = "body_quat" in log.signals
+    if has_pos != has_quat:
+        raise InputError("recording: body_pos and body_quat must be logged together")
+    if has_pos:
+        pos, quat = log["body_pos"], log["body_quat"]
+        bodies = log.meta.get("bodies")
+        if not isinstance(bodies, list | tuple) or not all(isinstance(b, str) for b in bodies):
+            raise InputError("recording: body_pos is logged but meta['bodies'] is not a name list")
+        nb = len(bodies)
+        if pos.shape[1:] != (nb, 3) or quat.shape[1:] != (nb, 4):
+            raise InputError(
+                f"recording: body_pos {pos.shape[1:]} / body_quat {quat.shape[1:]} do not match "
+                f"{nb} bodies in meta['bodies'] (expected ({nb}, 3) / ({nb}, 4))"
+            )
+
+
+def _recording_path(path: str | Path) -> Path:
+    p = Path(path)
+    if p.suffix == ".rrd":
+        return p
+    return p / RECORDING_NAME
+
+
+def write_recording(
+    log: RunLog,
+    path: str | Path,
+    model: Any | None = None,
+    rate_3d: float = 30.0,
+) -> Path:
+    """Write the run's Rerun recording, headless (no viewer is started).
+
+    Args:
+        log: the run log (``ssmr_mj.runlog.RunLog``); needs at least t, q, q_r; every other
+            signal of ``SIGNALS`` present is logged (see the module docstring for entity paths).
+        path: a run folder (the file is ``path/recording.rrd``, the folder is created) or a file
+            path ending in ``.rrd``.
+        model: the compiled ``mujoco.MjModel`` of the run's scene, for the floor and the robot's
+            geoms; None draws a box over the wheel contacts from the log instead, on the first
+            body of ``meta["bodies"]`` (the chassis) or on the pose from q.
+        rate_3d: sampling rate of the 3D data (poses, trail, ICR, contacts) [Hz], > 0; the time
+            series are logged at every sample.
+
+    Returns:
+        The path of the written ``.rrd`` file.
+
+    Raises:
+        InputError: a malformed log (time not increasing, missing q/q_r, inconsistent body poses,
+            malformed patches), a bad rate_3d, or a logged body the model does not have.
+        ModelError: no free joint in the model when the log has no body poses.
+    """
+    _check_log(log, rate_3d)
+    if model is not None and not isinstance(model, mujoco.MjModel):
+        raise InputError(f"recording: model must be a mujoco.MjModel, got {type(model).__name__}")
+    out = _recording_path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    meta = log.meta
+    icr_low = float(meta.get("icr_low", float("nan")))
+    icr_high = float(meta.get("icr_high", float("nan")))
+    has_torques = "torque" in log.signals and bool(np.any(np.isfinite(log["torque"])))
+
+    rec = rr.RecordingStream(APP_ID, send_properties=False)
+    name = f"{meta.get('scenario', 'run')} ({meta.get('plant', '?')})"
+    rec.save(str(out), default_blueprint=default_blueprint(has_torques))
+    rec.send_recording_name(name)
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    log_motion(rec, log, model, float(rate_3d))
+    log_series(rec, log, icr_low, icr_high)
+    rec.flush()
+    rec.disconnect()
+    return out
