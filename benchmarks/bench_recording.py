@@ -27,7 +27,7 @@ from ssmr_mj.recording import write_recording
 
 # the synthetic log lives with the tests (tests/synthetic.py), not in the package
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from synthetic import circle_log
+from synthetic import PATCHES, circle_log
 
 
 def physics_wall_time(model: mujoco.MjModel, duration: float) -> float:
@@ -57,7 +57,9 @@ def main() -> None:
         times = []
         for i in range(3):  # the first call includes the SDK's one-off start-up
             t0 = time.perf_counter()
-            path = write_recording(log, Path(tmp) / f"r{i}", model, rate_3d=args.rate_3d)
+            path = write_recording(
+                log, Path(tmp) / f"r{i}", model, rate_3d=args.rate_3d, patches=PATCHES
+            )
             times.append(time.perf_counter() - t0)
         t_rec = times[0]
         size_mb = path.stat().st_size / 1e6

@@ -35,7 +35,9 @@ def main() -> None:
     model = load_model(result.log.meta["scene"])
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        rrd = write_recording(result.log, Path(tmp) / "recording.rrd", model, sc.recording.rate_3d)
+        rrd = write_recording(
+            result.log, Path(tmp) / "recording.rrd", model, sc.recording.rate_3d, sc.terrain
+        )
         t_rec = time.perf_counter() - t0
         size_mb = rrd.stat().st_size / 1e6
         t0 = time.perf_counter()

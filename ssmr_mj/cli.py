@@ -209,8 +209,13 @@ def write_run(
             from .recording import write_recording
 
             model = load_model(result.log.meta.get("scene"))
+            sc = result.scenario
             write_recording(
-                result.log, out / "recording.rrd", model, rate_3d=result.scenario.recording.rate_3d
+                result.log,
+                out / "recording.rrd",
+                model,
+                rate_3d=sc.recording.rate_3d,
+                patches=sc.terrain,
             )
         except Exception as exc:  # a failed recording must not lose the run
             problems.append(f"recording: {type(exc).__name__}: {exc}")

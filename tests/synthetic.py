@@ -6,13 +6,19 @@ and by ``benchmarks/bench_recording.py``, which puts this folder on ``sys.path``
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from ssmr_mj.friction import Patch
 from ssmr_mj.plant_base import WHEELS
 from ssmr_mj.runlog import RunLog
+
+#: The friction patch beside the circle (world frame [m]); ``circle_log`` stores it in its meta as
+#: the runner does, and the recording is given it (``write_recording(..., patches=PATCHES)``).
+PATCHES = (Patch(x_min=0.5, x_max=1.5, y_min=1.0, y_max=2.5, mu=0.4),)
 
 
 def circle_log(
@@ -78,7 +84,7 @@ def circle_log(
         "plant": "synthetic",
         "icr_low": -b,  # rear axle (body x = -b) .. front axle (x = +a)
         "icr_high": a,
-        "patches": [{"x_min": 0.5, "x_max": 1.5, "y_min": 1.0, "y_max": 2.5, "mu": 0.4}],
+        "patches": [dataclasses.asdict(pa) for pa in PATCHES],  # as the runner stores them
     }
     if with_bodies:
         names = ["chassis", *[f"{wh}_wheel" for wh in WHEELS]]

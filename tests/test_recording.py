@@ -14,7 +14,7 @@ import numpy as np
 import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
-from synthetic import circle_log
+from synthetic import PATCHES, circle_log
 
 from ssmr_mj.errors import InputError, ModelError
 from ssmr_mj.metrics import ICR_OMEGA_MIN
@@ -103,7 +103,7 @@ def circle() -> RunLog:
 
 @pytest.fixture(scope="module")
 def rec_bodies(tmp_path_factory, circle, scene) -> tuple[Path, dict]:
-    p = write_recording(circle, tmp_path_factory.mktemp("run"), scene, rate_3d=25.0)
+    p = write_recording(circle, tmp_path_factory.mktemp("run"), scene, 25.0, PATCHES)
     return p, read_rrd(p)
 
 
@@ -345,17 +345,18 @@ def test_every_geom_type_in_its_body_frame(tmp_path):
 def test_patches_on_the_floor(rec_bodies, circle):
     _, data = rec_bodies
     st = data[ENTITIES["patches"]]["static"]
-    p = circle.meta["patches"][0]
+    (p,) = PATCHES
     np.testing.assert_allclose(
         st["Boxes3D:centers"][1][0][:2],
-        [(p["x_min"] + p["x_max"]) / 2, (p["y_min"] + p["y_max"]) / 2],
+        [(p.x_min + p.x_max) / 2, (p.y_min + p.y_max) / 2],
         atol=1e-6,
     )
     np.testing.assert_allclose(
         st["Boxes3D:half_sizes"][1][0][:2],
-        [(p["x_max"] - p["x_min"]) / 2, (p["y_max"] - p["y_min"]) / 2],
+        [(p.x_max - p.x_min) / 2, (p.y_max - p.y_min) / 2],
         atol=1e-6,
     )
+    assert st["Boxes3D:labels"][1][0] == f"mu={p.mu:g}"
 
 
 def test_same_log_same_data(tmp_path, circle):
@@ -400,12 +401,12 @@ def test_bad_input_raises_typed_errors(tmp_path, scene):
     with pytest.raises(InputError, match="'nosuch' is not in the model"):
         names = ["nosuch", *log.meta["bodies"][1:]]
         write_recording(_bad(log, meta={"bodies": names}), tmp_path, scene)
-    with pytest.raises(InputError, match=r"patches'\]\[0\] has no key 'mu'"):
-        write_recording(_bad(log, meta={"patches": [{"x_min": 0, "x_max": 1, "y_min": 0,
-                                                     "y_max": 1}]}), tmp_path, None)  # fmt: skip
-    with pytest.raises(InputError, match="empty"):
-        pt = {"x_min": 1, "x_max": 0, "y_min": 0, "y_max": 1, "mu": 0.5}
-        write_recording(_bad(log, meta={"patches": [pt]}), tmp_path, None)
+    # patches arrive typed (a Patch checks itself when it is made), never as dicts to re-check
+    pt = {"x_min": 0, "x_max": 1, "y_min": 0, "y_max": 1, "mu": 0.5}
+    with pytest.raises(
+        InputError, match=r"^recording: patches\[1\] must be a ssmr_mj.friction.Patch, got dict$"
+    ):
+        write_recording(log, tmp_path, None, patches=[PATCHES[0], pt])  # type: ignore[list-item]
     with pytest.raises(InputError, match="MjModel"):
         write_recording(log, tmp_path, "scene.xml")  # type: ignore[arg-type]
     noq = circle_log(duration=0.2, dt=0.05, with_bodies=False)

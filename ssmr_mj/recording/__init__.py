@@ -7,7 +7,8 @@ seconds of simulation time). Entity paths are a contract (``ENTITIES``, listed i
 
 - ``world/floor``: the floor (the model's plane geom, or a box spanning the run when it is
   infinite or there is no model), static;
-- ``world/patches``: friction patches of ``meta["patches"]`` on the floor, labelled with mu, static;
+- ``world/patches``: the run's friction patches (``patches``, the scenario's ``[[terrain]]``) on the
+  floor, labelled with mu, static;
 - ``world/reference``: the reference path (X_r, Y_r) as a line strip, static;
 - ``world/robot/<body>``: one entity per body with its pose over time (``Transform3D``), and the
   body's geoms from the compiled model under it (``world/robot/<body>/<geom>``, static, in the body
@@ -40,6 +41,7 @@ Poses that are not finite (the tail of a diverged run) are left out of the 3D vi
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +50,7 @@ import numpy as np
 import rerun as rr
 
 from ..errors import InputError
+from ..friction import Patch
 from ..runlog import RunLog
 from .entities import APP_ID, ENTITIES, RECORDING_NAME, TIMELINE
 from .geometry import VISIBLE_GROUPS, entity_part
@@ -132,6 +135,7 @@ def write_recording(
     path: str | Path,
     model: Any | None = None,
     rate_3d: float = 30.0,
+    patches: Sequence[Patch] = (),
 ) -> Path:
     """Write the run's Rerun recording, headless (no viewer is started).
 
@@ -145,16 +149,23 @@ def write_recording(
             body of ``meta["bodies"]`` (the chassis) or on the pose from q.
         rate_3d: sampling rate of the 3D data (poses, trail, ICR, contacts) [Hz], > 0; the time
             series are logged at every sample.
+        patches: the run's friction patches (``Scenario.terrain``), drawn on the floor.
 
     Returns:
         The path of the written ``.rrd`` file.
 
     Raises:
         InputError: a malformed log (time not increasing, missing q/q_r, inconsistent body poses,
-            malformed patches), a bad rate_3d, or a logged body the model does not have.
+            a bad rate_3d, patches that are not ``Patch`` objects, or a logged body the model
+            does not have.
         ModelError: no free joint in the model when the log has no body poses.
     """
     _check_log(log, rate_3d)
+    patches = tuple(patches)
+    for i, p in enumerate(patches):
+        if not isinstance(p, Patch):
+            got = type(p).__name__
+            raise InputError(f"recording: patches[{i}] must be a ssmr_mj.friction.Patch, got {got}")
     if model is not None and not isinstance(model, mujoco.MjModel):
         raise InputError(f"recording: model must be a mujoco.MjModel, got {type(model).__name__}")
     out = _recording_path(path)
@@ -169,7 +180,7 @@ def write_recording(
     rec.save(str(out), default_blueprint=default_blueprint(has_torques))
     rec.send_recording_name(name)
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    log_motion(rec, log, model, float(rate_3d))
+    log_motion(rec, log, model, float(rate_3d), patches)
     log_series(rec, log, icr_low, icr_high)
     rec.flush()
     rec.disconnect()

@@ -4,6 +4,7 @@ patches, the reference path, the trail, the ICR and the wheel contacts."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import mujoco
@@ -13,6 +14,7 @@ import rerun as rr
 from scipy.spatial.transform import Rotation
 
 from ..errors import InputError
+from ..friction import Patch
 from ..metrics import ICR_OMEGA_MIN
 from ..runlog import RunLog
 from .entities import _C_WHEEL, ENTITIES, TIMELINE
@@ -33,28 +35,6 @@ def _indices_at_rate(t: np.ndarray, rate: float) -> np.ndarray:
     return idx.astype(np.int64)
 
 
-def _patches(meta: dict[str, Any]) -> list[dict[str, float]]:
-    raw = meta.get("patches", []) or []
-    if not isinstance(raw, list | tuple):
-        raise InputError("recording: meta['patches'] must be a list of patch dicts")
-    out = []
-    for i, p in enumerate(raw):
-        if not isinstance(p, dict):
-            raise InputError(f"recording: meta['patches'][{i}] is not a dict")
-        try:
-            vals = {k: float(p[k]) for k in ("x_min", "x_max", "y_min", "y_max", "mu")}
-        except KeyError as e:
-            raise InputError(f"recording: meta['patches'][{i}] has no key {e.args[0]!r}") from None
-        except (TypeError, ValueError):
-            raise InputError(f"recording: meta['patches'][{i}] has a non-numeric value") from None
-        if not all(math.isfinite(v) for v in vals.values()):
-            raise InputError(f"recording: meta['patches'][{i}] has a non-finite value")
-        if vals["x_max"] <= vals["x_min"] or vals["y_max"] <= vals["y_min"]:
-            raise InputError(f"recording: meta['patches'][{i}] is empty (max <= min)")
-        out.append(vals)
-    return out
-
-
 def _floor_extent(log: RunLog) -> tuple[float, float, float, float]:
     xy = np.concatenate([log["q"][:, 1:3], log["q_r"][:, 1:3]])
     xy = xy[np.all(np.isfinite(xy), axis=1)]
@@ -65,7 +45,7 @@ def _floor_extent(log: RunLog) -> tuple[float, float, float, float]:
 
 
 def _log_world_static(
-    rec: rr.RecordingStream, log: RunLog, patches: list[dict[str, float]], floor_logged: bool
+    rec: rr.RecordingStream, log: RunLog, patches: Sequence[Patch], floor_logged: bool
 ) -> None:
     if not floor_logged:
         x0, x1, y0, y1 = _floor_extent(log)
@@ -80,17 +60,17 @@ def _log_world_static(
             static=True,
         )
     if patches:
-        mus = np.array([p["mu"] for p in patches])
+        mus = np.array([p.mu for p in patches])
         shade = (80 + 175 * np.clip(mus, 0.0, 1.0)).astype(int)  # darker = more slippery
         rec.log(
             ENTITIES["patches"],
             rr.Boxes3D(
-                half_sizes=[[(p["x_max"] - p["x_min"]) / 2, (p["y_max"] - p["y_min"]) / 2, 0.0]
+                half_sizes=[[(p.x_max - p.x_min) / 2, (p.y_max - p.y_min) / 2, 0.0]
                             for p in patches],
-                centers=[[(p["x_max"] + p["x_min"]) / 2, (p["y_max"] + p["y_min"]) / 2, 0.002]
+                centers=[[(p.x_max + p.x_min) / 2, (p.y_max + p.y_min) / 2, 0.002]
                          for p in patches],
                 colors=[(int(s), int(s), 255, 160) for s in shade],
-                labels=[f"mu={p['mu']:g}" for p in patches],
+                labels=[f"mu={p.mu:g}" for p in patches],
                 fill_mode=rr.components.FillMode.Solid,
             ),
             static=True,
@@ -148,7 +128,14 @@ def _log_trail(rec: rr.RecordingStream, t3: np.ndarray, xy3: np.ndarray) -> None
     )
 
 
-def log_motion(rec: rr.RecordingStream, log: RunLog, model: Any | None, rate_3d: float) -> None:
+def log_motion(
+    rec: rr.RecordingStream,
+    log: RunLog,
+    model: Any | None,
+    rate_3d: float,
+    patches: Sequence[Patch] = (),
+) -> None:
+    """Log the 3D world of ``log`` (see ``ssmr_mj.recording``), its patches on the floor."""
     t = np.asarray(log["t"], dtype=np.float64)
     q = np.asarray(log["q"], dtype=np.float64)
     idx = _indices_at_rate(t, rate_3d)
@@ -203,7 +190,7 @@ def log_motion(rec: rr.RecordingStream, log: RunLog, model: Any | None, rate_3d:
                 ),
             )
 
-    _log_world_static(rec, log, _patches(log.meta), floor)
+    _log_world_static(rec, log, patches, floor)
 
     ok = np.all(np.isfinite(q[idx]), axis=1)
     _log_trail(rec, t[idx[ok]], q[idx[ok], 1:3])

@@ -129,7 +129,8 @@ def write_sweep_recording(
     if worst is not None and log is not None and log.n >= 1:
         rec.log("sweep/worst", rr.TextDocument(f"{worst.run_id}: {why}"), static=True)
         meta = log.meta
-        _rec.log_motion(rec, log, model, float(worst.scenario.recording.rate_3d))
+        sc = worst.scenario
+        _rec.log_motion(rec, log, model, float(sc.recording.rate_3d), sc.terrain)
         _rec.log_series(
             rec, log, float(meta.get("icr_low", np.nan)), float(meta.get("icr_high", np.nan))
         )
@@ -143,5 +144,7 @@ def write_run_recording(path: Path, log: RunLog, scenario: Any) -> None:
     """One run's own recording (``--record all``: ``recordings/<run_id>.rrd``)."""
     model = load_model(resolve_scene(scenario))
     tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.rrd")
-    _rec.write_recording(log, tmp, model, rate_3d=scenario.recording.rate_3d)
+    _rec.write_recording(
+        log, tmp, model, rate_3d=scenario.recording.rate_3d, patches=scenario.terrain
+    )
     tmp.replace(path)
