@@ -1,0 +1,342 @@
+"""The MuJoCo plant's compiled kernels: the failure check, yaw unwrapping, body velocity, wheel
+speeds, torque split and measurement of every robot of a batch, on ``mujoco.batch``'s arrays."""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from controllers._jit import kernel
+
+from ..errors import ModelError
+from ..model import RobotIds
+from ..plant_base import (
+    WHEELS,
+    icr_x,
+    out_ok,
+)
+
+_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
+_NONE = int(mujoco.mjtStage.mjSTAGE_NONE)
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+#: ``status`` codes: bit k (k < mjNWARNING) = MuJoCo warning k rose in the step; and these two.
+NONFINITE = 1 << 16
+MJ_ERROR = 1 << 17
+
+#: Contact-force sensor of each wheel (paper order): -z of its world net force is N_i [N].
+CONTACT_SENSOR = "{}_contact"
+
+# Integer layout handed to the kernels (one array): state offsets and addresses, see _layout().
+_L_QPOS, _L_QVEL, _L_CTRL, _L_TIME, _L_NQ, _L_NV, _L_QA, _L_VA, _L_CHASSIS = range(9)
+_L_WDOF = 9  # 4 wheel dofs (qvel addresses)
+_L_CTRLID = 13  # 4 motor inputs (ctrl addresses)
+_L_SENSOR = 17  # 4 contact sensors (sensordata addresses of their x component)
+_L_WBODY = 21  # 4 wheel bodies
+_L_WGEOM = 25  # 4 wheel geoms
+_L_SIZE = 29
+
+
+@kernel
+def yaw_increment(yaw: float, prev: float) -> float:
+    """The heading change yaw - prev [rad] brought into (-pi, pi], for two angles in [-pi, pi].
+
+    On that domain it equals ``controllers.se2.wrap_angle(yaw - prev)`` bit for bit (the exact IEEE
+    remainder by 2 pi): the difference lies in [-2 pi, 2 pi], where one exact (Sterbenz) addition
+    of 2 pi is the remainder.
+    """
+    d = yaw - prev
+    if d > _PI:
+        return d - _TWO_PI
+    if d <= -_PI:
+        return d + _TWO_PI
+    return d
+
+
+@kernel
+def _quat_yaw(state, i, qa):
+    """Yaw [rad] of the free joint's quaternion (w, x, y, z) at state[i, qa:qa+4], in [-pi, pi].
+
+    Scale-free form: qpos's quaternion is not renormalised until the next step.
+    """
+    w, x, y, z = state[i, qa], state[i, qa + 1], state[i, qa + 2], state[i, qa + 3]
+    return math.atan2(2.0 * (w * z + x * y), w * w + x * x - y * y - z * z)
+
+
+@kernel
+def _read(state, xmat, lay, i, yaw, q, eta, wheel_speed, t):
+    """Robot i's eta (body velocity at the COM, in the heading frame of yaw [rad]), wheel speeds,
+    X, Y and time from its MuJoCo state and chassis frame; q[i, 0] (theta) is the caller's."""
+    qp, qv = lay[_L_QPOS], lay[_L_QVEL]
+    qa, va = qp + lay[_L_QA], qv + lay[_L_VA]
+    vw0, vw1 = state[i, va], state[i, va + 1]  # linear velocity, world frame
+    a0, a1, a2 = state[i, va + 3], state[i, va + 4], state[i, va + 5]  # angular, body frame
+    rot = xmat[i, lay[_L_CHASSIS]]  # row-major 3x3, body -> world
+    eta[i, 0] = rot[6] * a0 + rot[7] * a1 + rot[8] * a2  # world z of the angular velocity
+    c, s = math.cos(yaw), math.sin(yaw)
+    eta[i, 1] = c * vw0 + s * vw1
+    eta[i, 2] = -s * vw0 + c * vw1
+    q[i, 1] = state[i, qa]
+    q[i, 2] = state[i, qa + 1]
+    for k in range(4):
+        wheel_speed[i, k] = state[i, qv + lay[_L_WDOF + k]]
+    t[i] = state[i, lay[_L_TIME]]
+
+
+@kernel
+def _unpack(f, w, n, nw):
+    """The plant's per-robot arrays, views of its two flat buffers (fewer kernel arguments: each
+    costs ~0.1 us per call): q (n, 3), eta (n, 3), wheel_speed (n, 4), t (n,), yaw (n,) of f
+    (float64) and seen (n, nw), status (n,) of w (int32); the layout of ``_buffers``."""
+    q = f[0 : 3 * n].reshape((n, 3))
+    eta = f[3 * n : 6 * n].reshape((n, 3))
+    wheel_speed = f[6 * n : 10 * n].reshape((n, 4))
+    t = f[10 * n : 11 * n]
+    yaw = f[11 * n : 12 * n]
+    seen = w[0 : nw * n].reshape((n, nw))
+    status = w[nw * n : (nw + 1) * n]
+    return q, eta, wheel_speed, t, yaw, seen, status
+
+
+def _buffers(n: int, nw: int) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """The two flat buffers of ``_unpack`` (zeroed) and their named views (C-contiguous)."""
+    f, w = np.zeros(12 * n), np.zeros((nw + 1) * n, dtype=np.int32)
+    names = ("q", "eta", "wheel_speed", "t", "yaw", "seen", "status")
+    return f, w, dict(zip(names, _unpack(f, w, n, nw), strict=True))
+
+
+@kernel
+def _after_step(state, xmat, warning, stepped, lay, f, w):
+    """After ``Batch.step``: check, unwrap theta and read eta and the wheel speeds of each robot
+    stepped. Returns the number of robots that failed in this step.
+
+    A robot fails when a MuJoCo warning counter rose (status bit k for warning k; MuJoCo may have
+    reset its data) or its qpos, qvel are not finite (``NONFINITE``); a failed robot's q, eta,
+    wheel_speed, t and yaw keep their values from before the step.
+    """
+    n, nw = stepped.shape[0], warning.shape[1]
+    q, eta, wheel_speed, t, yaw, seen, status = _unpack(f, w, n, nw)
+    nfail = 0
+    qp, qv, nq, nv = lay[_L_QPOS], lay[_L_QVEL], lay[_L_NQ], lay[_L_NV]
+    qa = qp + lay[_L_QA]
+    for i in range(n):
+        if not stepped[i]:
+            continue
+        code = 0
+        for k in range(nw):
+            num = warning[i, k, 1]
+            if num > seen[i, k]:
+                code |= 1 << k
+            seen[i, k] = num
+        total = 0.0  # a NaN or inf anywhere makes the sum non-finite
+        for j in range(nq):
+            total += state[i, qp + j]
+        for j in range(nv):
+            total += state[i, qv + j]
+        if code == 0 and not math.isfinite(total):
+            code = NONFINITE
+        if code != 0:
+            status[i] = code
+            nfail += 1
+            continue
+        new_yaw = _quat_yaw(state, i, qa + 3)
+        q[i, 0] += yaw_increment(new_yaw, yaw[i])
+        yaw[i] = new_yaw
+        _read(state, xmat, lay, i, new_yaw, q, eta, wheel_speed, t)
+    return nfail
+
+
+@kernel
+def _after_reset(state, xmat, warning, lay, theta, f, w):
+    """After a reset: theta from the caller, the rest read from the state as after a step."""
+    n, nw = theta.shape[0], warning.shape[1]
+    q, eta, wheel_speed, t, yaw, seen, status = _unpack(f, w, n, nw)
+    for i in range(n):
+        q[i, 0] = theta[i]
+        yaw[i] = _quat_yaw(state, i, lay[_L_QPOS] + lay[_L_QA] + 3)
+        _read(state, xmat, lay, i, yaw[i], q, eta, wheel_speed, t)
+        for k in range(nw):
+            seen[i, k] = warning[i, k, 1]
+        status[i] = 0
+
+
+@kernel
+def _place(state, lay, nu, q, eta, c, r):
+    """Write pose q (N, 3) and body velocity eta (N, 3) into the MuJoCo state of every robot: the
+    free joint at (X, Y) with yaw theta (height and tilt as the keyframe's), its world linear and
+    body angular velocity, the wheels rolling at (v_x -+ c omega) / r; every control zero."""
+    qp, qv, ct = lay[_L_QPOS], lay[_L_QVEL], lay[_L_CTRL]
+    qa, va = qp + lay[_L_QA], qv + lay[_L_VA]
+    for i in range(q.shape[0]):
+        theta, x, y = q[i, 0], q[i, 1], q[i, 2]
+        omega, vx, vy = eta[i, 0], eta[i, 1], eta[i, 2]
+        state[i, qa] = x
+        state[i, qa + 1] = y
+        state[i, qa + 3] = math.cos(theta / 2)
+        state[i, qa + 4] = 0.0
+        state[i, qa + 5] = 0.0
+        state[i, qa + 6] = math.sin(theta / 2)
+        cth, sth = math.cos(theta), math.sin(theta)
+        state[i, va] = cth * vx - sth * vy
+        state[i, va + 1] = sth * vx + cth * vy
+        state[i, va + 2] = 0.0
+        state[i, va + 3] = 0.0
+        state[i, va + 4] = 0.0
+        state[i, va + 5] = omega
+        w_left, w_right = (vx - c * omega) / r, (vx + c * omega) / r
+        for k in range(4):
+            state[i, qv + lay[_L_WDOF + k]] = w_left if k < 2 else w_right
+        for k in range(nu):
+            state[i, ct + k] = 0.0
+
+
+@kernel
+def _split_torques(tau, active, state, lay, limit):
+    """Side torques (tau_L, tau_R) (N, 2) [N m] -> each wheel's motor input, split equally
+    (tau_L / 2 to wheels 1, 2, tau_R / 2 to wheels 3, 4), for the active robots.
+
+    Every active row is checked before any is written. Returns -1 when all were finite and within
+    +-limit (and are written); else nothing is written and it returns -2 (tau is not (N, 2)),
+    -3 (active is not (N,)), 2 i (robot i's torques are not finite) or 2 i + 1 (beyond the limit).
+    """
+    n = state.shape[0]
+    if tau.ndim != 2 or tau.shape[0] != n or tau.shape[1] != 2:
+        return -2
+    if active.ndim != 1 or active.shape[0] != n:
+        return -3
+    for i in range(n):
+        if active[i]:
+            tl, tr = tau[i, 0], tau[i, 1]
+            if not (math.isfinite(tl) and math.isfinite(tr)):
+                return 2 * i
+            if abs(tl) > limit or abs(tr) > limit:
+                return 2 * i + 1
+    ct = lay[_L_CTRL]
+    for i in range(n):
+        if active[i]:
+            half_l, half_r = 0.5 * tau[i, 0], 0.5 * tau[i, 1]
+            for k in range(4):
+                state[i, ct + lay[_L_CTRLID + k]] = half_l if k < 2 else half_r
+    return -1
+
+
+@kernel
+def _wheel_xy(xpos, lay, i, out):
+    """Robot i's wheel contacts (4, 2) world (X, Y) [m]: the wheel centres (the tyre is a sphere
+    about its centre, so on a flat floor the contact is right below it)."""
+    for k in range(4):
+        b = lay[_L_WBODY + k]
+        out[k, 0] = xpos[i, b, 0]
+        out[k, 1] = xpos[i, b, 1]
+
+
+@kernel
+def _contact_xy(xpos, lay, out):
+    """(N, 4, 2) wheel contacts of every robot (``_wheel_xy``)."""
+    for i in range(out.shape[0]):
+        _wheel_xy(xpos, lay, i, out[i])
+
+
+@kernel
+def _measure(
+    q,
+    eta,
+    wheel_speed,
+    sensordata,
+    friction,
+    xpos,
+    xquat,
+    active,
+    lay,
+    bodies,
+    wheel_x,
+    wheel_y,
+    r,
+    row,
+    o_q,
+    o_eta,
+    o_pix,
+    o_ws,
+    o_slip,
+    o_vy,
+    o_normal,
+    o_mu,
+    o_xy,
+    o_bpos,
+    o_bquat,
+):
+    """Sample ``row`` of every active robot (see ``MujocoBatchPlant.measure`` for the signals).
+
+    Returns False, writing nothing, unless every log array is (N, S, ...) with row < S and
+    active is (N,).
+    """
+    n, nb = q.shape[0], bodies.shape[0]
+    ok = (
+        active.shape[0] == n
+        and out_ok(o_q, n, row, (3,))
+        and out_ok(o_eta, n, row, (3,))
+        and out_ok(o_pix, n, row, ())
+        and out_ok(o_ws, n, row, (4,))
+        and out_ok(o_slip, n, row, (4,))
+        and out_ok(o_vy, n, row, (4,))
+        and out_ok(o_normal, n, row, (4,))
+        and out_ok(o_mu, n, row, (4,))
+        and out_ok(o_xy, n, row, (4, 2))
+        and out_ok(o_bpos, n, row, (nb, 3))
+        and out_ok(o_bquat, n, row, (nb, 4))
+    )
+    if not ok:
+        return False
+    for i in range(n):
+        if not active[i]:
+            continue
+        omega, vx, vy = eta[i, 0], eta[i, 1], eta[i, 2]
+        for j in range(3):
+            o_q[i, row, j] = q[i, j]
+            o_eta[i, row, j] = eta[i, j]
+        o_pix[i, row] = icr_x(omega, vy)
+        for k in range(4):
+            spin = wheel_speed[i, k]
+            o_ws[i, row, k] = spin
+            o_slip[i, row, k] = r * spin - (vx - omega * wheel_y[k])
+            o_vy[i, row, k] = vy + omega * wheel_x[k]
+            o_normal[i, row, k] = -sensordata[i, lay[_L_SENSOR + k] + 2]
+            o_mu[i, row, k] = friction[i, lay[_L_WGEOM + k], 0]
+        _wheel_xy(xpos, lay, i, o_xy[i, row])
+        for j in range(bodies.shape[0]):
+            b = bodies[j]
+            for c in range(3):
+                o_bpos[i, row, j, c] = xpos[i, b, c]
+            for c in range(4):
+                o_bquat[i, row, j, c] = xquat[i, b, c]
+    return True
+
+
+def _contact_sensors(model: mujoco.MjModel, ids: RobotIds) -> list[int]:
+    """sensordata address of each wheel's contact-force sensor (paper order), checked."""
+    adr = []
+    for w, geom in zip(WHEELS, ids.wheel_geoms, strict=True):
+        name = CONTACT_SENSOR.format(w)
+        s = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)
+        if s < 0:
+            raise ModelError(
+                f"the scene has no sensor named {name!r}: the MuJoCo plant reads each wheel's "
+                f"normal force from a contact sensor on its tyre (see models/mms/mms.xml)"
+            )
+        ok = (
+            model.sensor_type[s] == mujoco.mjtSensor.mjSENS_CONTACT
+            and model.sensor_objtype[s] == mujoco.mjtObj.mjOBJ_GEOM
+            and model.sensor_objid[s] == geom
+            and model.sensor_dim[s] == 3
+        )
+        if not ok:
+            raise ModelError(
+                f"sensor {name!r} must be a contact sensor on geom {f'{w}_tyre'!r} with "
+                f'data="force" reduce="netforce" num="1" (3 values)'
+            )
+        adr.append(int(model.sensor_adr[s]))
+    return adr
