@@ -144,11 +144,11 @@ def sequential_vs_batch(sc: Scenario, n: int) -> None:
 
 
 _LAYERS = (
-    ("plant (mujoco.batch step, state read-out)", ("ssmr_mj/plant.py", "mujoco")),
+    ("plant (mujoco.batch step, state read-out)", ("ssmr_mj/plant/", "mujoco")),
     ("torque layer", ("controllers/backstepping.py", "controllers/wheel_pi.py")),
     ("kinematic law, reference, scaling", ("controllers/transverse.py", "controllers/kanayama.py",
                                            "controllers/references.py", "controllers/scaling.py")),
-    ("friction", ("ssmr_mj/friction.py",)),
+    ("friction", ("ssmr_mj/friction/",)),
     ("log and metrics", ("ssmr_mj/runlog.py", "ssmr_mj/metrics.py")),
     ("loop", ("ssmr_mj/loop.py", "ssmr_mj/runner.py")),
 )  # fmt: skip
