@@ -25,7 +25,8 @@ from controllers.backstepping import (
 )
 from controllers.errors import ControllerError
 from controllers.laws import DIAG, N_DIAG, TorqueLayerBatch
-from controllers.reduced_dynamics import ReducedDynamics, ReducedParams
+from ssmr_mj.errors import InputError
+from ssmr_mj.ideal import ReducedDynamics, ReducedParams
 from ssmr_mj.paths import scenarios_dir
 
 GEO = {"a": 0.09, "b": 0.06, "c": 0.125, "r": 0.0625, "m": 14.0, "I": 0.12, "g": 9.81}
@@ -264,11 +265,11 @@ def test_reduced_model_power_balance_while_coasting():
 
 
 def test_reduced_params_are_validated():
-    with pytest.raises(ControllerError, match="mu"):
+    with pytest.raises(InputError, match="mu"):
         ReducedParams(**GEO, mu=(0.5, 0.0, 0.5, 0.5))
-    with pytest.raises(ControllerError, match="f_roll"):
+    with pytest.raises(InputError, match="f_roll"):
         ReducedParams(**GEO, f_roll=(0.0, 0.0, -0.1, 0.0))
-    with pytest.raises(ControllerError, match="v_eps"):
+    with pytest.raises(InputError, match="v_eps"):
         ReducedParams(**GEO, v_eps=0.0)
 
 

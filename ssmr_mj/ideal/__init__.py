@@ -31,12 +31,15 @@ batch step over the robots and by the scalar functions ``lateral_step`` and ``se
 
 from .batch import IdealBatchPlant, UnicycleBatchPlant
 from .kernels import NONFINITE, lateral_step, moreau_step, se2_exp, se2_step
+from .reduced import ReducedDynamics, ReducedParams
 from .single import IdealPlant, UnicyclePlant
 
 __all__ = [
     "NONFINITE",
     "IdealBatchPlant",
     "IdealPlant",
+    "ReducedDynamics",
+    "ReducedParams",
     "UnicycleBatchPlant",
     "UnicyclePlant",
     "lateral_step",
