@@ -10,7 +10,8 @@ Kinematic laws (:class:`KinematicLawBatch`): ``TransverseBatch`` (``controllers.
 ``KanayamaBatch`` (``controllers.kanayama``). Their command array has the columns :data:`CMD`.
 
 Torque layers (:class:`TorqueLayerBatch`): ``BacksteppingBatch`` (``controllers.backstepping``),
-``WheelPIBatch`` (``controllers.wheel_pi``). Their diagnostics have the columns :data:`DIAG`.
+``WheelPIBatch`` (``controllers.wheel_pi``), and the stability study's ``VelocityPIBatch``
+(``controllers.velocity_pi``). Their diagnostics have the columns :data:`DIAG`.
 """
 
 from __future__ import annotations

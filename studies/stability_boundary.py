@@ -14,10 +14,10 @@ one independent sweep (``sweep``), and every hold in it is an independent run fr
    circle of the given radius R = v_x / |omega| (left: omega > 0, right: omega < 0, forward) at
    the level L = |v_x omega| [m/s^2]: v_x = sqrt(L R), |omega| = sqrt(L / R). A local PI on the
    measured body velocities (omega, v_x) produces the side torques (tau_L, tau_R) inside the side
-   limit 2 tau_max (``VelocityPI``: a measuring device, not the project's torque layer). The level
-   is held ``hold_s`` = 6 s; the steady window is its last ``steady_frac`` = 50 % (3 s: the steady
-   p_Ix settles to 1e-6 m within 3 s from rest, and a hold from rest gives the same steady p_Ix as
-   one continued from a lower level, to 1e-6 m).
+   limit 2 tau_max (``controllers.velocity_pi.VelocityPI``: a measuring device, not a scenario's
+   torque layer). The level is held ``hold_s`` = 6 s; the steady window is its last
+   ``steady_frac`` = 50 % (3 s: the steady p_Ix settles to 1e-6 m within 3 s from rest, and a hold
+   from rest gives the same steady p_Ix as one continued from a lower level, to 1e-6 m).
 2. **How p_Ix is judged.** p_Ix is computed at every physics step (1 ms) of the steady window
    from the measured body-frame velocities at the COM. The hold is *outside* if any of those
    samples lies outside the wheelbase [-b, a] (rear axle at x = -b, front axle at x = +a, body
@@ -68,6 +68,7 @@ except ModuleNotFoundError:  # pragma: no cover
 
 import mujoco
 
+from controllers.velocity_pi import VelocityPI, VelocityPIParams
 from ssmr_mj.errors import InputError, SsmrError
 from ssmr_mj.icr_boundary import (
     COLUMNS,
@@ -85,26 +86,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # this folder's helper
 from _provenance import ROOT, provenance
 
 PLOT_NAME = "icr_boundary.png"
-
-
-@dataclass(frozen=True)
-class PIGains:
-    """Gains of the local velocity PI on side torques (each side's two wheels together).
-
-    tau_L + tau_R = kp_v e_v + ki_v int e_v, tau_R - tau_L = kp_w e_w + ki_w int e_w, with
-    e_v = v_xd - v_x [m/s] and e_w = omega_d - omega [rad/s] (body frame).
-
-    Attributes:
-        kp_v: [N m / (m/s)].
-        ki_v: [N m / m].
-        kp_w: [N m / (rad/s)].
-        ki_w: [N m / rad].
-    """
-
-    kp_v: float = 60.0
-    ki_v: float = 200.0
-    kp_w: float = 16.0
-    ki_w: float = 80.0
 
 
 @dataclass(frozen=True)
@@ -126,7 +107,7 @@ class BoundaryParams:
             within reach_tol of their commands [-].
         spot_omega: yaw rate of the turn on the spot [rad/s].
         load_threshold: a wheel is load-bearing while N_i > load_threshold [N].
-        gains: the PI gains.
+        gains: the velocity PI's gains (``controllers.velocity_pi.VelocityPIParams``).
     """
 
     mus: tuple[float, ...] = (0.1, 0.15, 0.2, 0.3, 0.4, 0.55, 0.7, 0.85, 1.0)
@@ -141,7 +122,7 @@ class BoundaryParams:
     reach_tol: float = 0.01
     spot_omega: float = 2.0
     load_threshold: float = 1.0
-    gains: PIGains = field(default_factory=PIGains)
+    gains: VelocityPIParams = field(default_factory=VelocityPIParams)
 
     def __post_init__(self) -> None:
         for name in (
@@ -183,37 +164,6 @@ class BoundaryParams:
         """The sweep's levels level_min ratio^k up to level_max [m/s^2]."""
         n = math.floor(math.log(self.level_max / self.level_min) / math.log(self.level_ratio))
         return tuple(self.level_min * self.level_ratio**k for k in range(n + 1))
-
-
-class VelocityPI:
-    """PI on measured (omega, v_x) -> side torques (tau_L, tau_R), limited with anti-windup.
-
-    ``side_max`` is the side limit (2 wheels x the motor's tau_max, as ``MujocoPlant.set_torques``).
-
-    The limit is explicit: the returned flag says when the raw command exceeded it (the integrators
-    then hold), and the caller counts it.
-    """
-
-    def __init__(self, gains: PIGains, side_max: float, dt: float) -> None:
-        self.g, self.side_max, self.dt = gains, float(side_max), float(dt)
-        self.int_v = 0.0  # integral of e_v [m]
-        self.int_w = 0.0  # integral of e_w [rad]
-
-    def __call__(
-        self, omega_d: float, v_xd: float, omega: float, v_x: float
-    ) -> tuple[float, float, bool]:
-        """Side torques (tau_L, tau_R) [N m] and whether they were limited."""
-        e_v, e_w = v_xd - v_x, omega_d - omega
-        g = self.g
-        s = g.kp_v * e_v + g.ki_v * self.int_v
-        d = g.kp_w * e_w + g.ki_w * self.int_w
-        tau_l, tau_r = 0.5 * (s - d), 0.5 * (s + d)
-        sat = max(abs(tau_l), abs(tau_r)) > self.side_max
-        if not sat:
-            self.int_v += e_v * self.dt
-            self.int_w += e_w * self.dt
-        lim = self.side_max
-        return min(max(tau_l, -lim), lim), min(max(tau_r, -lim), lim), sat
 
 
 @dataclass(frozen=True)

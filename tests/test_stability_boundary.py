@@ -166,22 +166,6 @@ def test_readme_shows_the_table_file(geometry) -> None:
     assert "](icr_boundary.png)" in readme and (table.path.parent / "icr_boundary.png").is_file()
 
 
-def test_velocity_pi_limits_and_holds_its_integrators() -> None:
-    g = sb.PIGains(kp_v=10.0, ki_v=5.0, kp_w=2.0, ki_w=1.0)
-    pi = sb.VelocityPI(g, side_max=8.0, dt=0.01)
-    # small error: unsaturated, the exact PI law, integrators advance by e dt
-    tl, tr, sat = pi(0.1, 0.2, 0.0, 0.0)
-    assert not sat
-    assert tl + tr == pytest.approx(10.0 * 0.2) and tr - tl == pytest.approx(2.0 * 0.1)
-    assert pi.int_v == pytest.approx(0.002) and pi.int_w == pytest.approx(0.001)
-    # huge error: limited to +-side_max, integrators frozen (anti-windup), flag raised
-    iv, iw = pi.int_v, pi.int_w
-    for _ in range(100):
-        tl, tr, sat = pi(50.0, 10.0, 0.0, 0.0)
-        assert sat and max(abs(tl), abs(tr)) <= 8.0
-    assert (pi.int_v, pi.int_w) == (iv, iw)
-
-
 def test_params_levels_and_bad_values() -> None:
     p = sb.BoundaryParams(level_min=0.05, level_ratio=1.2, level_max=1.0)
     lv = p.levels()

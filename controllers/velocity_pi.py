@@ -1,0 +1,254 @@
+"""A PI on the measured body velocities (omega, v_x) -> side torques: the stability study's device.
+
+Each side's two wheels together; with e_v = v_xd - v_x [m/s] and e_w = omega_d - omega [rad/s]
+(body frame) and the integrals I_v = int e_v dt [m], I_w = int e_w dt [rad]:
+
+    tau_L + tau_R = kp_v e_v + ki_v I_v,    tau_R - tau_L = kp_w e_w + ki_w I_w
+
+Each side is clipped to +-tau_side_max. Anti-windup: while either side's raw command exceeds the
+limit (``saturated``) both integrals hold. It reads no wheel speeds and uses no model, so it
+measures the plant rather than compensating it: ``studies/stability_boundary.py`` drives the
+robot on steady circles with it to find where the ICR leaves the wheelbase. It is not a scenario
+torque layer (``[torque_layer]`` offers backstepping and the wheel-speed PI), but it is one batch
+like them (``controllers.laws.TorqueLayerBatch``).
+
+One formulation: the compiled per-robot ``_step_one`` looped by :class:`VelocityPIBatch`;
+:class:`VelocityPI` is the single-robot API over a batch of one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers._bind import bind_kernel
+from controllers._checks import batch_array
+from controllers._checks import finite as _finite
+from controllers._checks import nonnegative as _nonnegative
+from controllers._checks import positive as _positive
+from controllers._jit import kernel
+from controllers.errors import ControllerError
+from controllers.laws import N_DIAG
+
+_BOOL = np.dtype(np.bool_)
+
+__all__ = ["VelocityPI", "VelocityPIBatch", "VelocityPIParams"]
+
+
+@dataclass(frozen=True)
+class VelocityPIParams:
+    """Gains of the velocity PI on side torques.
+
+    Attributes:
+        kp_v: [N m / (m/s)].
+        ki_v: [N m / m].
+        kp_w: [N m / (rad/s)].
+        ki_w: [N m / rad].
+    """
+
+    kp_v: float = 60.0
+    ki_v: float = 200.0
+    kp_w: float = 16.0
+    ki_w: float = 80.0
+
+    def __post_init__(self) -> None:
+        _positive("kp_v", self.kp_v)
+        _nonnegative("ki_v", self.ki_v)
+        _positive("kp_w", self.kp_w)
+        _nonnegative("ki_w", self.ki_w)
+
+
+#: Columns of a robot's packed parameters.
+_KPV, _KIV, _KPW, _KIW, _TSM = range(5)
+N_PRM = 5
+#: A robot's row of the batch's one work array: state (I_v [m], I_w [rad]), parameters,
+#: diagnostics.
+_WS_P, _WS_D = 2, 2 + N_PRM
+N_WS = 2 + N_PRM + N_DIAG
+
+
+@kernel
+def _step_one(i, eta, cmd, dt, tau, saturated, ws):  # type: ignore[no-untyped-def]
+    """One physics step of robot i's PI: writes tau[i], saturated[i] and its row of ws."""
+    row = ws[i]
+    state = row[:_WS_P]
+    p = row[_WS_P:_WS_D]
+    od, vd = cmd[i, 0], cmd[i, 1]
+    e_v = vd - eta[i, 1]
+    e_w = od - eta[i, 0]
+    i_v, i_w = state[0], state[1]
+    s = p[_KPV] * e_v + p[_KIV] * i_v
+    d = p[_KPW] * e_w + p[_KIW] * i_w
+    tau_l = 0.5 * (s - d)
+    tau_r = 0.5 * (s + d)
+    lim = p[_TSM]
+    sat = max(abs(tau_l), abs(tau_r)) > lim
+    tau[i, 0] = min(max(tau_l, -lim), lim)
+    tau[i, 1] = min(max(tau_r, -lim), lim)
+    saturated[i] = sat
+    g = row[_WS_D:]
+    iv, iw = p[_KIV] * i_v, p[_KIW] * i_w
+    g[0], g[1], g[2], g[3], g[4], g[5] = tau_l, tau_r, od, vd, 0.0, 0.0
+    g[6], g[7], g[8], g[9], g[10] = -e_w, -e_v, 0.5 * (iv - iw), 0.5 * (iv + iw), math.nan
+    if not sat:
+        state[0] = i_v + e_v * dt
+        state[1] = i_w + e_w * dt
+
+
+@kernel
+def _step_batch(eta, cmd, dt, active, tau, saturated, ws):  # type: ignore[no-untyped-def]
+    """_step_one for every active robot."""
+    for i in range(eta.shape[0]):
+        if active[i]:
+            _step_one(i, eta, cmd, dt, tau, saturated, ws)
+
+
+class VelocityPIBatch:
+    """Velocity PIs on side torques for N robots.
+
+    Args:
+        params: one :class:`VelocityPIParams` per robot.
+        tau_side_max: torque limit of one side [N m] = 2 x the per-wheel actuator limit.
+
+    Attributes:
+        n: number of robots.
+        needs_wheel_speed: False (the PI reads the body velocities).
+        diag: (n, N_DIAG) the last step's diagnostics (``controllers.laws.DIAG``): ``eta_ref`` is
+            the raw command, ``error`` eta* - command, ``estimate`` the integral terms as side
+            torques (L, R) [N m], ``mu_hat`` NaN.
+        state: (n, 2) the integrals (I_v [m], I_w [rad]).
+    """
+
+    needs_wheel_speed = False
+
+    def __init__(self, params: Sequence[VelocityPIParams], tau_side_max: float) -> None:
+        params = tuple(params)
+        if not params:
+            raise ControllerError("params must hold at least one VelocityPIParams")
+        for i, p in enumerate(params):
+            if not isinstance(p, VelocityPIParams):
+                raise ControllerError(
+                    f"params[{i}] must be VelocityPIParams, got {type(p).__name__}"
+                )
+        self.params = params
+        self.n = len(params)
+        self.tau_side_max = _positive("tau_side_max", tau_side_max)
+        self._ws = np.zeros((self.n, N_WS))
+        self.state = self._ws[:, :_WS_P]
+        self.prm = self._ws[:, _WS_P:_WS_D]
+        self.diag = self._ws[:, _WS_D:]
+        self.diag[:] = np.nan
+        self.prm[:] = [[p.kp_v, p.ki_v, p.kp_w, p.ki_w, self.tau_side_max] for p in params]
+
+    def reset(self) -> None:
+        """Zero every integral."""
+        self.state[:] = 0.0
+
+    def _check(
+        self,
+        eta: np.ndarray,
+        cmd: np.ndarray,
+        dt: float,
+        active: np.ndarray,
+        tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> float:
+        n = self.n
+        batch_array("eta", eta, (n, 3))
+        batch_array("cmd", cmd, (n, 2))
+        batch_array("active", active, (n,), _BOOL)
+        batch_array("tau", tau, (n, 2))
+        batch_array("saturated", saturated, (n,), _BOOL)
+        return _positive("dt", dt)
+
+    def step(
+        self,
+        eta: np.ndarray,
+        wheel_speed: np.ndarray | None,
+        cmd: np.ndarray,
+        cross: np.ndarray,
+        dt: float,
+        active: np.ndarray,
+        tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> None:
+        """One physics step of the active robots (see ``controllers.laws.TorqueLayerBatch``);
+        wheel_speed and cross are not read.
+
+        Raises:
+            ControllerError: an array of the wrong shape or dtype, or dt not finite and > 0.
+        """
+        dt = self._check(eta, cmd, dt, active, tau, saturated)
+        _step_batch(eta, cmd, dt, active, tau, saturated, self._ws)
+
+    def bind(
+        self,
+        eta: np.ndarray,
+        wheel_speed: np.ndarray | None,
+        cmd: np.ndarray,
+        cross: np.ndarray,
+        dt: float,
+        active: np.ndarray,
+        tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> Callable[[], None]:
+        """:meth:`step` with its arguments checked once (see
+        ``controllers.laws.TorqueLayerBatch.bind``)."""
+        dt = self._check(eta, cmd, dt, active, tau, saturated)
+        return bind_kernel(_step_batch, eta, cmd, dt, active, tau, saturated, self._ws)
+
+
+class VelocityPI:
+    """The velocity PI of one robot (a :class:`VelocityPIBatch` of one), called every step.
+
+    Args:
+        params: the gains.
+        side_max: the side limit [N m] (2 wheels x the motor's tau_max, as
+            ``ssmr_mj.plant.MujocoPlant.set_torques``).
+        dt: the physics step [s].
+    """
+
+    def __init__(self, params: VelocityPIParams, side_max: float, dt: float) -> None:
+        if not isinstance(params, VelocityPIParams):
+            raise ControllerError(f"params must be VelocityPIParams, got {type(params).__name__}")
+        self.params = params
+        self.batch = VelocityPIBatch([params], side_max)
+        self.side_max = self.batch.tau_side_max
+        self.dt = _positive("dt", dt)
+        self._eta = np.zeros((1, 3))
+        self._cmd = np.zeros((1, 2))
+        self._active = np.ones(1, dtype=bool)
+        self._tau = np.zeros((1, 2))
+        self._sat = np.zeros(1, dtype=bool)
+
+    @property
+    def int_v(self) -> float:
+        """The integral of e_v [m]."""
+        return float(self.batch.state[0, 0])
+
+    @property
+    def int_w(self) -> float:
+        """The integral of e_w [rad]."""
+        return float(self.batch.state[0, 1])
+
+    def reset(self) -> None:
+        """Zero both integrals."""
+        self.batch.reset()
+
+    def __call__(
+        self, omega_d: float, v_xd: float, omega: float, v_x: float
+    ) -> tuple[float, float, bool]:
+        """Side torques (tau_L, tau_R) [N m], clipped, and whether the raw ones exceeded the limit
+        (the integrals then held), for the command (omega_d [rad/s], v_xd [m/s]) and the measured
+        (omega [rad/s], v_x [m/s])."""
+        self._cmd[0, 0] = _finite("omega_d", omega_d)
+        self._cmd[0, 1] = _finite("v_xd", v_xd)
+        self._eta[0, 0] = _finite("omega", omega)
+        self._eta[0, 1] = _finite("v_x", v_x)
+        _step_batch(
+            self._eta, self._cmd, self.dt, self._active, self._tau, self._sat, self.batch._ws
+        )
+        return float(self._tau[0, 0]), float(self._tau[0, 1]), bool(self._sat[0])
