@@ -19,26 +19,30 @@ docs/outputs.md.
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import inspect
-import json
-import math
 import os
-import re
 import signal
 import sys
 import tempfile
-import textwrap
-from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from controllers.errors import ControllerError
 
 from .errors import SsmrError
+from .outputs import HEADLINE, check_out_dir, headline, run_warnings, write_run
 
-if TYPE_CHECKING:
-    from .scenario import Scenario
+__all__ = [
+    "EXIT_BAD_INPUT",
+    "EXIT_FAILED",
+    "EXIT_OK",
+    "HEADLINE",
+    "bench_dir",
+    "check_out_dir",
+    "headline",
+    "main",
+    "run_warnings",
+    "write_run",
+]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -167,135 +171,6 @@ class ProgressBar:
             sys.stderr.write("\n")
 
 
-# --------------------------------------------------------------------------------------------
-# run
-# --------------------------------------------------------------------------------------------
-
-
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_json_safe(v) for v in x]
-    return x
-
-
-def write_run(
-    result: Any, out: Path, *, record: bool, figures: bool, warnings: Sequence[str] = ()
-) -> list[str]:
-    """Write a run folder: metrics.json, trajectory.npz, recording.rrd, figures/*.png.
-
-    Args:
-        result: the ``ssmr_mj.runner.RunResult``.
-        out: the run folder (created).
-        record, figures: write the recording, the figures.
-        warnings: what was accepted with a warning (stored as metrics.json ``warnings``).
-
-    Returns:
-        The problems met while writing the optional outputs (empty when all went well; stored as
-        metrics.json ``output_problems``); trajectory.npz is written first and metrics.json last.
-
-    Raises:
-        OSError: the folder, trajectory.npz or metrics.json cannot be written.
-    """
-    out.mkdir(parents=True, exist_ok=True)
-    result.log.save(out / "trajectory.npz")
-    problems: list[str] = []
-    if record:
-        try:
-            from .model import load_model
-            from .recording import write_recording
-
-            model = load_model(result.log.meta.get("scene"))
-            sc = result.scenario
-            write_recording(
-                result.log,
-                out / "recording.rrd",
-                model,
-                rate_3d=sc.recording.rate_3d,
-                patches=sc.terrain,
-            )
-        except Exception as exc:  # a failed recording must not lose the run
-            problems.append(f"recording: {type(exc).__name__}: {exc}")
-    if figures:
-        try:
-            from .plots import paper_figures
-
-            paper_figures(result.log, out / "figures")
-        except Exception as exc:
-            problems.append(f"figures: {type(exc).__name__}: {exc}")
-    metrics = dict(result.metrics)
-    metrics["warnings"] = list(warnings)
-    metrics["output_problems"] = problems
-    (out / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")
-    return problems
-
-
-def check_out_dir(out: Path) -> None:
-    """Refuse a run folder that cannot be written, before anything is simulated.
-
-    ``out`` must be a folder or not exist yet, and its nearest existing ancestor must be a folder
-    in which an entry can be created (tried: a probe folder is made and removed at once).
-
-    Raises:
-        SsmrError: ``--out DIR: ...`` naming what is in the way.
-    """
-    if out.exists() and not out.is_dir():
-        raise SsmrError(f"--out {out}: exists and is not a folder")
-    probe = out
-    while not probe.exists() and probe.parent != probe:
-        probe = probe.parent
-    if not probe.is_dir():
-        raise SsmrError(f"--out {out}: {probe} is not a folder")
-    try:
-        made = tempfile.mkdtemp(prefix=".ssmr-mj-probe-", dir=probe)
-    except OSError as exc:
-        why = exc.strerror or str(exc)
-        raise SsmrError(f"--out {out}: cannot create a folder in {probe}: {why}") from None
-    os.rmdir(made)
-
-
-def _fmt(value: Any, unit: str = "") -> str:
-    """A headline number: 4 significant digits with its unit; n/a for None (or not finite)."""
-    if value is None or (isinstance(value, float) and not math.isfinite(value)):
-        return "n/a"
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return str(value)
-    return f"{value:.4g}" + (f" {unit}" if unit else "")
-
-
-#: The headline printed after a run: (metrics.json key, unit).
-HEADLINE: tuple[tuple[str, str], ...] = (
-    ("err_pos_rms_steady", "m"),
-    ("err_theta_max_steady", "rad"),
-    ("icr_violation_fraction", ""),
-    ("vy_max_abs_steady", "m/s"),
-    ("real_time_factor", ""),
-)
-
-
-def headline(metrics: dict[str, Any]) -> str:
-    """The one-line summary of a run's metrics (``HEADLINE``)."""
-    return ", ".join(f"{k} = {_fmt(metrics.get(k), unit)}" for k, unit in HEADLINE)
-
-
-def run_warnings(sc: Scenario) -> list[str]:
-    """What the scenario is accepted with, said before the run: mu outside the paper's range,
-    and a torque layer that a velocity-input plant does not use."""
-    from .scenario import TorqueLayerSection, mu_warnings
-
-    out = mu_warnings(sc)
-    # the paper's plants take the (omega, v_x) command itself (TorqueLayerSection: MuJoCo only)
-    if sc.plant.kind != "mujoco" and sc.torque_layer != TorqueLayerSection():
-        out.append(
-            f"the {sc.plant.kind} plant takes velocity commands: velocity plants use no torque "
-            f"layer, so [torque_layer] ({sc.torque_layer.kind}) is not used"
-        )
-    return out
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
     from .runner import run
     from .scenario import load_scenario, with_overrides
@@ -348,108 +223,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return EXIT_FAILED if problems else EXIT_OK
 
 
-# --------------------------------------------------------------------------------------------
-# show
-# --------------------------------------------------------------------------------------------
-
-
-def _field_docs(cls: type) -> dict[str, str]:
-    """Field name -> its text in the class docstring's ``Attributes:`` block (one line)."""
-    doc = inspect.getdoc(cls) or ""
-    docs: dict[str, str] = {}
-    names: list[str] = []
-    inside = False
-    for line in doc.splitlines():
-        if line.strip() == "Attributes:":
-            inside = True
-            continue
-        if not inside:
-            continue
-        m = re.match(r"^ {4}([\w, ]+): (.*)$", line)
-        if m:
-            names = [n.strip() for n in m.group(1).split(",")]
-            for n in names:
-                docs[n] = m.group(2).strip()
-        elif line.startswith(" " * 8) and names:
-            for n in names:
-                docs[n] += " " + line.strip()
-        elif line.strip():
-            break  # the block ended
-    return docs
-
-
-def _unset_fields(obj: Any, path: str) -> Iterator[tuple[str, str, str]]:
-    """(section path, field, its documentation) of every field left unset (None) under obj."""
-    docs = _field_docs(type(obj))
-    for f in dataclasses.fields(obj):
-        if not f.init or not f.metadata.get("toml", True):
-            continue
-        value = getattr(obj, f.name)
-        if value is None:
-            yield path, f.name, docs.get(f.name, "")
-        elif dataclasses.is_dataclass(value) and not isinstance(value, type):
-            yield from _unset_fields(value, f"{path}.{f.name}" if path else f.name)
-
-
-def show_toml(sc: Scenario) -> str:
-    """The scenario as TOML, every default filled in, unset keys as comments (``ssmr-mj show``).
-
-    ``load_scenario`` of the text gives a scenario equal to ``sc``: the unset keys are only
-    comments, and a scene that is found next to the scenario file (not in the models folder) is
-    written as its absolute path, so the text works from any folder.
-    """
-    from .paths import models_dir
-    from .scenario import display_path, resolve_scene, to_toml
-
-    scene = resolve_scene(sc)
-    if scene.resolve() != (models_dir() / sc.plant.scene).resolve():
-        sc = dataclasses.replace(sc, plant=dataclasses.replace(sc.plant, scene=str(scene)))
-    lines = to_toml(sc).splitlines()
-    headers = {ln[1:-1]: i for i, ln in enumerate(lines) if ln.startswith("[") and "[[" not in ln}
-    groups: dict[tuple[str, str], list[str]] = {}  # fields with one text share one comment
-    for path, name, doc in _unset_fields(sc, ""):
-        groups.setdefault((path, doc), []).append(name)
-    inserts: dict[int, list[str]] = {}
-    for (path, doc), names in groups.items():
-        text = re.sub(r"\bNone\b", "unset", doc.replace("``", "")) or "computed at run time"
-        comment = textwrap.wrap(
-            f"{', '.join(names)} (unset): {text}",
-            width=97,
-            initial_indent="# ",
-            subsequent_indent="#   ",
-            break_on_hyphens=False,
-        )
-        if path in headers:
-            end = headers[path] + 1
-            while end < len(lines) and lines[end] and not lines[end].startswith("["):
-                end += 1
-        else:
-            end = next((i for i, ln in enumerate(lines) if ln.startswith("[")), len(lines))
-            comment = [f"# [{path}]", *comment] if path else comment
-        inserts.setdefault(end, []).extend(comment)
-    body: list[str] = []
-    for i, ln in enumerate(lines):
-        body.extend(inserts.get(i, []))
-        body.append(ln)
-    body.extend(inserts.get(len(lines), []))
-    source = display_path(sc.source) if sc.source is not None else "Python"
-    head = [
-        *textwrap.wrap(
-            f"Scenario {sc.name} ({source}) as a run resolves it: every key with the value the "
-            "run uses, defaults filled in; a key left unset is a comment saying what the run "
-            "computes instead.",
-            width=97,
-            initial_indent="# ",
-            subsequent_indent="# ",
-            break_on_hyphens=False,
-        ),
-        f"# Start your own: ssmr-mj show {sc.name} > mine.toml; edit; ssmr-mj run mine.toml",
-    ]
-    return "\n".join([*head, *body]) + "\n"
-
-
 def _cmd_show(args: argparse.Namespace) -> int:
     from .scenario import load_scenario
+    from .scenario.show import show_toml
 
     sys.stdout.write(show_toml(load_scenario(args.scenario)))
     return EXIT_OK

@@ -701,7 +701,7 @@ def test_version_and_help() -> None:
 def test_show_prints_toml_that_loads_back_to_the_same_scenario(name: str, tmp_path: Path) -> None:
     import tomllib
 
-    from ssmr_mj.cli import show_toml
+    from ssmr_mj.scenario.show import show_toml
 
     text = show_toml(load_scenario(name))
     data = tomllib.loads(text)
