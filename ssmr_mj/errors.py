@@ -24,5 +24,9 @@ class ScenarioError(SsmrError, ValueError):
     """A scenario file is malformed, has an unknown key, a wrong type or a value out of range."""
 
 
+class SweepError(ScenarioError):
+    """A bad sweep file, a generated scenario the loader refuses, or a bad out folder."""
+
+
 class SimulationError(SsmrError):
     """A run diverged: a MuJoCo warning, a NaN, or an unstable state."""

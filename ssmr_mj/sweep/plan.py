@@ -38,7 +38,8 @@ from ..paths import models_dir
 from ..scenario import Scenario, from_dict, resolve_scene, to_dict, to_toml
 from ..scenario.toml import inline
 from . import keys as K
-from .spec import Override, SweepError, SweepSpec, _schema_table
+from .overrides import Override, _schema_table
+from .spec import SweepError, SweepSpec
 
 __all__ = ["Run", "expand", "run_seed", "sample_rng"]
 
