@@ -230,9 +230,9 @@ def from_dict(cls: type, data: Mapping[str, Any], where: str = "") -> Any:
         cls: a dataclass type; every field must have a type hint that TOML can express (bool, int,
             float (accepts an int), str, Literal choices, tuple[...] (from an array, length
             checked), nested dataclasses (from a table), ``X | None`` (missing means the default),
-            dict (a table kept as is), np.ndarray (an array of numbers)). A field whose metadata has
-            ``kinds`` ({kind name: dataclass}) is a tagged union: its table's ``kind`` key picks
-            the class and the other keys are that class's fields.
+            dict (a table kept as is), np.ndarray (an array of numbers)). A field declared with
+            ``one_of(kinds, ...)`` picks one kind: its table's ``kind`` key picks the class and
+            the other keys are that class's fields.
         data: the table.
         where: location for messages, ``"file.toml"`` or ``"file.toml: dotted.key"``.
 
