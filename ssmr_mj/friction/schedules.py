@@ -1,8 +1,9 @@
 """Friction schedules mu(t): ``Constant``, ``Steps``, ``Sinusoid`` and ``SmoothRandom``.
 
 Each is a frozen dataclass with ``__call__(t) -> float`` and a vectorised ``evaluate(t)``; both
-give bit-identical values for the same t. The formulas (one per kind) broadcast over times or over
-stacked schedules, so ``ssmr_mj.friction.terrain``'s batch evaluates the same formula.
+give bit-identical values for the same t. The formulas are kernels, one per kind for one time
+(``steps_value``, ``sinusoid_value``, ``random_value``), so ``ssmr_mj.friction.terrain``'s batch
+of N robots evaluates the same formula (a robot's mu does not depend on the batch).
 """
 
 from __future__ import annotations
@@ -14,6 +15,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+from controllers._jit import kernel
 
 from ..errors import InputError
 
@@ -58,35 +61,75 @@ def _time(t: float) -> float:
 
 
 # --------------------------------------------------------------------------------------------
-# the formulas, one per schedule kind; each broadcasts over times or over stacked schedules
+# the formulas: one kernel per schedule kind, for one time; the classes' ``evaluate`` and the
+# terrain's batch (``ssmr_mj.friction.terrain``) call the same kernels
 
 
-def _steps_index(t: np.ndarray | float, times: np.ndarray) -> np.ndarray:
-    """Index of the value in force at t: the number of switch times <= t, minus 1, at least 0.
-
-    ``times`` (..., J) strictly increasing along the last axis (padded with +inf); t broadcasts
-    against times[..., 0]."""
-    k = np.sum(times <= np.asarray(t)[..., None], axis=-1) - 1
-    return np.maximum(k, 0)
-
-
-def _sinusoid(t: np.ndarray | float, mean, amplitude, period, phase) -> np.ndarray:
-    """mean + amplitude sin(2 pi t / period + phase), broadcast."""
-    return mean + amplitude * np.sin(2.0 * np.pi * t / period + phase)
+@kernel
+def steps_value(t: float, times: np.ndarray, values: np.ndarray, n: int) -> float:
+    """The value in force at t [s]: values[k] for the last switch time times[k] <= t (the first
+    value before times[0]); times, values (>= n,) with the first n in use, times increasing."""
+    k = 0
+    for j in range(n):
+        if times[j] <= t:
+            k = j
+    return values[k]
 
 
-def _mode_sums(t: np.ndarray | float, w: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """Running sums over modes of cos(w_k t + phi_k), along the last axis of w, phi (..., K).
-
-    The modes are summed sequentially in mode order (``add.accumulate``, not the pairwise sum of
-    ``np.sum``): bit-identical to a loop over modes, and the sum of the first K' modes is column
-    K' - 1 whatever follows (so schedules with fewer modes can be padded)."""
-    return np.add.accumulate(np.cos(np.asarray(t)[..., None] * w + phi), axis=-1)
+@kernel
+def sinusoid_value(t: float, mean: float, amplitude: float, period: float, phase: float) -> float:
+    """mean + amplitude sin(2 pi t / period + phase) at t [s]."""
+    return mean + amplitude * math.sin(2.0 * math.pi * t / period + phase)
 
 
-def _squash(x: np.ndarray, mid, half) -> np.ndarray:
-    """mid + half tanh(x): the random signal squashed into (mid - half, mid + half)."""
-    return mid + half * np.tanh(x)
+@kernel
+def mode_sum(t: float, w: np.ndarray, phi: np.ndarray, modes: int) -> float:
+    """sum_k cos(w_k t + phi_k) over the first ``modes`` modes, summed in mode order."""
+    acc = 0.0
+    for k in range(modes):
+        acc += math.cos(t * w[k] + phi[k])
+    return acc
+
+
+@kernel
+def random_value(
+    t: float, w: np.ndarray, phi: np.ndarray, modes: int, scale: float, mid: float, half: float
+) -> float:
+    """mid + half tanh(scale sum_k cos(w_k t + phi_k)): the random signal squashed into
+    (mid - half, mid + half)."""
+    return mid + half * math.tanh(scale * mode_sum(t, w, phi, modes))
+
+
+@kernel
+def _steps_many(t, times, values, out):  # type: ignore[no-untyped-def]
+    n = times.shape[0]
+    for j in range(t.shape[0]):
+        out[j] = steps_value(t[j], times, values, n)
+
+
+@kernel
+def _sinusoid_many(t, mean, amplitude, period, phase, out):  # type: ignore[no-untyped-def]
+    for j in range(t.shape[0]):
+        out[j] = sinusoid_value(t[j], mean, amplitude, period, phase)
+
+
+@kernel
+def _random_many(t, w, phi, scale, mid, half, squash, out):  # type: ignore[no-untyped-def]
+    modes = w.shape[0]
+    for j in range(t.shape[0]):
+        if squash:
+            out[j] = random_value(t[j], w, phi, modes, scale, mid, half)
+        else:
+            out[j] = scale * mode_sum(t[j], w, phi, modes)
+
+
+def _over_times(t: ArrayLike, fn: Any, *args: Any) -> np.ndarray:
+    """fn(t_flat, *args, out) over every time of t [s] (checked finite); t's shape."""
+    tt = _times(t)
+    flat = np.ascontiguousarray(tt.ravel())
+    out = np.empty(flat.shape)
+    fn(flat, *args, out)
+    return out.reshape(tt.shape)
 
 
 # --------------------------------------------------------------------------------------------
@@ -177,8 +220,7 @@ class Steps(_ScheduleBase):
 
     def evaluate(self, t: ArrayLike) -> np.ndarray:
         """mu at each time in t [s]; same shape as t."""
-        tt = _times(t)
-        return np.asarray(self.values)[_steps_index(tt, np.asarray(self.times))]
+        return _over_times(t, _steps_many, np.array(self.times), np.array(self.values))
 
     @property
     def bounds(self) -> tuple[float, float]:
@@ -217,7 +259,7 @@ class Sinusoid(_ScheduleBase):
 
     def evaluate(self, t: ArrayLike) -> np.ndarray:
         """mu at each time in t [s]; same shape as t."""
-        return _sinusoid(_times(t), self.mean, self.amplitude, self.period, self.phase)
+        return _over_times(t, _sinusoid_many, self.mean, self.amplitude, self.period, self.phase)
 
     @property
     def bounds(self) -> tuple[float, float]:
@@ -318,12 +360,13 @@ class SmoothRandom(_ScheduleBase):
 
     def unsquashed(self, t: ArrayLike) -> np.ndarray:
         """x(t) before squashing [-]: zero mean, unit variance; same shape as t [s]."""
-        acc = _mode_sums(_times(t), self._w, self._phi)[..., -1]
-        return self.scale * acc
+        w, phi = self._w, self._phi
+        return _over_times(t, _random_many, w, phi, self.scale, self.mid, self.half, False)
 
     def evaluate(self, t: ArrayLike) -> np.ndarray:
         """mu at each time in t [s]; same shape as t."""
-        return _squash(self.unsquashed(t), self.mid, self.half)
+        w, phi = self._w, self._phi
+        return _over_times(t, _random_many, w, phi, self.scale, self.mid, self.half, True)
 
     @property
     def bounds(self) -> tuple[float, float]:

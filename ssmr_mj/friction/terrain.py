@@ -26,13 +26,12 @@ from .schedules import (
     Sinusoid,
     SmoothRandom,
     Steps,
-    _mode_sums,
     _positive,
     _real,
-    _sinusoid,
-    _squash,
-    _steps_index,
     _time,
+    random_value,
+    sinusoid_value,
+    steps_value,
 )
 
 # --------------------------------------------------------------------------------------------
@@ -86,7 +85,7 @@ class WheelFriction:
     def mu(self, t: float) -> np.ndarray:
         """Each wheel's mu at time t [s], shape (4,), paper order (the four schedules at once,
         as ``TerrainBatch``)."""
-        return self._stack.values(_time(t))
+        return self._stack.values_at(_time(t))
 
     def evaluate(self, t: ArrayLike) -> np.ndarray:
         """mu at each time in t [s]: shape t.shape + (4,)."""
@@ -197,72 +196,103 @@ class Terrain:
 # many schedules at once
 
 
-class _ScheduleStack:
-    """S schedules of any kinds evaluated at one time with one array operation per kind.
+# kinds of a stacked schedule (the column ``kind`` of _ScheduleStack)
+_CONST, _STEPS, _SIN, _RAND, _OTHER = 0, 1, 2, 3, 4
 
-    Each kind's stacked parameters go through the same formula as its ``evaluate``
-    (``_steps_index``, ``_sinusoid``, ``_mode_sums``, ``_squash``), elementwise, so every value is
+
+class _ScheduleStack:
+    """S schedules of any kinds, packed for one kernel that evaluates them at one time.
+
+    Each stacked kind goes through its own kernel (``steps_value``, ``sinusoid_value``,
+    ``random_value``, the one formulation its ``evaluate`` calls too), so every value is
     bit-identical to the schedule's own ``s(t)``. A schedule of another class (any ``Schedule``)
-    is called alone.
+    is called alone, in Python.
     """
 
     def __init__(self, schedules: Sequence[Schedule]) -> None:
-        self.size = len(schedules)
-        kinds: dict[type, list[int]] = {}
-        for j, sch in enumerate(schedules):
-            kinds.setdefault(type(sch) if type(sch) in _STACKED else object, []).append(j)
-        self._const = self._index(kinds, Constant)
-        self._const_mu = np.array([schedules[j].mu for j in self._const.tolist()])
-        self._steps = self._index(kinds, Steps)
-        steps = [schedules[j] for j in self._steps.tolist()]
+        self.size = s = len(schedules)
+        steps = [x for x in schedules if type(x) is Steps]
+        rands = [x for x in schedules if type(x) is SmoothRandom]
         width = max((len(x.times) for x in steps), default=1)
-        self._times = np.full((len(steps), width), np.inf)
-        self._values = np.zeros((len(steps), width))
-        for r, x in enumerate(steps):
-            self._times[r, : len(x.times)] = x.times
-            self._values[r, : len(x.values)] = x.values
-        self._sin = self._index(kinds, Sinusoid)
-        sins = [schedules[j] for j in self._sin.tolist()]
-        self._sin_par = [
-            np.array([getattr(x, a) for x in sins])
-            for a in ("mean", "amplitude", "period", "phase")
-        ]
-        self._rand = self._index(kinds, SmoothRandom)
-        rands = [schedules[j] for j in self._rand.tolist()]
         modes = max((x.modes for x in rands), default=1)
-        self._w = np.zeros((len(rands), modes))
-        self._phi = np.zeros((len(rands), modes))
-        for r, x in enumerate(rands):
-            self._w[r, : x.modes] = x.frequencies
-            self._phi[r, : x.modes] = x.phases
-        self._last = np.array([x.modes - 1 for x in rands], dtype=np.intp)
-        self._scale = np.array([x.scale for x in rands])
-        self._mid = np.array([x.mid for x in rands])
-        self._half = np.array([x.half for x in rands])
-        self._other = [(j, schedules[j]) for j in self._index(kinds, object).tolist()]
+        self.kind = np.full(s, _OTHER, dtype=np.int64)
+        self.par = np.zeros((s, 4))  # const: mu; sin: mean, amplitude, period, phase;
+        #                              random: scale, mid, half
+        self.count = np.zeros(s, dtype=np.int64)  # steps: switch times; random: modes
+        self.times = np.full((s, width), np.inf)
+        self.values = np.zeros((s, width))
+        self.w = np.zeros((s, modes))
+        self.phi = np.zeros((s, modes))
+        self._other: list[tuple[int, Schedule]] = []
+        for j, sch in enumerate(schedules):
+            kind = type(sch)
+            if kind is Constant:
+                self.kind[j], self.par[j, 0] = _CONST, sch.mu
+            elif kind is Steps:
+                n = len(sch.times)
+                self.kind[j], self.count[j] = _STEPS, n
+                self.times[j, :n], self.values[j, :n] = sch.times, sch.values
+            elif kind is Sinusoid:
+                self.kind[j] = _SIN
+                self.par[j] = (sch.mean, sch.amplitude, sch.period, sch.phase)
+            elif kind is SmoothRandom:
+                self.kind[j], self.count[j] = _RAND, sch.modes
+                self.par[j, :3] = (sch.scale, sch.mid, sch.half)
+                self.w[j, : sch.modes], self.phi[j, : sch.modes] = sch.frequencies, sch.phases
+            else:
+                self._other.append((j, sch))
+        self.other = np.zeros(s)  # the values of the other schedules, filled per call
 
-    @staticmethod
-    def _index(kinds: dict[type, list[int]], kind: type) -> np.ndarray:
-        return np.array(kinds.get(kind, []), dtype=np.intp)
+    def fill_other(self, t: float) -> None:
+        """The schedules of other classes at time t [s], into ``other``."""
+        for j, sch in self._other:
+            self.other[j] = sch(t)
 
-    def values(self, t: float, out: np.ndarray | None = None) -> np.ndarray:
+    def values_at(self, t: float, out: np.ndarray | None = None) -> np.ndarray:
         """(S,) each schedule's mu at time t [s] (a finite float)."""
         out = np.empty(self.size) if out is None else out
-        out[self._const] = self._const_mu
-        if self._steps.size:
-            k = _steps_index(t, self._times)
-            out[self._steps] = self._values[np.arange(self._steps.size), k]
-        if self._sin.size:
-            out[self._sin] = _sinusoid(t, *self._sin_par)
-        if self._rand.size:
-            acc = _mode_sums(t, self._w, self._phi)[np.arange(self._rand.size), self._last]
-            out[self._rand] = _squash(self._scale * acc, self._mid, self._half)
-        for j, sch in self._other:
-            out[j] = sch(t)
+        self.fill_other(t)
+        _stack_values(
+            t, self.kind, self.par, self.count, self.times, self.values, self.w, self.phi,
+            self.other, out,
+        )  # fmt: skip
         return out
 
 
-_STACKED = (Constant, Steps, Sinusoid, SmoothRandom)
+@kernel
+def _schedule_value(t, j, kind, par, count, times, values, w, phi, other):  # type: ignore[no-untyped-def]
+    """Stacked schedule j's mu at t [s]."""
+    k = kind[j]
+    if k == _CONST:
+        return par[j, 0]
+    if k == _STEPS:
+        return steps_value(t, times[j], values[j], count[j])
+    if k == _SIN:
+        return sinusoid_value(t, par[j, 0], par[j, 1], par[j, 2], par[j, 3])
+    if k == _RAND:
+        return random_value(t, w[j], phi[j], count[j], par[j, 0], par[j, 1], par[j, 2])
+    return other[j]
+
+
+@kernel
+def _stack_values(t, kind, par, count, times, values, w, phi, other, out):  # type: ignore[no-untyped-def]
+    for j in range(kind.shape[0]):
+        out[j] = _schedule_value(t, j, kind, par, count, times, values, w, phi, other)
+
+
+@kernel
+def _terrain_mu(t, kind, par, count, times, values, w, phi, other, patch, n_patch, xy, out):  # type: ignore[no-untyped-def]
+    """Robot i's wheel k: its schedule 4 i + k at t [s], or the last patch (x_min, x_max, y_min,
+    y_max, mu) of robot i that holds its contact point xy[i, k] (world [m])."""
+    for i in range(out.shape[0]):
+        for k in range(4):
+            v = _schedule_value(t, 4 * i + k, kind, par, count, times, values, w, phi, other)
+            x, y = xy[i, k, 0], xy[i, k, 1]
+            for q in range(n_patch[i]):
+                pa = patch[i, q]
+                if x >= pa[0] and x <= pa[1] and y >= pa[2] and y <= pa[3]:
+                    v = pa[4]
+            out[i, k] = v
 
 
 class TerrainBatch:
@@ -310,8 +340,8 @@ class TerrainBatch:
         schedules: list[Schedule] = []
         bounds = np.zeros((n, 2))
         n_patches = max((len(x.patches) for x in terrains if x is not None), default=0)
-        self._patch = np.zeros((5, n, n_patches))  # x_min, x_max, y_min, y_max, mu
-        self._has = np.zeros((n, n_patches), dtype=bool)
+        self._patch = np.zeros((n, max(n_patches, 1), 5))  # x_min, x_max, y_min, y_max, mu
+        self._n_patch = np.zeros(n, dtype=np.int64)
         for i, terr in enumerate(terrains):
             if terr is None:
                 schedules += [Constant(mus[i])] * 4
@@ -320,10 +350,9 @@ class TerrainBatch:
             schedules += list(terr.base.schedules)
             bounds[i] = terr.bounds
             for k, pa in enumerate(terr.patches):
-                self._patch[:, i, k] = (pa.x_min, pa.x_max, pa.y_min, pa.y_max, pa.mu)
-                self._has[i, k] = True
+                self._patch[i, k] = (pa.x_min, pa.x_max, pa.y_min, pa.y_max, pa.mu)
+            self._n_patch[i] = len(terr.patches)
         self._stack = _ScheduleStack(schedules)
-        self._flat = np.empty(4 * n)
         bounds.setflags(write=False)
         self.bounds = bounds
 
@@ -342,21 +371,19 @@ class TerrainBatch:
         p = _points(wheel_xy)
         if p.shape != (self.n, 4, 2):
             raise InputError(f"wheel_xy: must have shape ({self.n}, 4, 2), got {p.shape}")
-        if np.shape(out) != (self.n, 4):
-            raise InputError(f"TerrainBatch.mu: out must have shape ({self.n}, 4)")
-        mu = self._stack.values(t, self._flat).reshape(self.n, 4)
-        x, y = p[..., 0], p[..., 1]
-        x_min, x_max, y_min, y_max, pmu = self._patch
-        for k in range(self._has.shape[1]):  # later patches overwrite earlier ones
-            on = (
-                self._has[:, k, None]
-                & (x >= x_min[:, k, None])
-                & (x <= x_max[:, k, None])
-                & (y >= y_min[:, k, None])
-                & (y <= y_max[:, k, None])
-            )
-            mu = np.where(on, pmu[:, k, None], mu)
-        out[...] = mu
+        if (
+            not isinstance(out, np.ndarray)
+            or out.shape != (self.n, 4)
+            or out.dtype != np.float64
+            or not out.flags.c_contiguous
+        ):
+            raise InputError(f"TerrainBatch.mu: out must be a float64 array of shape ({self.n}, 4)")
+        st = self._stack
+        st.fill_other(t)
+        _terrain_mu(
+            t, st.kind, st.par, st.count, st.times, st.values, st.w, st.phi, st.other,
+            self._patch, self._n_patch, np.ascontiguousarray(p), out,
+        )  # fmt: skip
 
 
 @kernel
