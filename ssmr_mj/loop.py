@@ -5,12 +5,14 @@ physics steps with the torque layer, after them (a logged sample). One iteration
 :meth:`ClosedLoop.run` (physics step dt, from the MJCF; all robots share dt and the rates):
 
 1. :meth:`ClosedLoop.control_tick`, every ``k_ctrl`` steps: each wheel's friction mu_i(t) from the
-   schedules and the terrain under it; the reference at each robot's scaled time tau; the
+   schedules and the terrain under it; the friction estimate and the a_max that follows it
+   (``ssmr_mj.limits.FrictionLimit``); the reference at each robot's scaled time tau; the
    kinematic law at the measured pose; the scaling factor s in (0, 1] (Sec. III.D) and the rate
    limit; the held command eta*_d = s (omega, v_x) (zero-order hold); the law's state advanced
    by d tau = s * control_dt; the divergence checks;
 2. :meth:`ClosedLoop.torque_step`, every step on torque plants: the torque layer turns the held
-   command and the measured eta into side torques (velocity plants take eta*_d at the tick);
+   command and the measured eta into side torques (velocity plants take eta*_d at the tick); the
+   friction estimate reads the gyro, the wheel speeds and those torques;
 3. :meth:`ClosedLoop.record`, every ``k_log`` steps: one sample of every active robot;
 4. the plant steps; each robot's tau advances by s * dt.
 
@@ -18,9 +20,10 @@ Under scaling the whole closed loop runs on the scaled time tau (d tau/dt = s): 
 clock, the oscillator and the filter; so the path is kept and the reference is slowed down.
 
 A diverging robot stops alone: a MuJoCo warning or a non-finite state (reported by the plant), a
-law whose conditions fail, or an unstable state (``DIVERGENCE``) stops that robot, keeps its
-samples up to then, and records its reason and step; the others run on. On an unstable state the
-offending sample is logged before the robot stops (as the single-robot runner always did).
+law whose conditions fail, a friction estimate that is not finite, or an unstable state
+(``DIVERGENCE``) stops that robot, keeps its samples up to then, and records its reason and step;
+the others run on. On an unstable state the offending sample is logged before the robot stops (as
+the single-robot runner always did).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from controllers._jit import kernel
 from controllers._pymath import py_remainder
 from controllers.laws import CMD, N_CMD
 
+from .limits import A_MAX_COL
 from .runlog import BatchLog
 
 #: Thresholds of an unstable state: |v_x|, |v_y| [m/s], |omega| [rad/s], |q~ position| [m].
@@ -144,6 +148,7 @@ class ClosedLoop:
         self._err = np.zeros((parts.n, 3))
         self._ref = parts.reference.sample(np.zeros(parts.n))
         self._layer_step: Callable[[], None] | None = None
+        self._estimate_step: Callable[[], object] | None = None
         self._known_failed = 0
 
     # ------------------------------------------------------------------ lifecycle
@@ -155,6 +160,7 @@ class ClosedLoop:
         self.state = st = LoopState(p.n)
         self._moving[:] = True
         self._known_failed = 0
+        p.friction.reset()
         if p.layer is not None:
             p.layer.reset()
             ws = p.plant.wheel_speed if p.layer.needs_wheel_speed else None
@@ -163,6 +169,7 @@ class ClosedLoop:
                 p.plant.eta, ws, st.eta_d, st.cross, self.dt, self._moving, self._tau_side,
                 self._sat,
             )  # fmt: skip
+            self._estimate_step = p.friction.bind(p.plant, self._tau_side, self.dt, self._moving)
 
     def _stop(self, i: int, k: int, reason: str) -> None:
         st = self.state
@@ -189,6 +196,11 @@ class ClosedLoop:
         if p.terrain is not None:
             p.terrain.mu(t, p.plant.wheel_contact_xy(), self._mu)
             p.plant.set_friction(self._mu)
+        mu_true = self._mu if p.terrain is not None else None
+        for i in p.friction.tick(mu_true, act, p.limits, p.rates, self.ctrl_dt):
+            why = "the friction estimate mu_hat is not finite (a gyro, wheel speed or torque was)"
+            self._stop(int(i), k, f"stopped at t = {t:.3f} s: {why}")
+        act = st.active
         ref = p.reference.sample(st.tau, self._ref)
         self._ref = ref
         q, eta = p.plant.q, p.plant.eta
@@ -204,6 +216,7 @@ class ClosedLoop:
         act = st.active
         s = self._s_vel
         s[act] = 1.0
+        prev = None
         omega, v_x = np.ascontiguousarray(raw[:, 0]), np.ascontiguousarray(raw[:, 1])
         if p.scaled.any():
             p.scale_factors(omega, v_x, p.limits, act & p.scaled, s)
@@ -216,12 +229,19 @@ class ClosedLoop:
                 self._s_rate, self._met,
             )  # fmt: skip
             s[ok] = self._s_rate[ok]
-            st.rate_misses[ok & ~self._met] += 1
+            missed = ok & ~self._met
+            st.rate_misses[missed] += 1
             st.raw_prev[ok] = raw[ok]
             st.dtau_prev[ok] = s[ok] * self.ctrl_dt
             st.has_prev[ok] = True
+            # limits that follow friction hold the rates at a missed tick too (ssmr_mj.limits)
+            held = missed & p.friction.follows
+            prev = st.eta_d[held] if held.any() else None
         st.s[act] = s[act]
         st.eta_d[act] = s[act, None] * raw[act]
+        if prev is not None:
+            h = p.rates[held] * self.ctrl_dt
+            st.eta_d[held] = prev + np.clip(st.eta_d[held] - prev, -h, h)
         st.cross[act] = st.cmd[act, _CROSS]
         p.law.advance(st.s * p.control_dt, act)
         # unstable states: log this last sample, then stop the robot
@@ -243,6 +263,8 @@ class ClosedLoop:
         saturated."""
         self._layer_step()  # type: ignore[misc]
         self.p.plant.set_side_torques(self._tau_side, self._moving)
+        if self._estimate_step is not None:
+            self._estimate_step()
         np.add(self.state.sat_steps, self._sat, out=self.state.sat_steps)
 
     def measure(self, which: np.ndarray) -> None:
@@ -278,6 +300,9 @@ class ClosedLoop:
             p.plant.measure(a, row, w)
         if p.terrain is not None:  # the friction set at this tick (the plant read the one before)
             a["mu"][w, row] = self._mu[w]
+        a["mu_hat"][w, row] = p.friction.mu_hat[w]
+        a["mu_limit"][w, row] = p.friction.mu_used[w]
+        a["a_max"][w, row] = np.where(p.scaled[w], p.limits[w, A_MAX_COL], np.nan)
         if p.plant.input_kind == "torque":
             a["torque"][w, row] = self._tau_side[w]
             # torque steps since the last sample: one per physics step the robot moved, the

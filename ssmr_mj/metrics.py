@@ -23,7 +23,19 @@ from .runlog import RunLog
 #: |omega| [rad/s] from which a sample counts for the ICR metrics.
 ICR_OMEGA_MIN = 0.1
 
-_NAMES = ("t", "err", "eta", "p_ix", "eta_cmd", "torque", "saturated", "z_s", "s")
+_NAMES = (
+    "t",
+    "err",
+    "eta",
+    "p_ix",
+    "eta_cmd",
+    "torque",
+    "saturated",
+    "z_s",
+    "s",
+    "a_max",
+    "mu_hat",
+)
 
 
 def _max_abs(x: np.ndarray, mask: np.ndarray) -> list[float | None]:
@@ -94,6 +106,9 @@ def compute_metrics_batch(
     torque_ok = np.all(np.isfinite(torque) | ~valid[..., None], axis=(1, 2))
     sat = signals["saturated"]
     sat_sum = np.sum(sat, axis=1, where=valid, initial=0.0)
+    # the limit in force and the friction estimate (NaN in a log written before they existed)
+    a_max = signals["a_max"] if "a_max" in signals else np.full(t.shape, np.nan)
+    mu_hat = signals["mu_hat"] if "mu_hat" in signals else np.full(t.shape, np.nan)
 
     cols = {
         "err_theta_max_steady": _max_abs(err[..., 0], steady),
@@ -109,6 +124,7 @@ def compute_metrics_batch(
         "vx_track_rms": _rms(cmd[..., 1] - v_x, valid),
         "tau_max_abs": _max_abs(torque.reshape(n_rob, -1), np.repeat(valid, 2, axis=1)),
         "s_min": _extreme(signals["s"], valid, np.min, np.inf),
+        "a_max_min": _extreme(a_max, valid & np.isfinite(a_max), np.min, np.inf),
     }
     out = []
     for i in range(n_rob):
@@ -139,6 +155,9 @@ def compute_metrics_batch(
         m["tau_max_abs"] = cols["tau_max_abs"][i]
         m["saturation_fraction"] = float(sat_sum[i] / c) if c and torque_ok[i] else None
         m["s_min"] = cols["s_min"][i]
+        m["a_max_min"] = cols["a_max_min"][i]
+        mh = mu_hat[i, last[i]] if c else np.nan
+        m["mu_hat_final"] = float(mh) if np.isfinite(mh) else None
         out.append(m)
     return out
 
@@ -158,7 +177,7 @@ def compute_metrics(
         icr_bounds: (-b, a) [m], the wheelbase p_Ix must stay in (body frame).
         vx_omega_limit: the |v_x omega| limit [m/s^2] the scaling used (None if scaling was off).
     """
-    signals = {name: log[name][None] for name in _NAMES}
+    signals = {name: log[name][None] for name in _NAMES if name in log.signals}
     return compute_metrics_batch(
         signals,
         [log.n],

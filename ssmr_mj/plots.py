@@ -8,7 +8,8 @@ and Figs. 7-8 for the unicycle, so a run whose ``meta["plant"]`` is ``"unicycle"
 ``fig7_errors.png`` and ``fig8_velocities.png``, every other plant gets ``fig3_errors.png`` ...
 ``fig6_icr_zs.png`` and, when the log has finite torques or normal forces,
 ``torques_and_wheels.png`` (a panel per signal the plant has: torques, wheel speeds, normal
-forces, friction, and the scaling). ``which="all"`` writes every figure from whatever run.
+forces, friction, and the scaling), and with a friction estimate or limit ``friction_limit.png``
+(``ssmr_mj.plot_friction``). ``which="all"`` writes every figure from whatever run.
 
 Line styles follow the captions: solid (—), dashed (---), dash-dot (-.-) for the first, second and
 third signal; commanded velocities are drawn dotted in a darker shade over the measured ones
@@ -33,6 +34,7 @@ from matplotlib.figure import Figure
 from .errors import InputError
 from .metrics import ICR_OMEGA_MIN
 from .plant_base import WHEELS
+from .plot_friction import CAPTION, friction_limit_figure, has_friction_limit
 from .runlog import RunLog
 
 #: Line styles of the captions: (—), (---), (-.-).
@@ -59,6 +61,7 @@ CAPTIONS: dict[str, str] = {
     "fig7_errors": "Fig. 7. Unicycle – tracking errors",
     "fig8_velocities": "Fig. 8. Unicycle – velocities",
     "torques_and_wheels": "Torques, wheel speeds, normal forces, friction and scaling",
+    "friction_limit": CAPTION,
 }
 
 
@@ -233,6 +236,7 @@ _BUILDERS: dict[str, Callable[[RunLog, str], Figure]] = {
     "fig7_errors": _errors,
     "fig8_velocities": lambda log, n: _velocities(log, n, with_vy=False),
     "torques_and_wheels": _torques_and_wheels,
+    "friction_limit": lambda log, n: friction_limit_figure(log),
 }
 
 
@@ -270,7 +274,7 @@ def figure_names(log: RunLog, which: Literal["auto", "all"] = "auto") -> list[st
     names = ["fig3_errors", "fig4_velocities", "fig5_aux", "fig6_icr_zs"]
     if _has_finite(log, "torque") or _has_finite(log, "wheel_normal"):
         names.append("torques_and_wheels")
-    return names
+    return names + (["friction_limit"] if has_friction_limit(log) else [])
 
 
 def paper_figures(

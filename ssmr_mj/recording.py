@@ -31,7 +31,10 @@ Time series (``rr.Scalars``, names and colours in static ``rr.SeriesLines``):
 - ``plots/zs``: z_s [m] (Fig. 6);
 - ``plots/torques``: tau_L, tau_R [N m] (NaN on velocity-input plants);
 - ``plots/wheels``: N_1..N_4 [N]; ``plots/wheels/mu``: mu_1..mu_4 [-];
-- ``plots/scaling``: the scaling factor s [-].
+- ``plots/scaling``: the scaling factor s [-];
+- ``plots/friction``: the friction estimate mu_hat, the friction the limits were read at and the
+  lowest true mu_i [-]; ``plots/limit``: the limit a_max(t) and the measured |v_x omega| [m/s^2]
+  (``_log_friction_limit``).
 
 NaN samples (p_Ix at omega ~ 0, torques of the paper's plants) are logged as NaN, never replaced.
 Poses that are not finite (the tail of a diverged run) are left out of the 3D view only.
@@ -92,6 +95,8 @@ ENTITIES: dict[str, str] = {
     "wheels": "plots/wheels",
     "wheels_mu": "plots/wheels/mu",
     "scaling": "plots/scaling",
+    "friction": "plots/friction",
+    "limit": "plots/limit",
 }
 
 _C_THETA = (31, 119, 180)
@@ -338,6 +343,8 @@ def default_blueprint(has_torques: bool = True) -> rrb.Blueprint:
             origin=ENTITIES["wheels"], contents=f"+ {ENTITIES['wheels']}", name="normal forces [N]"
         ),
         rrb.TimeSeriesView(origin=ENTITIES["wheels_mu"], name="friction mu_i"),
+        rrb.TimeSeriesView(origin=ENTITIES["friction"], name="friction estimate mu_hat"),
+        rrb.TimeSeriesView(origin=ENTITIES["limit"], name="limit a_max(t) [m/s^2]"),
     ]
     if has_torques:
         plots.append(rrb.TimeSeriesView(origin=ENTITIES["torques"], name="torques [N m]"))
@@ -409,6 +416,30 @@ def _log_series(rec: rr.RecordingStream, log: RunLog, icr_low: float, icr_high: 
         )  # fmt: skip
     if "s" in sig:
         _series(rec, ENTITIES["scaling"], times, sig["s"], ["s"], [(0, 0, 0)])
+
+
+def _log_friction_limit(rec: rr.RecordingStream, log: RunLog) -> None:
+    """``plots/friction``: mu_hat, the friction the limits were read at (mu_limit) and the lowest
+    true mu_i [-]; ``plots/limit``: a_max(t) and the measured |v_x omega| [m/s^2]. NaN where a
+    signal does not exist (no estimate on the paper's plants, scaling off)."""
+    sig = log.signals
+    if "mu_hat" not in sig and "a_max" not in sig:
+        return  # a log written before the estimate existed
+    n = log.n
+    nan = np.full(n, np.nan)
+    times = rr.TimeColumn(TIMELINE, duration=np.asarray(log["t"], dtype=np.float64))
+    mu_low = np.min(sig["mu"], axis=1) if "mu" in sig else nan
+    _series(
+        rec, ENTITIES["friction"], times,
+        np.column_stack([sig.get("mu_hat", nan), sig.get("mu_limit", nan), mu_low]),
+        ["mu_hat (estimate)", "mu the limits used", "lowest true mu_i"],
+        [_C_THETA, _C_X, (0, 0, 0)], [2.0, 1.0, 1.0],
+    )  # fmt: skip
+    vxw = np.abs(log["eta"][:, 0] * log["eta"][:, 1]) if "eta" in sig else nan
+    _series(
+        rec, ENTITIES["limit"], times, np.column_stack([sig.get("a_max", nan), vxw]),
+        ["a_max(t) [m/s^2]", "|v_x omega| [m/s^2]"], [(214, 39, 40), _C_THETA], [2.0, 1.0],
+    )  # fmt: skip
 
 
 def _floor_extent(log: RunLog) -> tuple[float, float, float, float]:
@@ -694,6 +725,7 @@ def write_recording(
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     _log_motion(rec, log, model, float(rate_3d))
     _log_series(rec, log, icr_low, icr_high)
+    _log_friction_limit(rec, log)
     rec.flush()
     rec.disconnect()
     return out

@@ -47,6 +47,9 @@ SIGNALS: dict[str, tuple[tuple[int, ...], str, str]] = {
     "wheel_vy": ((4,), "m/s", "lateral contact velocity v_y + omega x_i, body frame"),
     "wheel_normal": ((4,), "N", "normal force N_i"),
     "mu": ((4,), "-", "friction coefficient in force at each wheel from t on"),
+    "mu_hat": ((), "-", "online friction estimate at this tick; NaN where none runs"),
+    "mu_limit": ((), "-", "friction the limits were read at this tick; NaN when they are fixed"),
+    "a_max": ((), "m/s^2", "the scaling's limit on |v_x omega| at this tick; NaN, scaling off"),
     "wheel_xy": ((4, 2), "m", "wheel contact points (X, Y), world frame"),
 }
 

@@ -45,6 +45,7 @@ import numpy as np
 from controllers._checks import positive
 from controllers.backstepping import BacksteppingParams
 from controllers.errors import ControllerError
+from controllers.friction_estimate import FrictionEstimateParams
 from controllers.kanayama import KanayamaParams
 from controllers.references import Circle, FigureEight, FixedPoint, Line
 from controllers.scaling import a_max_from_friction
@@ -538,6 +539,13 @@ class LimitsSection:
             stepping (``controllers.scaling.rate_limited_factor``). None = no rate limit.
         alpha_max: limit on the rate of the scaled yaw-rate command [rad/s^2]; given together
             with accel_max.
+        a_max_from: how a_max is chosen (``ssmr_mj.limits``): "estimate" (at every control tick,
+            safety times the ICR boundary at the online friction estimate; the default on the
+            MuJoCo plant when the robot has a table and a_max is not given), "oracle" (the same
+            with the wheels' true mu, for comparison only) or "fixed" (one number, as above;
+            the default on the paper's plants); None = the plant's default.
+        friction_estimate: settings of the estimate,
+            ``controllers.friction_estimate.FrictionEstimateParams``.
     """
 
     scaling: bool = True
@@ -549,6 +557,8 @@ class LimitsSection:
     safety: float = 0.8
     accel_max: float | None = None
     alpha_max: float | None = None
+    a_max_from: Literal["estimate", "oracle", "fixed"] | None = None
+    friction_estimate: FrictionEstimateParams = field(default_factory=FrictionEstimateParams)
 
     def __post_init__(self) -> None:
         _positive_fields(
@@ -567,6 +577,15 @@ class LimitsSection:
             raise InputError("accel_max, alpha_max: give both or neither")
         if self.safety > 1.0:
             raise InputError(f"safety: must be in (0, 1], got {self.safety}")
+        modes = ("estimate", "oracle", "fixed")
+        if self.a_max_from is not None and self.a_max_from not in modes:
+            names = ", ".join(repr(m) for m in modes)
+            raise InputError(f"a_max_from: must be one of {names}, got {self.a_max_from!r}")
+        if self.a_max is not None and self.a_max_from in ("estimate", "oracle"):
+            raise InputError(
+                f"a_max_from: {self.a_max_from!r} makes a_max follow friction, but a_max = "
+                f"{self.a_max} fixes it: give one of them"
+            )
 
     def resolved(
         self, geometry: Geometry, mu_low: float | np.ndarray, a_max: float | None = None

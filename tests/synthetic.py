@@ -71,6 +71,9 @@ def circle_log(
         "wheel_vy": v_y[:, None] + w * wx[None, :],
         "wheel_normal": 34.3 + np.sin(np.outer(t, [1.0, 1.5, 2.0, 2.5])),
         "mu": np.tile([0.7, 0.7, 0.4, 0.4], (n, 1)),
+        "mu_hat": np.minimum(0.25 + 0.1 * t, 0.45),
+        "mu_limit": np.minimum(0.25 + 0.1 * t, 0.45),
+        "a_max": np.where(t < 1.5, 0.32, 0.49),
         "wheel_xy": wheel_xy,
     }
     meta: dict[str, Any] = {

@@ -115,6 +115,7 @@ def test_paper_figures_written_not_blank_and_chosen_by_plant(tmp_path, log):
         "fig5_aux",
         "fig6_icr_zs",
         "torques_and_wheels",
+        "friction_limit",
     ]
     for p in paths:
         assert p.is_file()

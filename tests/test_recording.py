@@ -130,8 +130,8 @@ def test_default_blueprint_is_stored(rec_bodies):
     assert len(reader.recordings()) == 1
     assert len(reader.blueprints()) == 1
     bp = [ch.entity_path for ch in reader.store(store=reader.blueprints()[0]).stream()]
-    # one 3D view and nine time-series views (the torques included: the log has them)
-    assert sum(1 for e in bp if e.startswith("/view/") and e.count("/") == 2) == 10
+    # one 3D view and eleven time-series views (the torques included: the log has them)
+    assert sum(1 for e in bp if e.startswith("/view/") and e.count("/") == 2) == 12
     assert "/viewport" in bp
 
 
@@ -166,6 +166,12 @@ def test_series_read_back_equal_to_log(rec_bodies, circle):
         "wheels": circle["wheel_normal"],
         "wheels_mu": circle["mu"],
         "scaling": circle["s"][:, None],
+        "friction": np.column_stack(
+            [circle["mu_hat"], circle["mu_limit"], np.min(circle["mu"], axis=1)]
+        ),
+        "limit": np.column_stack(
+            [circle["a_max"], np.abs(circle["eta"][:, 0] * circle["eta"][:, 1])]
+        ),
     }
     for key, expected in cases.items():
         times, rows = temporal(data[ENTITIES[key]], "Scalars:scalars")

@@ -1,0 +1,276 @@
+"""Build what the closed loop of N robots steps: each scenario resolved on its model, then one
+batch of every component (``build_batch``).
+
+Robots of one batch must share what one physics batch and one loop clock need: the scene, the
+plant kind, the law kind, the torque-layer kind, the rates and the duration. Anything else may
+differ per robot: seed, friction schedules, terrain, initial pose, reference, gains, limits (and
+how a_max is chosen), scaling on or off.
+
+A batch whose log would not fit in memory is refused before anything is built
+(``ssmr_mj.runlog.check_memory``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers.backstepping import BacksteppingBatch
+from controllers.kanayama import KanayamaBatch
+from controllers.references import ReferenceBatch
+from controllers.scaling import (
+    RateLimits,
+    VelocityLimits,
+    pack_limits,
+    rate_limited_factors,
+    scale_factors,
+)
+from controllers.transverse import TransverseBatch
+from controllers.wheel_pi import WheelPIBatch
+
+from .errors import InputError
+from .friction import Terrain, TerrainBatch
+from .ideal import IdealBatchPlant, UnicycleBatchPlant
+from .limits import FrictionLimit, RobotLimits, resolve_limits
+from .model import RobotIds, load_model, read_geometry
+from .plant import MujocoBatchPlant
+from .plant_base import Geometry
+from .runlog import check_memory
+from .scenario import Scenario, resolve_scene
+
+__all__ = ["BatchParts", "Parts", "build", "build_batch"]
+
+
+@dataclass(frozen=True)
+class Parts:
+    """One scenario resolved against its model: what its robot needs beyond the shared batch.
+
+    Attributes:
+        scene: the MJCF scene file.
+        geometry: the robot read from the compiled model.
+        limit: the resolved limits (``ssmr_mj.limits.RobotLimits``).
+        terrain: the friction schedules and patches, or None (the MJCF's friction holds).
+        mu_model: the MJCF's wheel friction [-].
+    """
+
+    scene: Path
+    geometry: Geometry
+    limit: RobotLimits
+    terrain: Terrain | None
+    mu_model: float
+
+    @property
+    def limits(self) -> VelocityLimits | None:
+        """The velocity limits of the scaling, or None when scaling is off."""
+        return self.limit.velocity
+
+    @property
+    def rates(self) -> RateLimits | None:
+        """The rate limits, or None when off."""
+        return self.limit.rates
+
+    @property
+    def a_max(self) -> float:
+        """The |v_x omega| bound [m/s^2]: fixed, or the ceiling of one that follows friction
+        (reported even when scaling is off)."""
+        return self.limit.a_max
+
+
+def _steps_per(period: float, dt: float, name: str) -> int:
+    """Physics steps in ``period``; refused unless a whole, positive number."""
+    n = round(period / dt)
+    if n < 1 or abs(n * dt - period) > 1e-9 * max(1.0, period):
+        raise InputError(
+            f"rates.{name}: {period} s must be a whole multiple of the physics step {dt} s"
+        )
+    return n
+
+
+def _resolve(scenario: Scenario, model: Any, scene: Path, geometry: Geometry) -> Parts:
+    """The scenario's limits, rates and terrain on its model (limits: ``resolve_limits``)."""
+    ids = RobotIds.resolve(model)
+    mu_model = float(model.geom_friction[int(ids.wheel_geoms[0]), 0])
+    terrain = scenario.terrain_model(mu_model)
+    bounds = terrain.bounds if terrain is not None else (mu_model, mu_model)
+    limit = resolve_limits(
+        scenario.limits,
+        plant_kind=scenario.plant.kind,
+        scene=scene,
+        geometry=geometry,
+        mu_bounds=(np.asarray(bounds[0]), np.asarray(bounds[1])),
+        model=model,
+    )
+    return Parts(scene, geometry, limit, terrain, mu_model)
+
+
+def build(scenario: Scenario) -> Parts:
+    """Resolve one scenario against its model (limits, rates, terrain); see :class:`Parts`."""
+    scene = resolve_scene(scenario)
+    model = load_model(scene)
+    return _resolve(scenario, model, scene, read_geometry(model))
+
+
+_SHARED = (
+    ("plant.kind", lambda s: s.plant.kind),
+    ("controller.kind", lambda s: s.controller.kind),
+    ("torque_layer.kind", lambda s: s.torque_layer.kind),
+    ("rates.control_dt", lambda s: s.rates.control_dt),
+    ("rates.log_dt", lambda s: s.rates.log_dt),
+    ("duration", lambda s: s.duration),
+)
+
+
+def _check_shared(scenarios: Sequence[Scenario], scenes: Sequence[Path]) -> None:
+    first = scenarios[0]
+    for i, sc in enumerate(scenarios[1:], start=1):
+        for key, get in _SHARED:
+            if key == "torque_layer.kind" and first.plant.kind != "mujoco":
+                continue  # velocity plants use no torque layer
+            if get(sc) != get(first):
+                raise InputError(
+                    f"batch: every robot must share {key}: robot {i} ({sc.name}) has "
+                    f"{get(sc)!r}, robot 0 ({first.name}) has {get(first)!r}"
+                )
+        if scenes[i].resolve() != scenes[0].resolve():
+            raise InputError(
+                f"batch: every robot must share plant.scene: robot {i} ({sc.name}) has "
+                f"{scenes[i]}, robot 0 ({first.name}) has {scenes[0]}"
+            )
+
+
+@dataclass
+class BatchParts:
+    """Everything the loop of N robots steps (see ``ssmr_mj.loop``); built by ``build_batch``.
+
+    ``limits`` (N, 6) is the scaling's packed limits (``controllers.scaling.LIMITS``); its a_max
+    column is rewritten at every tick for the robots whose limit follows friction (``friction``).
+    """
+
+    scenarios: list[Scenario]
+    parts: list[Parts]
+    model: Any
+    geometry: Geometry
+    plant: Any
+    reference: ReferenceBatch
+    law: Any
+    layer: Any
+    terrain: TerrainBatch | None
+    friction: FrictionLimit
+    q0: np.ndarray
+    eta0: np.ndarray
+    scaled: np.ndarray
+    limits: np.ndarray
+    rated: np.ndarray
+    rates: np.ndarray
+    dt: float
+    control_dt: float
+    n_steps: int
+    k_ctrl: int
+    k_log: int
+    n_samples: int
+    bodies: tuple[str, ...]
+
+    scale_factors = staticmethod(scale_factors)
+    rate_limited_factors = staticmethod(rate_limited_factors)
+
+    @property
+    def n(self) -> int:
+        """Robots in the batch."""
+        return len(self.scenarios)
+
+
+def _plant(kind: str, model: Any, n: int, nthread: int) -> Any:
+    if kind == "mujoco":
+        return MujocoBatchPlant(model, n=n, nthread=nthread)
+    if kind == "ideal":
+        return IdealBatchPlant.from_model(model, n=n)
+    return UnicycleBatchPlant.from_model(model, n=n)
+
+
+def _layer(scenarios: Sequence[Scenario], g: Geometry) -> Any:
+    side = 2.0 * g.tau_max
+    if scenarios[0].torque_layer.kind == "backstepping":
+        return BacksteppingBatch(
+            [sc.torque_layer.backstepping for sc in scenarios], g.m, g.I, g.c, g.r, side,
+            a=g.a, b=g.b, g=g.g,
+        )  # fmt: skip
+    return WheelPIBatch([sc.torque_layer.wheel_pi for sc in scenarios], g.c, g.r, side)
+
+
+def build_batch(scenarios: Sequence[Scenario], *, nthread: int = 0) -> BatchParts:
+    """Build the batch of every component for ``scenarios`` (one robot each).
+
+    Raises:
+        InputError: the robots do not share what a batch must share, a rate is not a whole
+            number of physics steps, or the log would not fit in memory (with the estimate).
+        SsmrError: any bad input met while building (scene, parameters, limits).
+    """
+    scenarios = list(scenarios)
+    if not scenarios:
+        raise InputError("batch: needs at least one scenario")
+    scenes = [resolve_scene(sc) for sc in scenarios]
+    _check_shared(scenarios, scenes)
+    first = scenarios[0]
+    model = load_model(scenes[0])
+    geometry = read_geometry(model)
+    dt = float(model.opt.timestep)
+    k_ctrl = _steps_per(first.rates.control_dt, dt, "control_dt")
+    k_log = _steps_per(first.rates.log_dt, dt, "log_dt")
+    kind = first.plant.kind
+    n_bodies = len(RobotIds.resolve(model).bodies) if kind == "mujoco" else 0
+    n_steps_f = first.duration / dt
+    check_memory(len(scenarios), n_steps_f / k_log + 1, n_bodies, first.name)
+    n_steps = round(n_steps_f)
+    parts = [_resolve(sc, model, scenes[0], geometry) for sc in scenarios]
+    plant = _plant(kind, model, len(scenarios), nthread)
+    if first.controller.kind == "transverse":
+        law: Any = TransverseBatch([sc.controller.transverse for sc in scenarios])
+    else:
+        law = KanayamaBatch([sc.controller.kanayama for sc in scenarios])
+    torque = plant.input_kind == "torque"
+    layer = _layer(scenarios, geometry) if torque else None
+    terrains = [p.terrain for p in parts]
+    terrain = (
+        TerrainBatch(terrains, parts[0].mu_model) if any(t is not None for t in terrains) else None
+    )
+    friction = FrictionLimit(
+        [p.limit for p in parts], geometry, model if torque else None, parts[0].mu_model
+    )
+    unlimited = VelocityLimits(1.0, 1.0, 1.0, 1.0, geometry.c, geometry.r)  # rows never read
+    limits = pack_limits([p.limits if p.limits is not None else unlimited for p in parts])
+    q0 = np.array([sc.initial.q for sc in scenarios], dtype=float)
+    eta0 = np.array(
+        [sc.initial.eta if sc.initial.eta is not None else (0.0, 0.0, 0.0) for sc in scenarios],
+        dtype=float,
+    )
+    return BatchParts(
+        scenarios=scenarios,
+        parts=parts,
+        model=model,
+        geometry=geometry,
+        plant=plant,
+        reference=ReferenceBatch([sc.reference for sc in scenarios]),
+        law=law,
+        layer=layer,
+        terrain=terrain,
+        friction=friction,
+        q0=q0,
+        eta0=eta0,
+        scaled=np.array([p.limits is not None for p in parts]),
+        limits=limits,
+        rated=np.array([p.rates is not None for p in parts]),
+        rates=np.array(
+            [(p.rates.alpha_max, p.rates.accel_max) if p.rates else (1.0, 1.0) for p in parts]
+        ),
+        dt=dt,
+        control_dt=first.rates.control_dt,
+        n_steps=n_steps,
+        k_ctrl=k_ctrl,
+        k_log=k_log,
+        n_samples=n_steps // k_log + 1,
+        bodies=tuple(plant.body_names) if torque else (),
+    )
