@@ -1,12 +1,12 @@
 """N robots stepped together: each result equals its single run, whatever the batch's shape.
 
 - batch equals single: 8 different scenarios (seeds, friction schedules, terrain, initial poses,
-  gains, references) run as one batch per plant kind give, for each robot, the trajectory and
-  the metrics of its single run, bit for bit;
+  gains, references, how a_max is chosen: estimate, oracle, fixed) run as one batch per plant
+  kind give, for each robot, the trajectory and the metrics of its single run, bit for bit;
 - no dependence on the batch's shape: the order of the robots and the MuJoCo batch's thread
   count change nothing;
 - isolation: one robot made to diverge stops alone, with its reason and its data up to then;
-  the other seven equal their single runs;
+  the other seven equal their single runs; so does a robot whose friction estimate turns NaN;
 - robots that cannot share a batch, and a log that cannot fit in memory, are refused up front.
 """
 
@@ -17,8 +17,10 @@ import dataclasses
 import numpy as np
 import pytest
 
+from controllers.friction_estimate import _BAD  # a state column: the measurement was bad
 from controllers.references import Circle, Line
 from controllers.transverse import TransverseParams
+from ssmr_mj import loop as loop_mod
 from ssmr_mj.errors import InputError
 from ssmr_mj.runner import RunResult, build_batch, run, run_batch
 from ssmr_mj.scenario import InitialSection, Scenario, load_scenario, with_overrides
@@ -48,14 +50,24 @@ def _eight(plant: str) -> list[Scenario]:
         base("split-mu"),
         base("varying-mu"),
         base("friction-patch"),
-        dataclasses.replace(fe, initial=InitialSection(q=(1.0, 0.4, -0.3)), name="moved"),
+        dataclasses.replace(
+            fe,
+            initial=InitialSection(q=(1.0, 0.4, -0.3)),
+            limits=dataclasses.replace(fe.limits, a_max_from="fixed"),
+            name="moved",
+        ),
         dataclasses.replace(
             fe,
             controller=gains,
             torque_layer=dataclasses.replace(fe.torque_layer, backstepping=bs),
             name="gains",
         ),
-        dataclasses.replace(fe, reference=Circle(radius=0.8, speed=0.25), name="circle"),
+        dataclasses.replace(
+            fe,
+            reference=Circle(radius=0.8, speed=0.25),
+            limits=dataclasses.replace(fe.limits, a_max_from="oracle"),
+            name="circle",
+        ),
     ]
 
 
@@ -121,6 +133,29 @@ def test_a_diverging_robot_stops_alone(plant: str) -> None:
     _same(alone, bad)
     for i in (0, 1, 2, 4, 5, 6, 7):
         _same(run(mixed[i]), results[i])
+
+
+def test_a_robot_whose_friction_estimate_is_not_finite_stops_alone(monkeypatch) -> None:
+    """A measurement the estimate cannot use (here: made NaN at t = 0.5 s by hand, as a broken
+    gyro would) stops that robot with its reason and keeps its samples; the others run on."""
+    scenarios = _eight("mujoco")
+    tick = loop_mod.ClosedLoop.control_tick
+
+    def broken_gyro(self, k):  # type: ignore[no-untyped-def]
+        if k == 500 and self.p.n > 1:
+            self.p.friction.estimator.state[2, _BAD] = 1.0
+        tick(self, k)
+
+    monkeypatch.setattr(loop_mod.ClosedLoop, "control_tick", broken_gyro)
+    results = run_batch(scenarios)
+    bad = results[2]
+    assert bad.diverged and "friction estimate mu_hat is not finite" in bad.reason
+    assert bad.reason.startswith("stopped at t = 0.500 s")
+    assert bad.metrics["steps"] == 500 and bad.log.n == 50  # the samples up to then, kept
+    assert np.all(np.isfinite(bad.log["q"])) and np.all(np.isfinite(bad.log["mu_hat"]))
+    monkeypatch.setattr(loop_mod.ClosedLoop, "control_tick", tick)
+    for i in (0, 1, 3, 4, 5, 6, 7):
+        _same(run(scenarios[i]), results[i])
 
 
 def test_robots_that_cannot_share_a_batch_are_refused() -> None:
