@@ -28,7 +28,11 @@ friction. Every default is filled in here and nowhere else:
 true mu_i) and f = min(1, mu / ``MU_REF``), ``MU_REF`` = 0.4 the friction the fixed limits are
 read at:
 
-- a_max = ``safety`` x the table's conservative boundary a_max(mu) (``IcrBoundary.a_max``);
+- a_max = ``safety`` x the table's conservative boundary a_max(mu) (``IcrBoundary.a_max``),
+  falling with it at once; a higher step of the table is climbed gradually, at most
+  ``safety`` x the table's steepest slope x the estimate's ``rise_rate`` per second (0.18 m/s^2
+  per s for the MMS): the estimate rises slowly, and so does the limit, though the table is a
+  staircase;
 - v_max and the rate limits (accel_max, alpha_max) = their fixed values x f;
 - at a tick where no scaling can hold the rate limits (the law's command jumps: its heading
   error wrapping at pi reverses it), the command moves from the last one towards the scaled one
@@ -213,7 +217,7 @@ def wheel_spin_inertia(model: mujoco.MjModel, body: int, dof: int) -> float:
 
 @kernel
 def _follow_batch(mode, mu_hat, mu_true, safety, loads, mass, tmu, tlim, active, limits, v0,
-                  mu_used, clamped, rated, rates0, rates, mu_ref):  # type: ignore[no-untyped-def]  # fmt: skip
+                  mu_used, clamped, rated, rates0, rates, mu_ref, a_prev, a_rise, tick):  # type: ignore[no-untyped-def]  # fmt: skip
     """Per active robot that follows friction: mu_used; on the table, a_max = safety *
     a_max(mu_used), v_max = v0 * f and (rated robots) rates = rates0 * f, f = min(1, mu_used /
     mu_ref); on a paper plant a_max = safety * (13) at its mu_i. Returns the number of active
@@ -250,7 +254,12 @@ def _follow_batch(mode, mu_hat, mu_true, safety, loads, mass, tmu, tlim, active,
         j = 0
         while j + 1 < tmu.shape[0] and tmu[j + 1] <= mu:
             j += 1
-        limits[i, _A_COL] = safety[i] * tlim[j]
+        a = safety[i] * tlim[j]
+        prev = a_prev[i]
+        if prev == prev and a > prev:  # a higher step of the table is taken gradually
+            a = min(a, prev + a_rise[i] * tick)
+        a_prev[i] = a
+        limits[i, _A_COL] = a
     return bad
 
 
@@ -320,6 +329,11 @@ class FrictionLimit:
                 )  # fmt: skip
         self._nan = np.full(n, np.nan)
         self._v0 = np.array([r.velocity.v_max if r.velocity else 1.0 for r in robots])
+        # a higher step of the table is climbed no faster than the estimate's rise would climb
+        # the table's steepest part: a_max rises at most safety x that slope x rise_rate
+        slope = float(np.max(np.diff(self._tlim) / np.diff(self._tmu))) if self._tmu.size > 1 else 0
+        self._a_rise = np.array([r.safety * slope * r.estimate.rise_rate for r in robots])
+        self._a_prev = np.full(n, np.nan)
         self._rated = np.array([r.rates is not None for r in robots])
         self._rates0 = np.array(
             [(r.rates.alpha_max, r.rates.accel_max) if r.rates else (1.0, 1.0) for r in robots]
@@ -341,6 +355,7 @@ class FrictionLimit:
             self.estimator.reset()
         self.mu_used[:] = np.nan
         self.clamped[:] = 0
+        self._a_prev[:] = np.nan
 
     def bind(
         self, plant: Any, tau_side: np.ndarray, dt: float, moving: np.ndarray
@@ -379,7 +394,7 @@ class FrictionLimit:
         bad = _follow_batch(
             self.mode, self.mu_hat, mu, self.safety, self._loads, self._mass, self._tmu,
             self._tlim, active, limits, self._v0, self.mu_used, self.clamped, self._rated,
-            self._rates0, rates, MU_REF,
+            self._rates0, rates, MU_REF, self._a_prev, self._a_rise, tick,
         )  # fmt: skip
         if bad == 0:
             return np.empty(0, dtype=np.intp)

@@ -11,7 +11,8 @@ prove nothing.
   first turn or rises slowly, and is never above the true mu by more than 3 % (its median over the
   last half is above 0.85 mu: not uselessly low either);
 - the limits in force are what ssmr_mj.limits says: a_max(t) = safety x the table's boundary at
-  the friction logged in mu_limit (the same bits), |v_x omega| of every command below it, the
+  the friction logged in mu_limit (the same bits; a higher step climbed at its rate), |v_x omega|
+  of every command below it, the
   command's rates below the rate limits x min(1, mu / 0.4) at every tick (missed ticks too), and
   |v_x| below v_max x the same factor, except while a command ramps down at the full rate to a
   v_max that has just fallen.
@@ -115,13 +116,21 @@ def test_the_limits_in_force_follow_the_estimate(runs, case):
     mu_used = log["mu_limit"]
     np.testing.assert_array_equal(mu_used, log["mu_hat"])  # estimate mode: the estimate
     a_max = log["a_max"]
-    want = [sc.limits.safety * TABLE.a_max(max(m, float(TABLE.mu[0]))) for m in mu_used]
+    step = np.array([sc.limits.safety * TABLE.a_max(max(m, float(TABLE.mu[0]))) for m in mu_used])
+    # the table's step at mu, taken at once when lower, climbed at a_rise when higher
+    slope = np.max(np.diff(TABLE.limit) / np.diff(TABLE.mu))
+    a_rise = sc.limits.safety * slope * sc.limits.friction_estimate.rise_rate
+    dt = sc.rates.control_dt
+    want = step.copy()
+    for k in range(1, len(want)):
+        if step[k] > want[k - 1]:
+            want[k] = min(step[k], want[k - 1] + a_rise * dt)
     np.testing.assert_array_equal(a_max, want)
-    assert np.all(a_max <= ceiling.a_max)
+    assert np.all(a_max <= step) and np.all(a_max <= ceiling.a_max)
+    assert np.mean(a_max == step) > 0.75  # on the step most of the time, climbing the rest
     omega, v_x = log["eta_cmd"].T
     assert np.all(np.abs(v_x * omega) <= a_max * (1 + 1e-9))
     f = np.minimum(1.0, mu_used / MU_REF)
-    dt = sc.rates.control_dt
     h = np.column_stack([sc.limits.alpha_max * f, sc.limits.accel_max * f]) * dt
     step = np.abs(np.diff(log["eta_cmd"], axis=0))
     assert np.all(step <= h[1:] * (1 + 1e-9) + 1e-15), "a command stepped beyond the rates"

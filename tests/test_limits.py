@@ -151,6 +151,26 @@ def test_the_limits_follow_the_table_at_every_tick():
     np.testing.assert_array_equal(fl.mu_used, fl.mu_hat)
 
 
+def test_a_higher_step_of_the_table_is_climbed_gradually():
+    fl, rows = _friction_limit(["oracle"])
+    limits, rates = rows.copy(), np.tile([4.0, 1.0], (1, 1))
+    act = np.ones(1, dtype=bool)
+    slope = np.max(np.diff(TABLE.limit) / np.diff(TABLE.mu))
+    rise = 0.7 * slope * 0.1  # safety x the steepest slope x rise_rate [m/s^2 per s]
+    fl.tick(np.full((1, 4), 0.2), act, limits, rates, 0.01)
+    low = limits[0, A]
+    assert low == 0.7 * TABLE.a_max(0.2)
+    seen = []
+    for _ in range(200):  # the friction jumps to 0.5: the limit climbs at `rise`
+        fl.tick(np.full((1, 4), 0.5), act, limits, rates, 0.01)
+        seen.append(limits[0, A])
+    top = 0.7 * TABLE.a_max(0.5)
+    np.testing.assert_allclose(np.diff(seen)[: int((top - low) / (rise * 0.01)) - 1], rise * 0.01)
+    assert seen[-1] == top
+    fl.tick(np.full((1, 4), 0.2), act, limits, rates, 0.01)  # and falls at once
+    assert limits[0, A] == low
+
+
 def test_fixed_robots_are_untouched_and_the_oracle_takes_the_lowest_true_mu():
     fl, rows = _friction_limit(["fixed", "oracle", "estimate"])
     limits, rates = rows.copy(), np.tile([4.0, 1.0], (3, 1))

@@ -513,7 +513,7 @@ def test_errors_are_ssmr_errors_with_one_line(tmp_path):
 def test_the_shipped_studies_expand_to_the_issue_s_run_counts():
     from ssmr_mj.sweep.cli import builtin_sweeps, resolve_sweep
 
-    assert builtin_sweeps() == ["gains", "robustness"]
+    assert builtin_sweeps() == ["gains", "icr-constant-mu", "icr-random-mu", "robustness"]
     robust = load_spec(resolve_sweep("robustness"))
     runs = expand(robust)
     assert len(runs) == 256 and robust.grid_shape == (2, 8) and robust.samples == 16
@@ -523,6 +523,9 @@ def test_the_shipped_studies_expand_to_the_issue_s_run_counts():
     assert min(lows) == 0.2 and max(lows) == 1.0
     gains = load_spec(resolve_sweep("gains"))
     assert gains.n_runs == 36 and len(expand(gains)) == 36
+    icr = [expand(load_spec(resolve_sweep(n))) for n in ("icr-constant-mu", "icr-random-mu")]
+    assert [len(r) for r in icr] == [16, 16]  # the 32 runs of tests/test_icr_monte_carlo.py
+    assert {r.scenario.duration for rs in icr for r in rs} == {30.0}
 
 
 def test_a_batch_lost_on_the_cluster_stops_the_sweep_with_exit_1_and_resumes(tmp_path, monkeypatch):
