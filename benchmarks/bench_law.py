@@ -31,6 +31,7 @@ except ModuleNotFoundError:  # pragma: no cover
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from controllers.backstepping import BacksteppingBatch, BacksteppingParams, BacksteppingTorque
+from controllers.friction_estimate import FrictionEstimateParams, FrictionEstimatorBatch
 from controllers.kanayama import KanayamaBatch, KanayamaParams
 from controllers.laws import N_CMD
 from controllers.references import FigureEight, ReferenceBatch
@@ -126,11 +127,28 @@ def torque_kernels(n: int) -> dict[str, Callable[[], object]]:
                            TAU_SIDE_MAX, g["a"], g["b"], g["g"])  # fmt: skip
     pi = WheelPIBatch([WheelPIParams()] * n, g["c"], g["r"], TAU_SIDE_MAX)
     args = (eta, wheel, cmd, cross, 1e-3, active, tau, sat)
+    # the friction estimate: its per-step measurement (bound, as the loop calls it) and its
+    # per-tick update, on a turning robot (the balance solved at every tick)
+    xs = np.array([g["a"], -g["b"], -g["b"], g["a"]])
+    ys = np.array([g["c"], g["c"], -g["c"], -g["c"]])
+    est = FrictionEstimatorBatch(
+        [FrictionEstimateParams()] * n, I=g["I"], wheel_x=xs, wheel_y=ys, r=g["r"],
+        wheel_inertia=0.0028, loads=np.full(4, g["m"] * g["g"] / 4), tau_max=4.0,
+        no_load_speed=15.0,
+    )  # fmt: skip
+    imu = np.zeros((n, 18))
+    imu[:, 14] = 1.0 + 0.1 * rng.random(n)
+    tau[:] = (-1.0, 1.0)
+    measure = est.bind(imu, 14, wheel, tau, 1e-3, active)
+    for _ in range(20):
+        measure()
     return {
         "backstepping step": lambda: bs.step(*args),
         "backstepping bound": bs.bind(*args),
         "wheel PI step": lambda: pi.step(*args),
         "wheel PI bound": pi.bind(*args),
+        "friction estimate measure (bound, per step)": measure,
+        "friction estimate update (per tick)": lambda: est.update(0.01, active),
     }
 
 

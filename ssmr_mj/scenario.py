@@ -527,23 +527,24 @@ class LimitsSection:
         motor_headroom: fraction of the stall torque a DC motor keeps at the default wheel-speed
             limit [-], in [0, 1): its torque falls linearly to zero at the no-load speed, so a
             wheel at the no-load speed cannot accelerate, brake less hard, or turn the robot.
-        a_max: limit on |v_x omega| [m/s^2]; None = on the MuJoCo plant, safety times the
-            model's measured ICR boundary at mu = 0.4 (``ssmr_mj.model.measured_vx_omega_limit``:
-            the table models/mms/icr_boundary.csv, see models/mms/README.md); on the paper's
-            plants (or a scene whose robot has no table),
-            safety * (g/2) sum(gamma_i mu_i), the corrected (13) at the lowest mu_i of the
-            friction schedules.
+        a_max: limit on |v_x omega| [m/s^2], fixed; None = as a_max_from says, and with
+            "fixed" on the MuJoCo plant safety times the model's measured ICR boundary at
+            mu = 0.4 (``ssmr_mj.model.measured_vx_omega_limit``: the table
+            models/mms/icr_boundary.csv, see models/mms/README.md); on the paper's plants (or a
+            scene whose robot has no table), safety * (g/2) sum(gamma_i mu_i), the corrected (13)
+            at the lowest mu_i of the friction schedules.
         safety: factor in (0, 1] on the friction bound when a_max is None [-].
         accel_max: limit on the rate of the scaled forward-speed command [m/s^2]; with
             alpha_max, the scaling also slows the clock so that the command ramps instead of
             stepping (``controllers.scaling.rate_limited_factor``). None = no rate limit.
         alpha_max: limit on the rate of the scaled yaw-rate command [rad/s^2]; given together
             with accel_max.
-        a_max_from: how a_max is chosen (``ssmr_mj.limits``): "estimate" (at every control tick,
-            safety times the ICR boundary at the online friction estimate; the default on the
-            MuJoCo plant when the robot has a table and a_max is not given), "oracle" (the same
-            with the wheels' true mu, for comparison only) or "fixed" (one number, as above;
-            the default on the paper's plants); None = the plant's default.
+        a_max_from: how the limits are chosen (``ssmr_mj.limits``): "estimate" (at every
+            control tick a_max = safety times the ICR boundary at the online friction estimate,
+            and v_max, accel_max, alpha_max times min(1, mu_hat / 0.4); the default on the MuJoCo
+            plant when the robot has a table and a_max is not given), "oracle" (the same with the
+            wheels' true mu, for comparison only) or "fixed" (one a_max, as above; the default on
+            the paper's plants); None = the plant's default.
         friction_estimate: settings of the estimate,
             ``controllers.friction_estimate.FrictionEstimateParams``.
     """
