@@ -147,8 +147,8 @@ def torque_kernels(n: int) -> dict[str, Callable[[], object]]:
         "backstepping bound": bs.bind(*args),
         "wheel PI step": lambda: pi.step(*args),
         "wheel PI bound": pi.bind(*args),
-        "friction estimate measure (bound, per step)": measure,
-        "friction estimate update (per tick)": lambda: est.update(0.01, active),
+        "friction est. measure": measure,
+        "friction est. update": lambda: est.update(0.01, active),
     }
 
 

@@ -117,9 +117,9 @@ _STARTED, _BAD, _OM, _W, _TD = 0, 1, 2, 3, 7
 _MF, _FXF, _OMF, _MU, _RAW, _EXC = 11, 12, 16, 17, 18, 19
 N_STATE = 20
 _ALPHA, _OMIN, _RISE, _MU0 = 0, 1, 2, 3
-_I, _C, _R, _J, _TMAX, _W0 = 4, 5, 6, 7, 8, 9
-_X, _Y, _N = 10, 14, 18
-N_PRM = 22
+_I, _R, _TMAX, _W0 = 4, 5, 6, 7
+_J, _X, _Y, _N = 8, 12, 16, 20
+N_PRM = 24
 N_WS = N_STATE + N_PRM
 
 
@@ -187,7 +187,7 @@ def _measure_one(i, imu, col, wheel_speed, tau_side, dt, ws):  # type: ignore[no
         be = 1.0 - al
         m_lon = 0.0
         for k in range(4):
-            fx = (st[_TD + k] - p[_J] * (wheel_speed[i, k] - st[_W + k]) / dt) / p[_R]
+            fx = (st[_TD + k] - p[_J + k] * (wheel_speed[i, k] - st[_W + k]) / dt) / p[_R]
             m_lon -= p[_Y + k] * fx
             st[_FXF + k] = al * st[_FXF + k] + be * fx
         m_lat = p[_I] * (om - st[_OM]) / dt - m_lon
@@ -251,7 +251,8 @@ class FrictionEstimatorBatch:
         params: one :class:`FrictionEstimateParams` per robot.
         I: yaw inertia of the robot about its COM [kg m^2].
         wheel_x, wheel_y: the four wheel contacts in the body frame [m], paper order.
-        r: wheel radius [m].  wheel_inertia: spin inertia J of one wheel and its rotor [kg m^2].
+        r: wheel radius [m].  wheel_inertia: spin inertia J_i of each wheel with its rotor
+            [kg m^2] (4 values, paper order, or one for all).
         loads: the static normal loads N_k [N] (> 0).
         tau_max: a motor's stall torque [N m].  no_load_speed: its no-load speed w0 [rad/s].
         (All read from the MJCF by the caller.)
@@ -271,7 +272,7 @@ class FrictionEstimatorBatch:
         wheel_x: Sequence[float] | np.ndarray,
         wheel_y: Sequence[float] | np.ndarray,
         r: float,
-        wheel_inertia: float,
+        wheel_inertia: float | Sequence[float] | np.ndarray,
         loads: Sequence[float] | np.ndarray,
         tau_max: float,
         no_load_speed: float,
@@ -289,12 +290,12 @@ class FrictionEstimatorBatch:
         model = {
             _I: _positive("I", I),
             _R: _positive("r", r),
-            _J: _nonnegative("wheel_inertia", wheel_inertia),
             _TMAX: _positive("tau_max", tau_max),
             _W0: _positive("no_load_speed", no_load_speed),
         }
         cols = {}
         for name, v, col in (
+            ("wheel_inertia", np.broadcast_to(np.asarray(wheel_inertia, dtype=float), (4,)), _J),
             ("wheel_x", wheel_x, _X),
             ("wheel_y", wheel_y, _Y),
             ("loads", loads, _N),
@@ -305,6 +306,8 @@ class FrictionEstimatorBatch:
             cols[col] = a
         if np.any(cols[_N] <= 0):
             raise ControllerError(f"loads must be > 0, got {cols[_N].tolist()}")
+        if np.any(cols[_J] < 0):
+            raise ControllerError(f"wheel_inertia must be >= 0, got {cols[_J].tolist()}")
         self._ws = np.zeros((n, N_WS))
         self.state = self._ws[:, :N_STATE]
         self.prm = self._ws[:, N_STATE:]

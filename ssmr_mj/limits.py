@@ -39,10 +39,8 @@ read at:
   by at most the rate limits (``ssmr_mj.loop``; in fixed mode that tick is let through, as it
   always was). Each tick of that kind still counts in ``rate_limit_misses``.
 
-At and above ``MU_REF`` every limit equals the fixed one (the table is flat there), so in the
-paper's friction range the run differs from a fixed one only while mu_hat is below 0.4 (from
-its start at ``mu_start`` until the robot has turned, and where it dips). Why each piece is
-needed, measured: docs/friction_estimate.md.
+At and above ``MU_REF`` every limit equals the fixed one (the table is flat there). Why each
+piece is needed, measured: docs/friction_estimate.md.
 
 **Below the table.** The table starts at its lowest measured friction (0.1 for the MMS); a
 friction below it gets the table's lowest a_max, the boundary measured at 0.1 (it holds the ICR
@@ -62,7 +60,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import mujoco
 import numpy as np
@@ -73,8 +71,11 @@ from controllers.scaling import LIMITS, RateLimits, VelocityLimits, a_max_from_f
 
 from .errors import InputError
 from .icr_boundary import PAPER_MU_LOW, IcrBoundary, icr_boundary_path, load_icr_boundary
-from .model import RobotIds
+from .model import RobotIds, wheel_spin_inertia
 from .plant_base import Geometry
+
+if TYPE_CHECKING:  # the scenario's section (scenario.py does not import this module)
+    from .scenario import LimitsSection
 
 __all__ = [
     "A_MAX_MODES",
@@ -82,7 +83,6 @@ __all__ = [
     "FrictionLimit",
     "RobotLimits",
     "resolve_limits",
-    "wheel_spin_inertia",
 ]
 
 #: The ways the scaling's bound on |v_x omega| is chosen (``[limits] a_max_from``).
@@ -125,7 +125,7 @@ class RobotLimits:
 
 
 def resolve_limits(
-    section: Any,
+    section: LimitsSection,
     *,
     plant_kind: str,
     scene: Path,
@@ -163,9 +163,10 @@ def resolve_limits(
     torque = plant_kind == "mujoco"
     table = icr_boundary_path(scene) if torque else None
     boundary = load_icr_boundary(table) if table is not None else None
+    gyro = model is None or mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, GYRO_SENSOR) >= 0
     mode = section.a_max_from  # a known mode, not beside a given a_max: LimitsSection checks
     if mode is None:
-        mode = "estimate" if boundary is not None and section.a_max is None else "fixed"
+        mode = "estimate" if boundary is not None and gyro and section.a_max is None else "fixed"
     if mode == "estimate" and not torque:
         raise InputError(
             f"limits.a_max_from = 'estimate': the {plant_kind} plant takes velocities and has no "
@@ -176,12 +177,11 @@ def resolve_limits(
             f"limits.a_max_from = {mode!r} needs the robot's ICR boundary table (icr_boundary.csv "
             f"beside its MJCF); the scene {scene} has none: use 'fixed'"
         )
-    if mode == "estimate" and model is not None:
-        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, GYRO_SENSOR) < 0:
-            raise InputError(
-                f"limits.a_max_from = 'estimate' reads the gyro {GYRO_SENSOR!r}; the scene "
-                f"{scene} has none: use 'fixed'"
-            )
+    if mode == "estimate" and not gyro:
+        raise InputError(
+            f"limits.a_max_from = 'estimate' reads the gyro {GYRO_SENSOR!r}; the scene {scene} "
+            "has none: use 'fixed'"
+        )
     safety = section.safety
     if mode == "fixed":
         if section.a_max is not None:
@@ -202,17 +202,6 @@ def resolve_limits(
         else None
     )
     return RobotLimits(vel, rates, mode, a, float(safety), section.friction_estimate, boundary)
-
-
-def wheel_spin_inertia(model: mujoco.MjModel, body: int, dof: int) -> float:
-    """The spin inertia [kg m^2] of a wheel about its hinge: the body's inertia about the joint
-    axis plus the joint's armature (the motor's reflected rotor inertia)."""
-    jnt = int(model.dof_jntid[dof])
-    axis = np.asarray(model.jnt_axis[jnt], dtype=float)
-    rot = np.zeros(9)
-    mujoco.mju_quat2Mat(rot, model.body_iquat[body])
-    a = rot.reshape(3, 3).T @ axis  # the axis in the body's principal frame
-    return float(a @ (np.asarray(model.body_inertia[body]) * a) + model.dof_armature[dof])
 
 
 @kernel
@@ -313,18 +302,18 @@ class FrictionLimit:
         self._gyro_col = -1
         if model is not None:
             ids = RobotIds.resolve(model)
-            spin = {
+            spin = [
                 wheel_spin_inertia(model, int(b), int(d))
                 for b, d in zip(ids.wheel_bodies, ids.wheel_dofs, strict=True)
-            }
+            ]
             sensor = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, GYRO_SENSOR)
-            if sensor >= 0 and len(spin) == 1:
+            if sensor >= 0:  # without a gyro no robot is in estimate mode (resolve_limits)
                 self._gyro_col = int(model.sensor_adr[sensor]) + 2  # body z: the yaw rate
                 g = geometry
                 self.estimator = FrictionEstimatorBatch(
                     [r.estimate for r in robots],
                     I=g.I, wheel_x=g.wheel_x, wheel_y=g.wheel_y, r=g.r,
-                    wheel_inertia=spin.pop(), loads=g.static_loads, tau_max=g.tau_max,
+                    wheel_inertia=spin, loads=g.static_loads, tau_max=g.tau_max,
                     no_load_speed=g.wheel_speed_max,
                 )  # fmt: skip
         self._nan = np.full(n, np.nan)

@@ -236,6 +236,17 @@ def wheel_speed_limit(model: mujoco.MjModel, actuator: int) -> float:
     raise ModelError(f"actuator {name!r} has no speed limit (no dcmotor Vmax, no joint damping)")
 
 
+def wheel_spin_inertia(model: mujoco.MjModel, body: int, dof: int) -> float:
+    """The spin inertia [kg m^2] of a wheel about its hinge: the body's inertia about the joint
+    axis plus the joint's armature (the motor's reflected rotor inertia)."""
+    jnt = int(model.dof_jntid[dof])
+    axis = np.asarray(model.jnt_axis[jnt], dtype=float)
+    rot = np.zeros(9)
+    mujoco.mju_quat2Mat(rot, model.body_iquat[body])
+    a = rot.reshape(3, 3).T @ axis  # the axis in the body's principal frame
+    return float(a @ (np.asarray(model.body_inertia[body]) * a) + model.dof_armature[dof])
+
+
 def read_geometry(model: mujoco.MjModel) -> Geometry:
     """The robot's Geometry read from the compiled model (nothing retyped).
 

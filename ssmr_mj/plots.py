@@ -6,10 +6,9 @@ global backend switch), so they work in CI and inside other programs.
 Which figures ``paper_figures`` writes (``which="auto"``): the paper drew Figs. 3-6 for the SSMR
 and Figs. 7-8 for the unicycle, so a run whose ``meta["plant"]`` is ``"unicycle"`` gets
 ``fig7_errors.png`` and ``fig8_velocities.png``, every other plant gets ``fig3_errors.png`` ...
-``fig6_icr_zs.png`` and, when the log has finite torques or normal forces,
-``torques_and_wheels.png`` (a panel per signal the plant has: torques, wheel speeds, normal
-forces, friction, and the scaling), and with a friction estimate or limit ``friction_limit.png``
-(``ssmr_mj.plot_friction``). ``which="all"`` writes every figure from whatever run.
+``fig6_icr_zs.png``, with finite torques or normal forces ``torques_and_wheels.png`` (a panel
+per signal the plant has: torques, wheel speeds, normal forces, friction, the scaling), and with
+a friction estimate or limit ``friction_limit.png``. ``which="all"`` writes every figure.
 
 Line styles follow the captions: solid (—), dashed (---), dash-dot (-.-) for the first, second and
 third signal; commanded velocities are drawn dotted in a darker shade over the measured ones

@@ -207,3 +207,38 @@ def test_a_non_finite_estimate_is_named_and_its_limits_kept():
     assert bad.tolist() == [1] and np.isnan(fl.mu_hat[1])
     np.testing.assert_array_equal(limits[1], rows[1])
     assert limits[0, A] == 0.7 * TABLE.a_max(0.25)
+
+
+def test_the_wheel_spin_inertia_is_the_mass_matrix_diagonal():
+    """The estimate's J_i: the wheel body's inertia about its hinge axis plus the armature, which
+    is the joint's diagonal of MuJoCo's mass matrix (the wheel's COM lies on its axis)."""
+    import mujoco
+
+    from ssmr_mj.model import RobotIds, home_data, wheel_spin_inertia
+
+    model = load_model(SCENE)
+    data = home_data(model)
+    full = np.zeros((model.nv, model.nv))
+    mujoco.mj_fullM(model, data, full)  # MuJoCo 4: (model, data, dst)
+    ids = RobotIds.resolve(model)
+    for b, d in zip(ids.wheel_bodies, ids.wheel_dofs, strict=True):
+        assert wheel_spin_inertia(model, int(b), int(d)) == pytest.approx(full[d, d], rel=1e-12)
+
+
+def test_without_a_gyro_the_limits_stay_fixed(tmp_path):
+    """A robot with its table but without the estimate's gyro: fixed by default, estimate refused
+    (the oracle, which reads no sensor, still runs)."""
+    robot = tmp_path / "robot"
+    robot.mkdir()
+    src = models_dir() / "mms"
+    xml = (src / "mms.xml").read_text()
+    assert '<gyro name="imu_gyro"' in xml
+    no_gyro = "\n".join(ln for ln in xml.splitlines() if "<gyro " not in ln)
+    (robot / "mms.xml").write_text(no_gyro)
+    shutil.copy(src / "scene.xml", robot / "scene.xml")
+    shutil.copy(src / "icr_boundary.csv", robot / "icr_boundary.csv")
+    scene = robot / "scene.xml"
+    assert _resolve(LimitsSection(), scene=scene).a_max_from == "fixed"
+    assert _resolve(LimitsSection(a_max_from="oracle"), scene=scene).a_max_from == "oracle"
+    with pytest.raises(InputError, match=r"reads the gyro 'imu_gyro'; the scene .* has none"):
+        _resolve(LimitsSection(a_max_from="estimate"), scene=scene)
