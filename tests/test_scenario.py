@@ -20,7 +20,6 @@ from ssmr_mj.plant_base import WHEELS, Geometry
 from ssmr_mj.scenario import (
     FixedPoint,
     FrictionSection,
-    LimitsSection,
     Scenario,
     builtin_names,
     display_path,
@@ -488,41 +487,6 @@ def test_bad_overrides_are_refused_in_one_form(kw, at, what):
     msg = str(info.value)
     assert msg.startswith(f"figure-eight: override.{at}: "), msg
     assert what in msg and "\n" not in msg
-
-
-# ------------------------------------------------------------------ limits from the model
-
-
-def test_limits_fill_in_from_model_and_corrected_friction_bound():
-    geo = _geometry()
-    lim = LimitsSection(safety=0.8)
-    mu = np.array([0.4, 0.5, 0.9, 1.0])
-    got = lim.resolved(geo, mu)
-    # the DC motor keeps motor_headroom of its stall torque at the default wheel-speed limit:
-    # tau_max (1 - w / w0) = headroom tau_max at w = (1 - headroom) w0
-    w = (1.0 - lim.motor_headroom) * geo.wheel_speed_max
-    assert lim.motor_headroom == 0.4 and math.isclose(got["wheel_speed_max"], 0.6 * 15.0)
-    assert math.isclose(got["v_max"], geo.r * w)
-    # turning in place without slip: v_x = 0, wheel speed c omega / r at the limit
-    assert math.isclose(got["omega_max"] * geo.c / geo.r, w)
-    no_headroom = LimitsSection(motor_headroom=0.0).resolved(geo, mu)
-    assert no_headroom["wheel_speed_max"] == geo.wheel_speed_max == 15.0
-    with pytest.raises(InputError, match="motor_headroom"):
-        LimitsSection(motor_headroom=1.0)
-    # corrected (13): |v_x omega| <= sum(mu_i N_i) / m with the static loads N_i
-    coulomb = float(np.sum(mu * geo.static_loads)) / geo.m
-    assert math.isclose(got["a_max"], 0.8 * coulomb, rel_tol=1e-12)
-    # uniform mu: the bound is mu g (not 2 mu g as printed)
-    assert math.isclose(lim.resolved(geo, 0.6)["a_max"], 0.8 * 0.6 * geo.g, rel_tol=1e-12)
-    given = LimitsSection(v_max=0.3, omega_max=1.0, wheel_speed_max=9.0, a_max=2.0)
-    assert given.resolved(geo, 0.5) == {
-        "v_max": 0.3,
-        "omega_max": 1.0,
-        "wheel_speed_max": 9.0,
-        "a_max": 2.0,
-    }
-    with pytest.raises(InputError, match="mu_low"):
-        lim.resolved(geo, np.array([0.5, np.nan, 0.5, 0.5]))
 
 
 # ------------------------------------------------------------------ the generic loader

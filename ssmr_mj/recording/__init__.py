@@ -32,7 +32,10 @@ Time series (``rr.Scalars``, names and colours in static ``rr.SeriesLines``):
 - ``plots/zs``: z_s [m] (Fig. 6);
 - ``plots/torques``: tau_L, tau_R [N m] (NaN on velocity-input plants);
 - ``plots/wheels``: N_1..N_4 [N]; ``plots/wheels/mu``: mu_1..mu_4 [-];
-- ``plots/scaling``: the scaling factor s [-].
+- ``plots/scaling``: the scaling factor s [-];
+- ``plots/friction``: the friction estimate mu_hat, the friction the limits were read at and the
+  lowest true mu_i [-]; ``plots/limit``: the limit a_max(t) and the measured |v_x omega| [m/s^2]
+  (``log_friction_limit``).
 
 NaN samples (p_Ix at omega ~ 0, torques of the paper's plants) are logged as NaN, never replaced.
 Poses that are not finite (the tail of a diverged run) are left out of the 3D view only.
@@ -54,7 +57,7 @@ from ..friction import Patch
 from ..runlog import RunLog
 from .entities import APP_ID, ENTITIES, RECORDING_NAME, TIMELINE
 from .geometry import VISIBLE_GROUPS, entity_part
-from .series import default_blueprint, log_series
+from .series import default_blueprint, log_friction_limit, log_series
 from .viewer import (
     has_display,
     resolve_recording,
@@ -78,6 +81,7 @@ __all__ = [
     "entity_part",
     "has_display",
     "line_strips_arrow",
+    "log_friction_limit",
     "log_motion",
     "log_series",
     "resolve_recording",
@@ -182,6 +186,7 @@ def write_recording(
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
     log_motion(rec, log, model, float(rate_3d), patches)
     log_series(rec, log, icr_low, icr_high)
+    log_friction_limit(rec, log)
     rec.flush()
     rec.disconnect()
     return out

@@ -27,6 +27,8 @@ ENTITIES: dict[str, str] = {
     "wheels": "plots/wheels",
     "wheels_mu": "plots/wheels/mu",
     "scaling": "plots/scaling",
+    "friction": "plots/friction",
+    "limit": "plots/limit",
 }
 
 _C_THETA = (31, 119, 180)
