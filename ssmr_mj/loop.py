@@ -28,7 +28,6 @@ the single-robot runner always did).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -36,17 +35,12 @@ from typing import Any
 import numpy as np
 
 from controllers._jit import kernel
-from controllers._pymath import py_remainder
-from controllers.laws import CMD, N_CMD
+from controllers.laws import N_CMD
 
+from . import command
+from .command import DIVERGENCE, shape_commands
 from .limits import A_MAX_COL
-from .runlog import BatchLog
-
-#: Thresholds of an unstable state: |v_x|, |v_y| [m/s], |omega| [rad/s], |q~ position| [m].
-DIVERGENCE = {"speed": 10.0, "omega": 100.0, "position_error": 50.0}
-
-_OMEGA, _VX = CMD["omega"], CMD["v_x"]
-_CROSS = CMD["cross"]
+from .runlog import BatchLog, fill_sample
 
 
 @dataclass
@@ -104,21 +98,25 @@ class LoopState:
         self.reason = [None] * n
 
 
-def unstable(q: np.ndarray, eta: np.ndarray, err_pos: float, t: float) -> str | None:
-    """The reason a robot's state is unstable (``DIVERGENCE``), else None.
-
-    q (3,) world pose, eta (3,) body velocity, err_pos [m] distance to the reference, t [s].
-    """
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(eta))):
+def reason(code: int, q: np.ndarray, eta: np.ndarray, ref_q: np.ndarray, t: float) -> str:
+    """The one line of a ``ssmr_mj.command`` stop code of a robot with pose q (3,) world,
+    velocity eta (3,) body and reference pose ref_q (3,), at t [s]."""
+    if code == command.UNSTABLE_NONFINITE:
         return f"non-finite state at t = {t:.3f} s: q = {q}, eta = {eta}"
-    if max(abs(eta[1]), abs(eta[2])) > DIVERGENCE["speed"]:
+    if code == command.UNSTABLE_SPEED:
         return f"unstable: body speed {eta[1:]} m/s beyond {DIVERGENCE['speed']} at t = {t:.3f} s"
-    if abs(eta[0]) > DIVERGENCE["omega"]:
+    if code == command.UNSTABLE_OMEGA:
         lim = DIVERGENCE["omega"]
         return f"unstable: yaw rate {eta[0]:.1f} rad/s beyond {lim} at t = {t:.3f} s"
-    if err_pos > DIVERGENCE["position_error"]:
-        return f"unstable: position error {err_pos:.1f} m at t = {t:.3f} s"
-    return None
+    err_pos = float(np.hypot(q[1] - ref_q[1], q[2] - ref_q[2]))
+    return f"unstable: position error {err_pos:.1f} m at t = {t:.3f} s"
+
+
+#: The log signals the loop itself fills at a sample (in ``fill_sample``'s order).
+_FILLED = (
+    "t", "tau", "s", "q_r", "err", "eta_cmd", "Omega", "q_tilde", "z", "xi", "phi", "z_s", "mu",
+    "mu_hat", "mu_limit", "a_max", "torque", "saturated",
+)  # fmt: skip
 
 
 class ClosedLoop:
@@ -137,17 +135,15 @@ class ClosedLoop:
         self.ctrl_dt = parts.k_ctrl * self.dt  # the tick's length in physics steps
         self._mu = np.zeros((parts.n, 4))
         self._status = np.zeros(parts.n, dtype=np.int32)
-        self._s_vel = np.ones(parts.n)
-        self._s_rate = np.ones(parts.n)
-        self._met = np.ones(parts.n, dtype=bool)
-        self._du = np.zeros((parts.n, 2))
+        self._code = np.zeros(parts.n, dtype=np.int64)
+        self._dtau = np.zeros(parts.n)
         self._tau_side = np.zeros((parts.n, 2))
         self._sat = np.zeros(parts.n, dtype=bool)
         self._stopping = np.zeros(parts.n, dtype=bool)
         self._moving = np.ones(parts.n, dtype=bool)  # active and not stopping: gets torques
-        self._err = np.zeros((parts.n, 3))
         self._ref = parts.reference.sample(np.zeros(parts.n))
         self._layer_step: Callable[[], None] | None = None
+        self._drive: Callable[[], None] | None = None
         self._estimate_step: Callable[[], object] | None = None
         self._known_failed = 0
 
@@ -169,6 +165,7 @@ class ClosedLoop:
                 p.plant.eta, ws, st.eta_d, st.cross, self.dt, self._moving, self._tau_side,
                 self._sat,
             )  # fmt: skip
+            self._drive = p.plant.bind_side_torques(self._tau_side, self._moving)
             self._estimate_step = p.friction.bind(p.plant, self._tau_side, self.dt, self._moving)
 
     def _stop(self, i: int, k: int, reason: str) -> None:
@@ -207,52 +204,28 @@ class ClosedLoop:
         status = self._status
         status[:] = 0
         p.law.compute(q, ref, act, st.cmd, status)
-        for i in np.flatnonzero(act & (status != 0)):
-            self._stop(int(i), k, f"stopped at t = {t:.3f} s: {p.law.describe(status[i], int(i))}")
-        raw = st.cmd[:, _OMEGA : _VX + 1]
-        bad = act & ~np.all(np.isfinite(raw), axis=1)
-        for i in np.flatnonzero(bad):
-            self._stop(int(i), k, f"the kinematic law gave {raw[i]} at t = {t:.3f} s")
-        act = st.active
-        s = self._s_vel
-        s[act] = 1.0
-        prev = None
-        omega, v_x = np.ascontiguousarray(raw[:, 0]), np.ascontiguousarray(raw[:, 1])
-        if p.scaled.any():
-            p.scale_factors(omega, v_x, p.limits, act & p.scaled, s)
-        if p.rated.any():
-            ok = act & p.rated
-            du = self._du
-            np.divide(raw - st.raw_prev, st.dtau_prev[:, None], out=du)
-            p.rate_limited_factors(
-                s.copy(), omega, v_x, st.eta_d, p.rates, self.ctrl_dt, du, st.has_prev, ok,
-                self._s_rate, self._met,
-            )  # fmt: skip
-            s[ok] = self._s_rate[ok]
-            missed = ok & ~self._met
-            st.rate_misses[missed] += 1
-            st.raw_prev[ok] = raw[ok]
-            st.dtau_prev[ok] = s[ok] * self.ctrl_dt
-            st.has_prev[ok] = True
-            # limits that follow friction hold the rates at a missed tick too (ssmr_mj.limits)
-            held = missed & p.friction.follows
-            prev = st.eta_d[held] if held.any() else None
-        st.s[act] = s[act]
-        st.eta_d[act] = s[act, None] * raw[act]
-        if prev is not None:
-            h = p.rates[held] * self.ctrl_dt
-            st.eta_d[held] = prev + np.clip(st.eta_d[held] - prev, -h, h)
-        st.cross[act] = st.cmd[act, _CROSS]
-        p.law.advance(st.s * p.control_dt, act)
-        # unstable states: log this last sample, then stop the robot
+        code = self._code
+        shape_commands(
+            st.cmd, status, act, p.scaled, p.limits, p.rated, p.rates, p.friction.follows,
+            self.ctrl_dt, p.control_dt, q, eta, ref.q, st.s, st.eta_d, st.cross, st.raw_prev,
+            st.dtau_prev, st.has_prev, st.rate_misses, self._dtau, code,
+        )  # fmt: skip
         stopping = self._stopping
         stopping[:] = False
-        err_pos = np.hypot(q[:, 1] - ref.q[:, 1], q[:, 2] - ref.q[:, 2])
-        for i in np.flatnonzero(act):
-            why = unstable(q[i], eta[i], float(err_pos[i]), t)
-            if why is not None:
-                stopping[i] = True
-                st.reason[i] = why
+        if np.any(code[act]):  # rare: name each robot's reason
+            for i in np.flatnonzero(act & (code != 0)).tolist():
+                c = int(code[i])
+                if c == command.LAW:
+                    why = p.law.describe(int(status[i]), i)
+                    self._stop(i, k, f"stopped at t = {t:.3f} s: {why}")
+                elif c == command.NONFINITE:
+                    raw = st.cmd[i, :2]
+                    self._stop(i, k, f"the kinematic law gave {raw} at t = {t:.3f} s")
+                else:  # unstable: log this last sample, then stop the robot
+                    stopping[i] = True
+                    st.reason[i] = reason(c, q[i], eta[i], ref.q[i], t)
+            act = st.active
+        p.law.advance(self._dtau, act)
         np.logical_and(act, ~stopping, out=self._moving)
         if p.plant.input_kind == "velocity":
             p.plant.set_velocity(st.eta_d, self._moving)
@@ -262,7 +235,7 @@ class ClosedLoop:
         of the moving robots (bound once in :meth:`reset`: one kernel call), counted when
         saturated."""
         self._layer_step()  # type: ignore[misc]
-        self.p.plant.set_side_torques(self._tau_side, self._moving)
+        self._drive()  # type: ignore[misc]
         if self._estimate_step is not None:
             self._estimate_step()
         np.add(self.state.sat_steps, self._sat, out=self.state.sat_steps)
@@ -276,44 +249,23 @@ class ClosedLoop:
     def record(self, k: int, which: np.ndarray, measured: bool) -> None:
         """After the torque layer: one sample of the robots in ``which`` (N,) bool, at their next
         row: the tick's command and law outputs, the torques and the friction in force from t_k
-        on, and (unless ``measured`` before the tick) the plant's state."""
+        on (``ssmr_mj.runlog.fill_sample``), and (unless ``measured`` before the tick) the
+        plant's state."""
         p, st, log = self.p, self.state, self.log
         if not which.any():
             return
         row = int(log.count[which][0])  # robots still running share their sample count
         a = log.signals
-        t = k * self.dt
-        ref, cmd = self._ref, st.cmd
-        w = which
-        a["t"][w, row] = t
-        a["tau"][w, row] = st.tau[w]
-        a["s"][w, row] = st.s[w]
-        a["q_r"][w, row] = ref.q[w]
-        tracking_error(p.plant.q, ref.q, self._err)
-        a["err"][w, row] = self._err[w]
-        a["eta_cmd"][w, row] = st.eta_d[w]
-        a["Omega"][w, row] = cmd[w, CMD["Omega"]]
-        for name in ("q_tilde", "z", "xi", "phi"):
-            a[name][w, row] = cmd[w, CMD[name]]
-        a["z_s"][w, row] = cmd[w, CMD["z_s"]]
         if not measured:
-            p.plant.measure(a, row, w)
-        if p.terrain is not None:  # the friction set at this tick (the plant read the one before)
-            a["mu"][w, row] = self._mu[w]
-        a["mu_hat"][w, row] = p.friction.mu_hat[w]
-        a["mu_limit"][w, row] = p.friction.mu_used[w]
-        a["a_max"][w, row] = np.where(p.scaled[w], p.limits[w, A_MAX_COL], np.nan)
-        if p.plant.input_kind == "torque":
-            a["torque"][w, row] = self._tau_side[w]
-            # torque steps since the last sample: one per physics step the robot moved, the
-            # step of that sample included (the torque layer runs before the sample), this
-            # one's only when it moved
-            steps = k - st.last_sample[w] - 1 + self._moving[w]
-            with np.errstate(invalid="ignore", divide="ignore"):
-                a["saturated"][w, row] = np.where(steps > 0, st.sat_steps[w] / steps, np.nan)
-            st.sat_steps[w] = 0
-        st.last_sample[w] = k
-        log.count[w] += 1
+            p.plant.measure(a, row, which)
+        fr = p.friction
+        fill_sample(
+            which, row, k, self.dt, st.tau, st.s, self._ref.q, p.plant.q, st.eta_d, st.cmd,
+            self._mu, p.terrain is not None, fr.mu_hat, fr.mu_used, p.scaled, p.limits,
+            A_MAX_COL, p.plant.input_kind == "torque", self._tau_side, self._moving,
+            st.last_sample, st.sat_steps, log.count,
+            *(a[name] for name in _FILLED),
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ the run
     def run(self, progress: Callable[[float], None] | None = None) -> None:
@@ -378,16 +330,3 @@ def advance_clock(tau: np.ndarray, s: np.ndarray, dt: float, m: int, active: np.
             for _ in range(m):
                 x += h
             tau[i] = x
-
-
-@kernel
-def tracking_error(q: np.ndarray, q_r: np.ndarray, out: np.ndarray) -> None:
-    """The logged error (theta - theta_r wrapped to (-pi, pi], X - X_r, Y - Y_r), world frame,
-    of poses q (N, 3) against q_r (N, 3) [rad, m, m] (``controllers.se2.wrap_angle``'s exact
-    remainder)."""
-    two_pi = 2.0 * math.pi
-    for i in range(q.shape[0]):
-        w = py_remainder(q[i, 0] - q_r[i, 0], two_pi)
-        out[i, 0] = math.pi if w == -math.pi else w
-        out[i, 1] = q[i, 1] - q_r[i, 1]
-        out[i, 2] = q[i, 2] - q_r[i, 2]

@@ -13,6 +13,7 @@ starts (``BatchLog.nbytes`` says how much, ``check_memory`` refuses a batch that
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -20,6 +21,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from controllers._jit import kernel
+from controllers._pymath import py_remainder
+from controllers.laws import CMD
 
 from .errors import InputError
 
@@ -213,3 +218,76 @@ class BatchLog:
     def run_logs(self, metas: Sequence[dict[str, Any]]) -> list[RunLog]:
         """Every robot's ``RunLog``, with its metadata."""
         return [self.run_log(i, metas[i]) for i in range(self.n_robots)]
+
+
+# --------------------------------------------------------------------------------------------
+# filling a batch's log: the loop's own signals of one sample (the plant writes its measurement)
+
+
+# the law's columns (controllers.laws.CMD), as compile-time constants of the kernel
+_OMEGA_BIG, _QT, _Z = CMD["Omega"], CMD["q_tilde"].start, CMD["z"].start  # type: ignore[union-attr]
+_XI, _ZS, _PHI = CMD["xi"].start, CMD["z_s"], CMD["phi"].start  # type: ignore[union-attr]
+
+
+@kernel
+def tracking_error(q: np.ndarray, q_r: np.ndarray, out: np.ndarray) -> None:
+    """The logged error (theta - theta_r wrapped to (-pi, pi], X - X_r, Y - Y_r), world frame,
+    of poses q (N, 3) against q_r (N, 3) [rad, m, m] (``controllers.se2.wrap_angle``'s exact
+    remainder)."""
+    for i in range(q.shape[0]):
+        _error_row(q, q_r, i, out[i])
+
+
+@kernel
+def _error_row(q, q_r, i, out):  # type: ignore[no-untyped-def]
+    w = py_remainder(q[i, 0] - q_r[i, 0], 2.0 * math.pi)
+    out[0] = math.pi if w == -math.pi else w
+    out[1] = q[i, 1] - q_r[i, 1]
+    out[2] = q[i, 2] - q_r[i, 2]
+
+
+@kernel
+def fill_sample(
+    which, row, k, dt, tau, s, ref_q, q, eta_d, cmd, mu_now, has_mu, mu_hat, mu_used, scaled,
+    limits, a_col, torque_plant, tau_side, moving, last_sample, sat_steps, count,
+    o_t, o_tau, o_s, o_q_r, o_err, o_eta_cmd, o_Omega, o_q_tilde, o_z, o_xi, o_phi, o_z_s, o_mu,
+    o_mu_hat, o_mu_limit, o_a_max, o_torque, o_saturated,
+):  # type: ignore[no-untyped-def]  # fmt: skip
+    """Sample ``row`` of the robots in ``which`` (N,) at physics step k: the loop's signals (the
+    tick's command and law outputs ``cmd`` in ``controllers.laws.CMD`` columns, the clock, the
+    reference, the error, the friction in force ``mu_now`` where ``has_mu``, the estimate and the
+    limit, the torques and the fraction of saturated torque steps since the last sample); then
+    the robot's sample is counted (``count``). The plant writes its own measurement (q, eta,
+    wheels, loads) into the same row."""
+    for i in range(which.shape[0]):
+        if not which[i]:
+            continue
+        o_t[i, row] = k * dt
+        o_tau[i, row] = tau[i]
+        o_s[i, row] = s[i]
+        for j in range(3):
+            o_q_r[i, row, j] = ref_q[i, j]
+            o_q_tilde[i, row, j] = cmd[i, _QT + j]
+            o_z[i, row, j] = cmd[i, _Z + j]
+        _error_row(q, ref_q, i, o_err[i, row])
+        o_eta_cmd[i, row, 0], o_eta_cmd[i, row, 1] = eta_d[i, 0], eta_d[i, 1]
+        o_Omega[i, row] = cmd[i, _OMEGA_BIG]
+        o_xi[i, row, 0], o_xi[i, row, 1] = cmd[i, _XI], cmd[i, _XI + 1]
+        o_z_s[i, row] = cmd[i, _ZS]
+        for j in range(4):
+            o_phi[i, row, j] = cmd[i, _PHI + j]
+            if has_mu:
+                o_mu[i, row, j] = mu_now[i, j]
+        o_mu_hat[i, row] = mu_hat[i]
+        o_mu_limit[i, row] = mu_used[i]
+        o_a_max[i, row] = limits[i, a_col] if scaled[i] else math.nan
+        if torque_plant:
+            o_torque[i, row, 0], o_torque[i, row, 1] = tau_side[i, 0], tau_side[i, 1]
+            # torque steps since the last sample: one per physics step the robot moved, the step
+            # of that sample included (the torque layer runs before the sample), this one's only
+            # when it moved
+            steps = k - last_sample[i] - 1 + (1 if moving[i] else 0)
+            o_saturated[i, row] = sat_steps[i] / steps if steps > 0 else math.nan
+            sat_steps[i] = 0
+        last_sample[i] = k
+        count[i] += 1

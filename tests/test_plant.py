@@ -5,12 +5,14 @@ from __future__ import annotations
 import math
 
 import mujoco
+import mujoco.batch
 import numpy as np
 import pytest
 
 from controllers.se2 import wrap_angle
 from ssmr_mj.errors import InputError, SimulationError
 from ssmr_mj.friction import wheel_points
+from ssmr_mj.model import RobotIds, load_model
 from ssmr_mj.paths import default_scene
 from ssmr_mj.plant import MujocoBatchPlant, MujocoPlant, yaw_increment
 from ssmr_mj.plant_base import BatchPlant, Plant, measurement_buffers
@@ -579,3 +581,47 @@ def test_batch_bad_input_names_the_robot_and_applies_nothing() -> None:
     with pytest.raises(InputError, match=r"out has no array 'body_pos'"):
         plant.measure(measurement_buffers(3, 1), 0, every)
     assert isinstance(plant, BatchPlant)
+
+
+def test_the_raw_batch_step_is_mujocos_step_without_its_wrapper() -> None:
+    """The plant steps through MuJoCo's private compiled ``Batch._b.step`` (``raw_batch_step``);
+    if MuJoCo renames or changes it, this fails here first: same bits as the public ``step``."""
+    from ssmr_mj.plant.batch import raw_batch_step
+
+    model = load_model()
+    ids = RobotIds.resolve(model)
+    a, b = (mujoco.batch.Batch(model, 2, nthread=1, persistent=True) for _ in range(2))
+    for x in (a, b):
+        x.reset(keyframe=ids.home_key)
+        x.bind("ctrl")[:, ids.ctrl] = (1.0, 1.0, 2.0, 2.0)
+    raw = raw_batch_step(a)
+    for _ in range(300):
+        assert raw(None, 1, int(mujoco.mjtStage.mjSTAGE_VEL)) == 0
+        b.step(None, 1, mujoco.mjtStage.mjSTAGE_VEL)
+    assert a.state.tobytes() == b.state.tobytes()
+    assert raw(np.array([1], dtype=np.int32), 1, 0) == 0  # one simulation only
+    assert a.state[0].tobytes() == b.state[0].tobytes()
+    assert a.state[1].tobytes() != b.state[1].tobytes()
+
+
+def test_bound_side_torques_fail_a_robot_alone() -> None:
+    """The loop's per-step torque input: a robot given a non-finite or too large torque fails
+    alone with its reason, its motors unchanged; the others are driven as ``set_side_torques``
+    would."""
+    plant, ref = MujocoBatchPlant(n=3, nthread=1), MujocoBatchPlant(n=3, nthread=1)
+    tau = np.array([[1.0, 2.0], [1.0, 2.0], [-2.0, 3.0]])
+    every = np.ones(3, dtype=bool)
+    drive = plant.bind_side_torques(tau, every)
+    drive()
+    ref.set_side_torques(tau, every)
+    assert plant.batch.state.tobytes() == ref.batch.state.tobytes()
+    ctrl1 = plant.batch.bind("ctrl")[1].copy()
+    tau[1] = (np.nan, 0.0)
+    drive()
+    assert plant.failed.tolist() == [False, True, False]
+    assert plant.reasons[1].startswith("side torques not finite or beyond +-8.0 N m at t = ")
+    np.testing.assert_array_equal(plant.batch.bind("ctrl")[1], ctrl1)
+    tau[0] = (9.0, 0.0)  # beyond the side limit 2 tau_max = 8 N m: refused, not clamped
+    drive()
+    assert plant.failed.tolist() == [True, True, False]
+    assert plant.n_failed == 2

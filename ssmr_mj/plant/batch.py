@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Literal
 
 import mujoco
 import mujoco.batch
 import numpy as np
+
+from controllers._bind import bind_kernel
+from controllers._checks import batch_array
 
 from ..errors import InputError, SimulationError
 from ..model import RobotIds, load_model, read_geometry
@@ -40,6 +43,7 @@ from .kernels import (
     _L_WGEOM,
     _NONE,
     _VEL,
+    BAD_TORQUE,
     MJ_ERROR,
     NONFINITE,
     _after_reset,
@@ -49,8 +53,22 @@ from .kernels import (
     _contact_xy,
     _measure,
     _place,
+    _split_each,
     _split_torques,
 )
+
+
+def raw_batch_step(batch: mujoco.batch.Batch) -> Callable[[np.ndarray | None, int, int], int]:
+    """``Batch.step`` without its Python wrapper, for the call made every physics step: the
+    compiled ``step(ids, nstep, stage)`` (ids an int32 array or None), which returns how many
+    simulations raised a MuJoCo error (their ``status`` is non-zero) instead of raising.
+
+    The wrapper validates ids and raises ``mujoco.batch.SimulationError``, about 1.5 us of a
+    9 us step at N = 1; this plant passes ids it built and reads the status itself. It is MuJoCo's
+    private ``Batch._b``: used in this one place, and ``tests/test_plant.py`` fails loudly if
+    MuJoCo changes it.
+    """
+    return batch._b.step
 
 
 class MujocoBatchPlant:
@@ -107,6 +125,7 @@ class MujocoBatchPlant:
         self.body_names: tuple[str, ...] = self.ids.body_names(model)
         self.batch = mujoco.batch.Batch(model, self.n, int(nthread), persistent=True)
         b = self.batch
+        self._raw_step = raw_batch_step(b)
         self._state = b.state
         # outputs copied after every call: only the ones read (each costs a copy per step)
         self._xpos = b.bind("xpos")
@@ -248,6 +267,28 @@ class MujocoBatchPlant:
         if code != -1:
             raise InputError(self._torque_error(tau, active, code))
 
+    def bind_side_torques(self, tau: np.ndarray, active: np.ndarray) -> Callable[[], None]:
+        """``set_side_torques`` for a loop's call every physics step, its arrays checked once and
+        bound (the loop updates them in place): a robot whose torques are not finite or beyond
+        the side limit fails alone (``failed``, ``reasons``; nothing clamped, its motors keep
+        their inputs) instead of raising for the batch.
+
+        Args:
+            tau: (N, 2) float64 side torques [N m], C-contiguous (the caller's, bound).
+            active: (N,) bool, the robots to drive (bound).
+        """
+        tau = batch_array("(tau_L, tau_R)", tau, (self.n, 2), error=InputError)
+        active = batch_array("active", active, (self.n,), np.bool_, error=InputError)
+        split = bind_kernel(
+            _split_each, tau, active, self._state, self._lay, self._side_limit, self.status
+        )
+
+        def call() -> None:
+            if split():
+                self._collect(self._active)
+
+        return call
+
     def _torque_error(self, tau: np.ndarray, active: np.ndarray, code: int) -> str:
         if code == -2:
             return f"(tau_L, tau_R) must have shape ({self.n}, 2), got shape {tau.shape}"
@@ -291,10 +332,9 @@ class MujocoBatchPlant:
             self._select(active)
         if self._n_stepped == 0:
             return
-        try:
-            self.batch.step(self._ids, 1, _VEL)
-        except mujoco.batch.SimulationError as exc:  # those kept their state; the others ran
-            for i in exc.ids.tolist():
+        if self._raw_step(self._ids, 1, _VEL):  # those kept their state; the others ran
+            ids = np.arange(self.n) if self._ids is None else self._ids
+            for i in ids[self.batch.status[ids] != 0].tolist():
                 self._stepped[i] = False
                 self.status[i] = MJ_ERROR
                 self._errors[i] = " ".join(self.batch.error(i).split())  # one line
@@ -320,6 +360,9 @@ class MujocoBatchPlant:
             return f"non-finite state at t = {t:.4f} s"
         if code & MJ_ERROR:
             return f"MuJoCo error at t = {t:.4f} s: {self._errors.get(i, '?')}"
+        if code & BAD_TORQUE:
+            lim = self._side_limit
+            return f"side torques not finite or beyond +-{lim} N m at t = {self.t[i]:.4f} s"
         return f"unknown failure code {code} at t = {t:.4f} s"
 
     # ------------------------------------------------------------------ outputs

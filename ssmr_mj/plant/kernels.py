@@ -27,6 +27,7 @@ _TWO_PI = 2.0 * math.pi
 #: ``status`` codes: bit k (k < mjNWARNING) = MuJoCo warning k rose in the step; and these two.
 NONFINITE = 1 << 16
 MJ_ERROR = 1 << 17
+BAD_TORQUE = 1 << 18  # a side torque given to the robot was not finite or beyond its limit
 
 #: Contact-force sensor of each wheel (paper order): -z of its world net force is N_i [N].
 CONTACT_SENSOR = "{}_contact"
@@ -222,6 +223,27 @@ def _split_torques(tau, active, state, lay, limit):
             for k in range(4):
                 state[i, ct + lay[_L_CTRLID + k]] = half_l if k < 2 else half_r
     return -1
+
+
+@kernel
+def _split_each(tau, active, state, lay, limit, status):
+    """``_split_torques`` robot by robot, for a bound per-step call: an active robot whose side
+    torques are not finite or beyond +-limit gets ``BAD_TORQUE`` in status and its motors keep
+    their inputs (nothing clamped); the others are written. Returns the number refused."""
+    ct = lay[_L_CTRL]
+    bad = 0
+    for i in range(state.shape[0]):
+        if not active[i]:
+            continue
+        tl, tr = tau[i, 0], tau[i, 1]
+        if not (math.isfinite(tl) and math.isfinite(tr)) or abs(tl) > limit or abs(tr) > limit:
+            status[i] |= BAD_TORQUE
+            bad += 1
+            continue
+        half_l, half_r = 0.5 * tl, 0.5 * tr
+        for k in range(4):
+            state[i, ct + lay[_L_CTRLID + k]] = half_l if k < 2 else half_r
+    return bad
 
 
 @kernel
