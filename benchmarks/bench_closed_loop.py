@@ -1,23 +1,30 @@
 """Cost of the closed loop against its physics, for one robot and for batches (issue 8 targets).
 
 Run: ``python benchmarks/bench_closed_loop.py [--scenario NAME] [--duration S] [--batch-duration S]
-[--sizes 64 256] [--seeds 64] [--profile] [--top N]``.
+[--sizes 64 256] [--seeds 64] [--profile]``.
 
 All figures are measured in this one process, the ratios from runs made back to back; the
-scenario is the paper's (``figure-eight``, 60 s) with recording off:
+scenario is the paper's (``figure-eight``, 60 s) with recording off. Two replays stand for "its
+physics":
 
-1. N = 1: ``ssmr_mj.runner.run`` (reference, law, scaling, friction, torque layer, logging,
-   metrics, building the plant) against a Python replay of the run's own logged side torques
-   through ``mujoco.mj_step`` on one MjData (the same number of physics steps, each sample's
-   torques held for its log period). Target <= 3.0, goal <= 2.0.
-2. N = 64 and 256 on all cores: ``run_batch`` of N seeds per robot-step against a raw
-   ``mujoco.batch.Batch.step`` of N robots under the paper run's replayed torques, per
-   robot-step, at the same N. Target <= 1.5, goal <= 1.2. (``--batch-duration``, default 10 s,
-   keeps this part short; the ratio does not depend on it.)
+- *sampled*: the run's logged side torques (one per 10 ms sample), each held for its log period,
+  through ``mujoco.mj_step`` (N = 1) or a raw ``mujoco.batch.Batch.step`` (N robots): the issue's
+  definition. The held torques drive a different, smoother motion, whose contact solves are
+  cheaper than the closed loop's;
+- *exact*: the torques the torque layer applied at every physics step, recorded from the run
+  itself: the replay is the run's own trajectory bit for bit (checked), so the ratio is the
+  loop's cost beyond exactly its physics.
+
+1. N = 1: ``ssmr_mj.runner.run`` (reference, law, scaling, friction, torque layer, friction
+   estimate, logging, metrics, building the plant) over each replay. Target <= 3.0, goal <= 2.0.
+2. N = 64 and 256 on all cores: ``run_batch`` of N seeds per robot-step over each replay of the
+   same N robots, per robot-step (``--batch-duration``, default 20 s: the ratio does not depend on
+   it, and 256 robots x 60 s take minutes a run). Target <= 1.5, goal <= 1.2.
 3. 64 seeds of the paper scenario: 64 sequential single runs against one batch of 64, wall time.
    Target >= 4, goal >= 6.
 
-With ``--profile`` the N = 1 run is profiled and its time grouped by layer (plant, torque layer,
+Each wall time is the best of ``--repeat`` rounds (default 2), the closed loop and its replays
+alternating within a round. With ``--profile`` the N = 1 run is profiled and its time grouped by layer (plant, torque layer,
 kinematic law, friction, loop, log): where the remaining time goes.
 """
 
@@ -29,6 +36,7 @@ import dataclasses
 import pstats
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -40,10 +48,102 @@ try:  # run as a script from a source checkout without installing the package
 except ModuleNotFoundError:  # pragma: no cover
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from ssmr_mj.batch import build_batch
 from ssmr_mj.errors import SimulationError, SsmrError
+from ssmr_mj.loop import ClosedLoop
 from ssmr_mj.model import RobotIds, load_model
+from ssmr_mj.plant import MujocoBatchPlant
+from ssmr_mj.plant.batch import raw_batch_step
+from ssmr_mj.runlog import BatchLog
 from ssmr_mj.runner import RunResult, run, run_batch
 from ssmr_mj.scenario import Scenario, load_scenario, resolve_scene, with_overrides
+
+
+class _RecordingLoop(ClosedLoop):
+    """The closed loop, recording the plant's inputs: the side torques of every physics step and
+    the wheel friction set at every control tick."""
+
+    def __init__(self, parts, log, steps: int) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(parts, log)
+        self.applied = np.zeros((steps + 1, parts.n, 2))
+        self.friction = np.zeros((steps // parts.k_ctrl + 1, parts.n, 4))
+
+    def reset(self) -> None:
+        super().reset()
+        drive, tau, out, k = self._drive, self._tau_side, self.applied, [0]
+
+        def recorded() -> None:
+            drive()
+            out[k[0]] = tau
+            k[0] += 1
+
+        self._drive = recorded
+
+    def control_tick(self, k: int) -> None:
+        super().control_tick(k)
+        self.friction[k // self.p.k_ctrl] = self.p.plant.friction()
+
+
+@dataclass
+class Inputs:
+    """What the plant was given in a run, and where it ended (to check a replay is exact)."""
+
+    torques: np.ndarray  # (steps + 1, N, 2) side torques [N m] of every physics step
+    friction: np.ndarray  # (ticks, N, 4) wheel friction [-] from each control tick on
+    k_ctrl: int
+    final: np.ndarray  # (N, nq + nv) MuJoCo qpos, qvel at the end
+
+
+def plant_inputs(scenarios: list[Scenario]) -> Inputs:
+    """One run of the scenarios as a batch, recording the plant's inputs."""
+    bp = build_batch(scenarios)
+    loop = _RecordingLoop(bp, BatchLog(bp.n, bp.n_samples, len(bp.bodies)), bp.n_steps)
+    loop.reset()
+    loop.run()
+    if not loop.state.active.all():
+        raise SimulationError("bench: a run diverged")
+    b = bp.plant.batch
+    final = np.concatenate([b.bind("qpos"), b.bind("qvel")], axis=1).copy()
+    return Inputs(loop.applied, loop.friction, bp.k_ctrl, final)
+
+
+def exact_replay(sc: Scenario, inp: Inputs) -> float:
+    """Wall time [s] of replaying a run's plant inputs through mj_step (N = 1) or a raw
+    Batch.step (N > 1) from the robots' initial states; the run's final state must come out
+    bit for bit (else the replay is not the run's physics and this raises)."""
+    m = load_model(resolve_scene(sc))
+    ids = RobotIds.resolve(m)
+    n = inp.torques.shape[1]
+    plant = MujocoBatchPlant(m, n=n)  # to place the robots as the run did
+    plant.reset(np.tile(np.asarray(sc.initial.q, float), (n, 1)))
+    tau = np.repeat(0.5 * inp.torques, 2, axis=2)  # (steps + 1, n, 4): each side split in two
+    steps, kc, geoms = inp.torques.shape[0] - 1, inp.k_ctrl, ids.wheel_geoms
+    if n == 1:
+        d = plant.batch.get_data(0)
+        m = plant.batch.get_model(0)
+        ctrl, adr, fr, step = d.ctrl, ids.ctrl, m.geom_friction, mujoco.mj_step
+        t0 = time.perf_counter()
+        for k in range(steps):
+            if k % kc == 0:
+                fr[geoms, 0] = inp.friction[k // kc, 0]
+            ctrl[adr] = tau[k, 0]
+            step(m, d)
+        wall = time.perf_counter() - t0
+        final = np.concatenate([d.qpos, d.qvel])[None]
+    else:
+        b = plant.batch
+        ctrl, fr, raw = b.bind("ctrl"), b.expand("geom_friction"), raw_batch_step(b)
+        t0 = time.perf_counter()
+        for k in range(steps):
+            if k % kc == 0:
+                fr[:, geoms, 0] = inp.friction[k // kc]
+            ctrl[:, ids.ctrl] = tau[k]
+            raw(None, 1, 0)
+        wall = time.perf_counter() - t0
+        final = np.concatenate([b.bind("qpos"), b.bind("qvel")], axis=1)
+    if final.tobytes() != inp.final.tobytes():
+        raise SimulationError("bench: the exact replay did not reproduce the run")
+    return wall
 
 
 def _wheel_torques(result: RunResult) -> np.ndarray:
@@ -106,29 +206,60 @@ def _check(results: list[RunResult]) -> None:
         raise SimulationError(f"bench: a run diverged: {bad[0].reason}")
 
 
-def single(sc: Scenario) -> None:
-    wall, result = timed(run, sc)
+REPEAT = 2  # each wall time is the best of this many, the closed loop and its replays alternating
+
+
+def best(repeat: int, *fns):  # type: ignore[no-untyped-def]
+    """The smallest wall time of each of fns over ``repeat`` rounds, called in turn in every
+    round (so a burst of load on this shared machine hits all of them alike)."""
+    walls = [float("inf")] * len(fns)
+    for _ in range(repeat):
+        for j, fn in enumerate(fns):
+            walls[j] = min(walls[j], fn())
+    return walls
+
+
+def single(sc: Scenario, repeat: int = REPEAT) -> None:
+    result = run(sc)
     _check([result])
     steps = int(result.metrics["steps"])
-    rep = replay(sc, result)
+    inputs = plant_inputs([sc])
+    wall, rep, exact = best(
+        repeat,
+        lambda: timed(run, sc)[0],
+        lambda: replay(sc, result),
+        lambda: exact_replay(sc, inputs),
+    )
     print(f"1. one robot, {sc.name}, {steps} physics steps ({result.metrics['duration_s']:g} s)")
-    print(f"   closed loop (runner.run)       {wall:7.2f} s  {wall / steps * 1e6:6.1f} us/step")
-    print(f"   replay of its torques, mj_step {rep:7.2f} s  {rep / steps * 1e6:6.1f} us/step")
-    print(f"   ratio closed loop / replay: {wall / rep:.2f}  (target <= 3.0, goal <= 2.0)")
+    print(f"   closed loop (runner.run)        {wall:7.2f} s  {wall / steps * 1e6:6.1f} us/step")
+    print(f"   sampled replay, mj_step         {rep:7.2f} s  {rep / steps * 1e6:6.1f} us/step")
+    print(f"   exact replay, mj_step           {exact:7.2f} s  {exact / steps * 1e6:6.1f} us/step")
+    print(
+        f"   ratio closed loop / replay: {wall / rep:.2f} sampled, {wall / exact:.2f} exact  "
+        "(target <= 3.0, goal <= 2.0)"
+    )
 
 
-def batches(sc: Scenario, sizes: list[int]) -> None:
-    print(f"2. batches of {sc.name} seeds, {sc.duration:g} s each, all cores")
+def batches(sc: Scenario, sizes: list[int], repeat: int = REPEAT) -> None:
+    print(f"2. batches of {sc.name} seeds, {sc.duration:g} s each, all cores (best of {repeat})")
     for n in sizes:
-        wall, results = timed(run_batch, seeds(sc, n))
+        scs = seeds(sc, n)
+        results = run_batch(scs)
         _check(results)
         steps = int(results[0].metrics["steps"])
-        raw = raw_batch(sc, results[0], n)
-        per, per_raw = wall / (n * steps) * 1e6, raw / (n * steps) * 1e6
+        inputs = plant_inputs(scs)
+        wall, raw, exact = best(
+            repeat,
+            lambda scs=scs: timed(run_batch, scs)[0],
+            lambda n=n, r=results[0]: raw_batch(sc, r, n),
+            lambda inputs=inputs: exact_replay(sc, inputs),
+        )
+        per = wall / (n * steps) * 1e6
+        per_raw, per_exact = raw / (n * steps) * 1e6, exact / (n * steps) * 1e6
         print(
-            f"   N = {n:4d}: run_batch {per:5.2f} us/robot-step, raw Batch.step {per_raw:5.2f} "
-            f"us/robot-step, ratio {per / per_raw:.2f}  (target <= 1.5, goal <= 1.2); "
-            f"log {results[0].metrics['samples'] * n:,} samples"
+            f"   N = {n:4d}: run_batch {per:5.2f} us/robot-step; raw Batch.step {per_raw:5.2f} "
+            f"sampled, {per_exact:5.2f} exact; ratio {per / per_raw:.2f} sampled, "
+            f"{per / per_exact:.2f} exact  (target <= 1.5, goal <= 1.2)"
         )
 
 
@@ -138,9 +269,15 @@ def sequential_vs_batch(sc: Scenario, n: int) -> None:
     _check(singles)
     t_batch, together = timed(run_batch, scs)
     _check(together)
+    per_seq = t_seq / n / int(singles[0].metrics["steps"]) * 1e6
     print(f"3. {n} seeds of {sc.name} ({sc.duration:g} s each)")
     print(f"   {n} sequential single runs {t_seq:7.1f} s, one batch {t_batch:7.1f} s")
     print(f"   ratio sequential / batch: {t_seq / t_batch:.2f}  (target >= 4, goal >= 6)")
+    print(
+        f"   (a single run costs {per_seq:.1f} us/step; on these 2 cores a raw Batch.step of many "
+        "robots is about 1.5-1.8x faster per robot than one mj_step, which bounds this ratio "
+        "near that times the single run's own overhead ratio)"
+    )
 
 
 _LAYERS = (
@@ -180,16 +317,17 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="figure-eight", help="built-in name or file")
     ap.add_argument("--duration", type=float, help="simulated time [s] (default: the scenario's)")
-    ap.add_argument("--batch-duration", type=float, default=10.0,
-                    help="simulated time [s] of part 2 (default 10)")  # fmt: skip
+    ap.add_argument("--batch-duration", type=float, default=20.0,
+                    help="simulated time [s] of part 2 (default 20)")  # fmt: skip
     ap.add_argument("--sizes", type=int, nargs="+", default=[64, 256], help="part 2 batch sizes")
     ap.add_argument("--seeds", type=int, default=64, help="part 3 runs")
+    ap.add_argument("--repeat", type=int, default=REPEAT, help="rounds; the best is kept (2)")
     ap.add_argument("--profile", action="store_true", help="profile part 1 by layer")
     args = ap.parse_args(argv)
     try:
         base = with_overrides(load_scenario(args.scenario), record=False, duration=args.duration)
-        single(base)
-        batches(with_overrides(base, duration=args.batch_duration), args.sizes)
+        single(base, args.repeat)
+        batches(with_overrides(base, duration=args.batch_duration), args.sizes, args.repeat)
         sequential_vs_batch(base, args.seeds)
         if args.profile:
             profile(base)
