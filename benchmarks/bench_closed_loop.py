@@ -24,8 +24,8 @@ physics":
    Target >= 4, goal >= 6.
 
 Each wall time is the best of ``--repeat`` rounds (default 2), the closed loop and its replays
-alternating within a round. With ``--profile`` the N = 1 run is profiled and its time grouped by layer (plant, torque layer,
-kinematic law, friction, loop, log): where the remaining time goes.
+alternating within a round. With ``--profile`` the N = 1 run is profiled and its time grouped by
+layer (plant, torque layer, kinematic law, friction, loop, log): where the remaining time goes.
 """
 
 from __future__ import annotations
