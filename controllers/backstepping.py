@@ -39,13 +39,13 @@ last bit for a few percent of inputs, so torques differ from that code in the la
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.optimize import brentq
 
-from controllers._bind import bind_kernel
 from controllers._checks import batch_array
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
@@ -53,10 +53,8 @@ from controllers._checks import vector as _vector
 from controllers._jit import kernel
 from controllers._pymath import py_max, py_min
 from controllers.errors import ControllerError
-from controllers.laws import N_DIAG
+from controllers.laws import N_DIAG, TorqueLayerBase
 from controllers.reduced_dynamics import static_loads
-
-_BOOL = np.dtype(np.bool_)
 
 __all__ = [
     "REDUCED_MODEL_GAINS",
@@ -368,7 +366,18 @@ def _readonly(a: np.ndarray) -> np.ndarray:
     return v
 
 
-class BacksteppingBatch:
+def _geometry_args(geometry: object) -> tuple[tuple[float, ...], dict[str, float]]:
+    """(m, I, c, r, tau_side_max), {a, b, g} of an object with attributes a, b, c, r, m, I, g,
+    tau_max (per wheel [N m]): tau_side_max = 2 tau_max (two motors per side)."""
+    try:
+        gm: Any = geometry
+        args = (gm.m, gm.I, gm.c, gm.r, 2.0 * gm.tau_max)
+        return args, {"a": gm.a, "b": gm.b, "g": gm.g}
+    except AttributeError as exc:
+        raise ControllerError(f"geometry lacks an attribute: {exc}") from exc
+
+
+class BacksteppingBatch(TorqueLayerBase):
     """Command-filtered backstepping torque layers for N robots on one model.
 
     Args:
@@ -395,6 +404,7 @@ class BacksteppingBatch:
     """
 
     needs_wheel_speed = False
+    reads_cross = True
 
     def __init__(
         self,
@@ -465,21 +475,8 @@ class BacksteppingBatch:
 
         ``ssmr_mj.plant_base.Geometry`` is such an object; tau_side_max = 2 tau_max.
         """
-        try:
-            gm = geometry
-            return cls(
-                params,
-                gm.m,  # type: ignore[attr-defined]
-                gm.I,  # type: ignore[attr-defined]
-                gm.c,  # type: ignore[attr-defined]
-                gm.r,  # type: ignore[attr-defined]
-                2.0 * gm.tau_max,  # type: ignore[attr-defined]
-                a=gm.a,  # type: ignore[attr-defined]
-                b=gm.b,  # type: ignore[attr-defined]
-                g=gm.g,  # type: ignore[attr-defined]
-            )
-        except AttributeError as exc:
-            raise ControllerError(f"geometry lacks an attribute: {exc}") from exc
+        args, kwargs = _geometry_args(geometry)
+        return cls(params, *args, **kwargs)
 
     # -- state ---------------------------------------------------------------------------------
 
@@ -525,64 +522,11 @@ class BacksteppingBatch:
 
     # -- the law -------------------------------------------------------------------------------
 
-    def _check(
-        self,
-        eta: np.ndarray,
-        cmd: np.ndarray,
-        cross: np.ndarray,
-        dt: float,
-        active: np.ndarray,
-        tau: np.ndarray,
-        saturated: np.ndarray,
-    ) -> float:
-        n = self.n
-        batch_array("eta", eta, (n, 3))
-        batch_array("cmd", cmd, (n, 2))
-        batch_array("cross", cross, (n, 2))
-        batch_array("active", active, (n,), _BOOL)
-        batch_array("tau", tau, (n, 2))
-        batch_array("saturated", saturated, (n,), _BOOL)
-        return _positive("dt", dt)
+    _kernel = staticmethod(_step_batch)
 
-    def step(
-        self,
-        eta: np.ndarray,
-        wheel_speed: np.ndarray | None,
-        cmd: np.ndarray,
-        cross: np.ndarray,
-        dt: float,
-        active: np.ndarray,
-        tau: np.ndarray,
-        saturated: np.ndarray,
-    ) -> None:
-        """One physics step of the active robots (see ``controllers.laws.TorqueLayerBatch``).
-
-        eta (n, 3) measured (omega [rad/s], v_x, v_y [m/s]), body frame at the COM; wheel_speed
-        is not read; cmd (n, 2) the held (omega_d [rad/s], v_xd [m/s]); cross (n, 2) the
-        kinematic coupling (Sigma H)[:, :2]^T z [N m, N] (zeros for none); dt [s] > 0. Writes
-        tau (n, 2) applied (tau_L, tau_R) [N m], saturated (n,) and ``diag``.
-
-        Raises:
-            ControllerError: an array of the wrong shape or dtype, or dt not finite and > 0.
-        """
-        dt = self._check(eta, cmd, cross, dt, active, tau, saturated)
-        _step_batch(eta, cmd, cross, dt, active, tau, saturated, self._ws)
-
-    def bind(
-        self,
-        eta: np.ndarray,
-        wheel_speed: np.ndarray | None,
-        cmd: np.ndarray,
-        cross: np.ndarray,
-        dt: float,
-        active: np.ndarray,
-        tau: np.ndarray,
-        saturated: np.ndarray,
-    ) -> Callable[[], None]:
-        """:meth:`step` with its arguments checked once: the returned callable runs one physics
-        step on the arrays' contents at call time (one kernel call, no checks)."""
-        dt = self._check(eta, cmd, cross, dt, active, tau, saturated)
-        return bind_kernel(_step_batch, eta, cmd, cross, dt, active, tau, saturated, self._ws)
+    def _kernel_args(self, eta, wheel_speed, cmd, cross, dt, active, tau, saturated):  # type: ignore[no-untyped-def]
+        """The batch kernel's arguments (see ``controllers.laws.TorqueLayerBase``)."""
+        return (eta, cmd, cross, dt, active, tau, saturated, self._ws)
 
     # -- the model ------------------------------------------------------------------------------
 
@@ -679,21 +623,8 @@ class BacksteppingTorque:
 
         ``ssmr_mj.plant_base.Geometry`` is such an object; tau_side_max = 2 tau_max.
         """
-        try:
-            gm = geometry
-            return cls(
-                params,
-                gm.m,  # type: ignore[attr-defined]
-                gm.I,  # type: ignore[attr-defined]
-                gm.c,  # type: ignore[attr-defined]
-                gm.r,  # type: ignore[attr-defined]
-                2.0 * gm.tau_max,  # type: ignore[attr-defined]
-                a=gm.a,  # type: ignore[attr-defined]
-                b=gm.b,  # type: ignore[attr-defined]
-                g=gm.g,  # type: ignore[attr-defined]
-            )
-        except AttributeError as exc:
-            raise ControllerError(f"geometry lacks an attribute: {exc}") from exc
+        args, kwargs = _geometry_args(geometry)
+        return cls(params, *args, **kwargs)
 
     # -- state ---------------------------------------------------------------------------------
 

@@ -21,6 +21,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from controllers._bind import bind_kernel
+from controllers._checks import batch_array, positive
+from controllers.errors import ControllerError
 from controllers.references import RefArrays
 
 __all__ = [
@@ -30,6 +33,7 @@ __all__ = [
     "N_DIAG",
     "STATUS_OK",
     "KinematicLawBatch",
+    "TorqueLayerBase",
     "TorqueLayerBatch",
 ]
 
@@ -162,3 +166,72 @@ class TorqueLayerBatch(Protocol):
         physics step on whatever those arrays hold when it is called (the runner updates them in
         place), with no per-call checks."""
         ...
+
+
+class TorqueLayerBase:
+    """``step`` and ``bind`` of a :class:`TorqueLayerBatch`, written once: a layer gives its
+    batch kernel (``_kernel``) and the kernel's arguments from the protocol's (``_kernel_args``),
+    and says which optional inputs it reads (``needs_wheel_speed``, ``reads_cross``).
+
+    Every argument is checked at the boundary (shape, dtype, C order; dt finite and > 0) and the
+    kernel runs once over the active robots: ``step`` per call, ``bind`` once for a callable that
+    runs it on the arrays' contents at each call (``controllers._bind.bind_kernel``).
+    """
+
+    n: int
+    needs_wheel_speed: bool = False
+    reads_cross: bool = False
+    _kernel: Callable[..., object]
+
+    def _kernel_args(
+        self, eta: np.ndarray, wheel_speed: np.ndarray | None, cmd: np.ndarray,
+        cross: np.ndarray, dt: float, active: np.ndarray, tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> tuple[object, ...]:  # fmt: skip
+        raise NotImplementedError
+
+    def _checked(
+        self, eta: np.ndarray, wheel_speed: np.ndarray | None, cmd: np.ndarray,
+        cross: np.ndarray, dt: float, active: np.ndarray, tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> tuple[object, ...]:  # fmt: skip
+        n = self.n
+        batch_array("eta", eta, (n, 3))
+        if self.needs_wheel_speed:
+            if wheel_speed is None:
+                raise ControllerError(f"wheel_speed is needed by {type(self).__name__}")
+            batch_array("wheel_speed", wheel_speed, (n, 4))
+        batch_array("cmd", cmd, (n, 2))
+        if self.reads_cross:
+            batch_array("cross", cross, (n, 2))
+        batch_array("active", active, (n,), np.bool_)
+        batch_array("tau", tau, (n, 2))
+        batch_array("saturated", saturated, (n,), np.bool_)
+        dt = positive("dt", dt)
+        return self._kernel_args(eta, wheel_speed, cmd, cross, dt, active, tau, saturated)
+
+    def step(
+        self, eta: np.ndarray, wheel_speed: np.ndarray | None, cmd: np.ndarray,
+        cross: np.ndarray, dt: float, active: np.ndarray, tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> None:  # fmt: skip
+        """One physics step of the active robots (see :class:`TorqueLayerBatch`): eta (n, 3)
+        measured (omega [rad/s], v_x, v_y [m/s]), body frame at the COM; wheel_speed (n, 4)
+        [rad/s], paper order, or None where the layer does not read it; cmd (n, 2) the held
+        (omega_d [rad/s], v_xd [m/s]); cross (n, 2) the kinematic coupling [N m, N]; dt [s] > 0.
+        Writes tau (n, 2) applied (tau_L, tau_R) [N m], saturated (n,) and ``diag``.
+
+        Raises:
+            ControllerError: an array of the wrong shape or dtype, or dt not finite and > 0.
+        """
+        type(self)._kernel(*self._checked(eta, wheel_speed, cmd, cross, dt, active, tau, saturated))
+
+    def bind(
+        self, eta: np.ndarray, wheel_speed: np.ndarray | None, cmd: np.ndarray,
+        cross: np.ndarray, dt: float, active: np.ndarray, tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> Callable[[], None]:  # fmt: skip
+        """:meth:`step` with its arguments checked once: the returned callable runs one physics
+        step on the arrays' contents at call time (one kernel call, no checks)."""
+        args = self._checked(eta, wheel_speed, cmd, cross, dt, active, tau, saturated)
+        return bind_kernel(type(self)._kernel, *args)  # type: ignore[return-value]

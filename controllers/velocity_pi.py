@@ -19,21 +19,17 @@ One formulation: the compiled per-robot ``_step_one`` looped by :class:`Velocity
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from controllers._bind import bind_kernel
-from controllers._checks import batch_array
 from controllers._checks import finite as _finite
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
 from controllers._jit import kernel
 from controllers.errors import ControllerError
-from controllers.laws import N_DIAG
-
-_BOOL = np.dtype(np.bool_)
+from controllers.laws import N_DIAG, TorqueLayerBase
 
 __all__ = ["VelocityPI", "VelocityPIBatch", "VelocityPIParams"]
 
@@ -106,7 +102,7 @@ def _step_batch(eta, cmd, dt, active, tau, saturated, ws):  # type: ignore[no-un
             _step_one(i, eta, cmd, dt, tau, saturated, ws)
 
 
-class VelocityPIBatch:
+class VelocityPIBatch(TorqueLayerBase):
     """Velocity PIs on side torques for N robots.
 
     Args:
@@ -147,58 +143,11 @@ class VelocityPIBatch:
         """Zero every integral."""
         self.state[:] = 0.0
 
-    def _check(
-        self,
-        eta: np.ndarray,
-        cmd: np.ndarray,
-        dt: float,
-        active: np.ndarray,
-        tau: np.ndarray,
-        saturated: np.ndarray,
-    ) -> float:
-        n = self.n
-        batch_array("eta", eta, (n, 3))
-        batch_array("cmd", cmd, (n, 2))
-        batch_array("active", active, (n,), _BOOL)
-        batch_array("tau", tau, (n, 2))
-        batch_array("saturated", saturated, (n,), _BOOL)
-        return _positive("dt", dt)
+    _kernel = staticmethod(_step_batch)
 
-    def step(
-        self,
-        eta: np.ndarray,
-        wheel_speed: np.ndarray | None,
-        cmd: np.ndarray,
-        cross: np.ndarray,
-        dt: float,
-        active: np.ndarray,
-        tau: np.ndarray,
-        saturated: np.ndarray,
-    ) -> None:
-        """One physics step of the active robots (see ``controllers.laws.TorqueLayerBatch``);
-        wheel_speed and cross are not read.
-
-        Raises:
-            ControllerError: an array of the wrong shape or dtype, or dt not finite and > 0.
-        """
-        dt = self._check(eta, cmd, dt, active, tau, saturated)
-        _step_batch(eta, cmd, dt, active, tau, saturated, self._ws)
-
-    def bind(
-        self,
-        eta: np.ndarray,
-        wheel_speed: np.ndarray | None,
-        cmd: np.ndarray,
-        cross: np.ndarray,
-        dt: float,
-        active: np.ndarray,
-        tau: np.ndarray,
-        saturated: np.ndarray,
-    ) -> Callable[[], None]:
-        """:meth:`step` with its arguments checked once (see
-        ``controllers.laws.TorqueLayerBatch.bind``)."""
-        dt = self._check(eta, cmd, dt, active, tau, saturated)
-        return bind_kernel(_step_batch, eta, cmd, dt, active, tau, saturated, self._ws)
+    def _kernel_args(self, eta, wheel_speed, cmd, cross, dt, active, tau, saturated):  # type: ignore[no-untyped-def]
+        """The batch kernel's arguments (see ``controllers.laws.TorqueLayerBase``)."""
+        return (eta, cmd, dt, active, tau, saturated, self._ws)
 
 
 class VelocityPI:

@@ -20,22 +20,18 @@ One formulation: the compiled per-robot ``_step_one`` looped by :class:`WheelPIB
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from controllers._bind import bind_kernel
-from controllers._checks import batch_array
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
 from controllers._checks import vector as _vector
 from controllers._jit import kernel
 from controllers.backstepping import TorqueOutput, _saturate
 from controllers.errors import ControllerError
-from controllers.laws import N_DIAG
-
-_BOOL = np.dtype(np.bool_)
+from controllers.laws import N_DIAG, TorqueLayerBase
 
 __all__ = ["WheelPIBatch", "WheelPIParams", "WheelSpeedPI"]
 
@@ -112,7 +108,7 @@ def _step_batch(eta, wheel_speed, cmd, dt, active, tau, saturated, ws):  # type:
             _step_one(i, eta, wheel_speed, cmd, dt, tau, saturated, ws)
 
 
-class WheelPIBatch:
+class WheelPIBatch(TorqueLayerBase):
     """Per-side wheel-speed PIs for N robots on one model.
 
     Args:
@@ -163,65 +159,11 @@ class WheelPIBatch:
         """Zero every integrator."""
         self.state[:] = 0.0
 
-    def _check(
-        self,
-        eta: np.ndarray,
-        wheel_speed: np.ndarray | None,
-        cmd: np.ndarray,
-        dt: float,
-        active: np.ndarray,
-        tau: np.ndarray,
-        saturated: np.ndarray,
-    ) -> float:
-        n = self.n
-        batch_array("eta", eta, (n, 3))
-        if wheel_speed is None:
-            raise ControllerError("wheel_speed is needed by the wheel-speed PI")
-        batch_array("wheel_speed", wheel_speed, (n, 4))
-        batch_array("cmd", cmd, (n, 2))
-        batch_array("active", active, (n,), _BOOL)
-        batch_array("tau", tau, (n, 2))
-        batch_array("saturated", saturated, (n,), _BOOL)
-        return _positive("dt", dt)
+    _kernel = staticmethod(_step_batch)
 
-    def step(
-        self,
-        eta: np.ndarray,
-        wheel_speed: np.ndarray | None,
-        cmd: np.ndarray,
-        cross: np.ndarray,
-        dt: float,
-        active: np.ndarray,
-        tau: np.ndarray,
-        saturated: np.ndarray,
-    ) -> None:
-        """One physics step of the active robots (see ``controllers.laws.TorqueLayerBatch``).
-
-        eta (n, 3) measured body velocity (only reported in ``diag`` error); wheel_speed (n, 4)
-        measured spin rates [rad/s], paper order (fl, rl, rr, fr), positive rolls forward;
-        cmd (n, 2) held (omega_d [rad/s], v_xd [m/s]); cross is not read; dt [s] > 0.
-
-        Raises:
-            ControllerError: an array of the wrong shape or dtype, or dt not finite and > 0.
-        """
-        dt = self._check(eta, wheel_speed, cmd, dt, active, tau, saturated)
-        _step_batch(eta, wheel_speed, cmd, dt, active, tau, saturated, self._ws)
-
-    def bind(
-        self,
-        eta: np.ndarray,
-        wheel_speed: np.ndarray | None,
-        cmd: np.ndarray,
-        cross: np.ndarray,
-        dt: float,
-        active: np.ndarray,
-        tau: np.ndarray,
-        saturated: np.ndarray,
-    ) -> Callable[[], None]:
-        """:meth:`step` with its arguments checked once (see
-        ``controllers.laws.TorqueLayerBatch.bind``)."""
-        dt = self._check(eta, wheel_speed, cmd, dt, active, tau, saturated)
-        return bind_kernel(_step_batch, eta, wheel_speed, cmd, dt, active, tau, saturated, self._ws)
+    def _kernel_args(self, eta, wheel_speed, cmd, cross, dt, active, tau, saturated):  # type: ignore[no-untyped-def]
+        """The batch kernel's arguments (see ``controllers.laws.TorqueLayerBase``)."""
+        return (eta, wheel_speed, cmd, dt, active, tau, saturated, self._ws)
 
 
 class WheelSpeedPI:
