@@ -28,7 +28,7 @@ import numpy as np
 from controllers._jit import kernel
 from controllers.reduced_dynamics import static_loads
 
-from .errors import InputError
+from .errors import InputError, SimulationError
 from .runlog import SIGNALS
 
 #: Wheel names in the paper's order (M_r): 1 FL, 2 RL, 3 RR, 4 FR.
@@ -359,3 +359,38 @@ def measurement_buffers(n: int, samples: int, n_bodies: int | None = None) -> di
         out["body_pos"] = np.zeros((n, samples, n_bodies, 3))
         out["body_quat"] = np.zeros((n, samples, n_bodies, 4))
     return out
+
+
+class OneRobot:
+    """A single-robot facade's measurement through its batch of one (``batch_plant``, N = 1;
+    ``n_bodies`` with 3D poses, None on the velocity plants): the batch's kernel fills one
+    log-shaped sample and ``measure`` reads the ``Measurement`` from it."""
+
+    def __init__(self, batch_plant: BatchPlant, n_bodies: int | None = None) -> None:
+        self.plant = batch_plant
+        self.one = np.ones(1, dtype=bool)
+        self.out = measurement_buffers(1, 1, n_bodies)
+        self._row = {name: a[0, 0] for name, a in self.out.items() if a.ndim > 2}  # views
+
+    def measure(self, t: float) -> Measurement:
+        """The robot's Measurement at time t [s] (see ``Measurement`` for frames and units).
+
+        Raises:
+            SimulationError: the robot failed (its MuJoCo data may have been reset).
+        """
+        bp = self.plant
+        if bp.failed[0]:
+            raise SimulationError(f"no measurement after the failure: {bp.reasons[0]}")
+        bp.measure(self.out, 0, self.one)
+        r = self._row
+        return Measurement(
+            t=t,
+            q=r["q"].copy(),
+            eta=r["eta"].copy(),
+            p_ix=float(self.out["p_ix"][0, 0]),  # a scalar: not a view in _row
+            wheel_speed=r["wheel_speed"].copy(),
+            slip=r["wheel_slip"].copy(),
+            v_yi=r["wheel_vy"].copy(),
+            normal_force=r["wheel_normal"].copy(),
+            mu=r["mu"].copy(),
+        )

@@ -11,8 +11,8 @@ from ..errors import InputError, SimulationError
 from ..plant_base import (
     Geometry,
     Measurement,
+    OneRobot,
     friction_rows,
-    measurement_buffers,
 )
 from .batch import (
     IdealBatchPlant,
@@ -44,8 +44,7 @@ class _VelocityPlant:
         self.dt: float = self.batch_plant.dt
         self._one = np.ones(1, dtype=bool)
         self._cmd = np.zeros((1, 2))
-        self._out = measurement_buffers(1, 1)
-        self._sample = {name: a[0, 0] for name, a in self._out.items() if a.ndim > 2}  # views
+        self._one_robot = OneRobot(self.batch_plant)
 
     @classmethod
     def from_model(cls, mj_model: object, mu: object | None = None) -> Self:
@@ -131,22 +130,7 @@ class _VelocityPlant:
         (v_x + c omega)/r on the right, and ``slip`` is zero: this model has no longitudinal wheel
         dynamics, so these two are kinematic values, not measured ones.
         """
-        bp = self.batch_plant
-        if bp.failed[0]:
-            raise SimulationError(f"no measurement after the failure: {bp.reasons[0]}")
-        bp.measure(self._out, 0, self._one)
-        r = self._sample
-        return Measurement(
-            t=self.time,
-            q=r["q"].copy(),
-            eta=r["eta"].copy(),
-            p_ix=float(self._out["p_ix"][0, 0]),  # a scalar: not a view in _sample
-            wheel_speed=r["wheel_speed"].copy(),
-            slip=r["wheel_slip"].copy(),
-            v_yi=r["wheel_vy"].copy(),
-            normal_force=r["wheel_normal"].copy(),
-            mu=r["mu"].copy(),
-        )
+        return self._one_robot.measure(self.time)
 
     def wheel_contact_xy(self) -> np.ndarray:
         """World (X, Y) [m] of each wheel's contact point, shape (4, 2), paper order."""

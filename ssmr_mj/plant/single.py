@@ -16,8 +16,8 @@ from ..model import RobotIds
 from ..plant_base import (
     Geometry,
     Measurement,
+    OneRobot,
     friction_rows,
-    measurement_buffers,
 )
 from .batch import MujocoBatchPlant
 
@@ -79,8 +79,7 @@ class MujocoPlant:
         self._tau = np.zeros((1, 2))
         self._eta = bp.eta[0]
         self._snapshot: mujoco.MjData | None = None
-        self._out = measurement_buffers(1, 1, len(bp.body_names))
-        self._sample = {name: a[0, 0] for name, a in self._out.items() if a.ndim > 2}  # views
+        self._one_robot = OneRobot(bp, len(bp.body_names))
 
     # ------------------------------------------------------------------ state
     @property
@@ -192,22 +191,7 @@ class MujocoPlant:
 
     def measure(self) -> Measurement:
         """The current Measurement (see ssmr_mj.plant_base.Measurement for frames and units)."""
-        bp = self.batch_plant
-        if bp.failed[0]:
-            raise SimulationError(f"no measurement after the failure: {bp.reasons[0]}")
-        bp.measure(self._out, 0, self._one)
-        r = self._sample
-        return Measurement(
-            t=self.time,
-            q=r["q"].copy(),
-            eta=r["eta"].copy(),
-            p_ix=float(self._out["p_ix"][0, 0]),  # a scalar: not a view in _sample
-            wheel_speed=r["wheel_speed"].copy(),
-            slip=r["wheel_slip"].copy(),
-            v_yi=r["wheel_vy"].copy(),
-            normal_force=r["wheel_normal"].copy(),
-            mu=r["mu"].copy(),
-        )
+        return self._one_robot.measure(self.time)
 
     def wheel_contact_xy(self) -> np.ndarray:
         """(4, 2) world (X, Y) [m] of each wheel's ground contact: centre projected on floor."""
