@@ -53,7 +53,7 @@ from ssmr_mj.errors import SimulationError, SsmrError
 from ssmr_mj.loop import ClosedLoop
 from ssmr_mj.model import RobotIds, load_model
 from ssmr_mj.plant import MujocoBatchPlant
-from ssmr_mj.plant.batch import raw_batch_step
+from ssmr_mj.plant.layout import raw_batch_step
 from ssmr_mj.runlog import BatchLog
 from ssmr_mj.runner import RunResult, run, run_batch
 from ssmr_mj.scenario import Scenario, load_scenario, resolve_scene, with_overrides

@@ -586,7 +586,7 @@ def test_batch_bad_input_names_the_robot_and_applies_nothing() -> None:
 def test_the_raw_batch_step_is_mujocos_step_without_its_wrapper() -> None:
     """The plant steps through MuJoCo's private compiled ``Batch._b.step`` (``raw_batch_step``);
     if MuJoCo renames or changes it, this fails here first: same bits as the public ``step``."""
-    from ssmr_mj.plant.batch import raw_batch_step
+    from ssmr_mj.plant.layout import raw_batch_step
 
     model = load_model()
     ids = RobotIds.resolve(model)

@@ -26,21 +26,7 @@ from ..plant_base import (
     rows,
 )
 from .kernels import (
-    _L_CHASSIS,
-    _L_CTRL,
-    _L_CTRLID,
-    _L_NQ,
-    _L_NV,
-    _L_QA,
-    _L_QPOS,
-    _L_QVEL,
     _L_SENSOR,
-    _L_SIZE,
-    _L_TIME,
-    _L_VA,
-    _L_WBODY,
-    _L_WDOF,
-    _L_WGEOM,
     _NONE,
     _VEL,
     BAD_TORQUE,
@@ -49,26 +35,13 @@ from .kernels import (
     _after_reset,
     _after_step,
     _buffers,
-    _contact_sensors,
     _contact_xy,
     _measure,
     _place,
     _split_each,
     _split_torques,
 )
-
-
-def raw_batch_step(batch: mujoco.batch.Batch) -> Callable[[np.ndarray | None, int, int], int]:
-    """``Batch.step`` without its Python wrapper, for the call made every physics step: the
-    compiled ``step(ids, nstep, stage)`` (ids an int32 array or None), which returns how many
-    simulations raised a MuJoCo error (their ``status`` is non-zero) instead of raising.
-
-    The wrapper validates ids and raises ``mujoco.batch.SimulationError``, about 1.5 us of a
-    9 us step at N = 1; this plant passes ids it built and reads the status itself. It is MuJoCo's
-    private ``Batch._b``: used in this one place, and ``tests/test_plant.py`` fails loudly if
-    MuJoCo changes it.
-    """
-    return batch._b.step
+from .layout import contact_sensors, raw_batch_step, state_layout
 
 
 class MujocoBatchPlant:
@@ -134,7 +107,7 @@ class MujocoBatchPlant:
         self._sensordata = b.bind("sensordata")
         self._warning = b.warning
         self._friction = b.expand("geom_friction")
-        self._lay = self._layout(_contact_sensors(model, self.ids))
+        self._lay = state_layout(b, model, self.ids, contact_sensors(model, self.ids))
         self._bodies = np.ascontiguousarray(self.ids.bodies, dtype=np.int64)
         g = self.geometry
         self._wheel_x = np.ascontiguousarray(g.wheel_x)
@@ -172,27 +145,6 @@ class MujocoBatchPlant:
             self._w,
         )
         self.reset(np.zeros((n_, 3)))
-
-    def _layout(self, sensors: list[int]) -> np.ndarray:
-        """The kernels' integer layout: offsets of qpos, qvel, ctrl, time in a state row, sizes and
-        the robot's addresses (see the _L_* constants)."""
-        b, m, ids = self.batch, self.model, self.ids
-        base = self._state.ctypes.data
-
-        def offset(field: str) -> int:
-            return (b.bind(field).ctypes.data - base) // self._state.itemsize
-
-        lay = np.zeros(_L_SIZE, dtype=np.int64)
-        lay[_L_QPOS], lay[_L_QVEL] = offset("qpos"), offset("qvel")
-        lay[_L_CTRL], lay[_L_TIME] = offset("ctrl"), offset("time")
-        lay[_L_NQ], lay[_L_NV] = m.nq, m.nv
-        lay[_L_QA], lay[_L_VA], lay[_L_CHASSIS] = ids.root_qpos, ids.root_dof, ids.chassis
-        lay[_L_WDOF : _L_WDOF + 4] = ids.wheel_dofs
-        lay[_L_CTRLID : _L_CTRLID + 4] = ids.ctrl
-        lay[_L_SENSOR : _L_SENSOR + 4] = sensors
-        lay[_L_WBODY : _L_WBODY + 4] = ids.wheel_bodies
-        lay[_L_WGEOM : _L_WGEOM + 4] = ids.wheel_geoms
-        return lay
 
     # ------------------------------------------------------------------ state
     def reset(self, q: np.ndarray, eta: np.ndarray | None = None) -> None:

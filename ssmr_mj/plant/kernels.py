@@ -11,10 +11,7 @@ import numpy as np
 
 from controllers._jit import kernel
 
-from ..errors import ModelError
-from ..model import RobotIds
 from ..plant_base import (
-    WHEELS,
     icr_x,
     out_ok,
 )
@@ -336,29 +333,3 @@ def _measure(
             for c in range(4):
                 o_bquat[i, row, j, c] = xquat[i, b, c]
     return True
-
-
-def _contact_sensors(model: mujoco.MjModel, ids: RobotIds) -> list[int]:
-    """sensordata address of each wheel's contact-force sensor (paper order), checked."""
-    adr = []
-    for w, geom in zip(WHEELS, ids.wheel_geoms, strict=True):
-        name = CONTACT_SENSOR.format(w)
-        s = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, name)
-        if s < 0:
-            raise ModelError(
-                f"the scene has no sensor named {name!r}: the MuJoCo plant reads each wheel's "
-                f"normal force from a contact sensor on its tyre (see models/mms/mms.xml)"
-            )
-        ok = (
-            model.sensor_type[s] == mujoco.mjtSensor.mjSENS_CONTACT
-            and model.sensor_objtype[s] == mujoco.mjtObj.mjOBJ_GEOM
-            and model.sensor_objid[s] == geom
-            and model.sensor_dim[s] == 3
-        )
-        if not ok:
-            raise ModelError(
-                f"sensor {name!r} must be a contact sensor on geom {f'{w}_tyre'!r} with "
-                f'data="force" reduce="netforce" num="1" (3 values)'
-            )
-        adr.append(int(model.sensor_adr[s]))
-    return adr
