@@ -281,10 +281,19 @@ def sequential_vs_batch(sc: Scenario, n: int) -> None:
 
 
 _LAYERS = (
-    ("plant (mujoco.batch step, state read-out)", ("ssmr_mj/plant/", "mujoco")),
-    ("torque layer", ("controllers/backstepping.py", "controllers/wheel_pi.py")),
-    ("kinematic law, reference, scaling", ("controllers/transverse.py", "controllers/kanayama.py",
-                                           "controllers/references.py", "controllers/scaling.py")),
+    ("plant (mujoco.batch step, state read-out)", ("ssmr_mj/plant/", "ssmr_mj/plant_base.py",
+                                                   "mujoco")),
+    # the torque layer's kernel runs inside the loop's bound per-step call (``torque_step``)
+    ("torque layer (bound kernel call)", ("loop.py:torque_step", "controllers/backstepping.py",
+                                          "controllers/wheel_pi.py", "controllers/velocity_pi.py",
+                                          "controllers/laws.py", "controllers/_bind.py")),
+    ("kinematic law, reference, scaling, limits", (
+        "controllers/transverse.py", "controllers/kanayama.py", "controllers/references.py",
+        "controllers/scaling.py", "controllers/friction_estimate.py", "ssmr_mj/limits.py",
+        "ssmr_mj/command.py")),
+    ("input checks (controllers/_checks.py, numpy any/all)", (
+        "controllers/_checks.py", "method 'reduce'", "method 'any'", "_wrapreduction",
+        "_methods.py")),
     ("friction", ("ssmr_mj/friction/",)),
     ("log and metrics", ("ssmr_mj/runlog.py", "ssmr_mj/metrics.py")),
     ("loop", ("ssmr_mj/loop.py", "ssmr_mj/runner.py")),
@@ -299,6 +308,7 @@ def profile(sc: Scenario) -> None:
     stats = pstats.Stats(prof)
     total = 0.0
     by_layer = dict.fromkeys([name for name, _ in _LAYERS] + ["other"], 0.0)
+    others: list[tuple[float, str]] = []
     for (file, _, func), (_, _, tottime, _, _) in stats.stats.items():  # type: ignore[attr-defined]
         total += tottime
         where = f"{file}:{func}"
@@ -308,9 +318,12 @@ def profile(sc: Scenario) -> None:
                 break
         else:
             by_layer["other"] += tottime
+            others.append((tottime, f"{Path(file).name}:{func}"))
     print(f"profile of one run of {sc.name} ({total:.2f} s of own time under cProfile):")
     for name, t in sorted(by_layer.items(), key=lambda kv: -kv[1]):
-        print(f"   {name:<44} {t:6.2f} s  {100 * t / total:5.1f} %")
+        print(f"   {name:<52} {t:6.2f} s  {100 * t / total:5.1f} %")
+    top = ", ".join(f"{where} {t:.2f} s" for t, where in sorted(others, reverse=True)[:4])
+    print(f"   other, largest: {top}")
 
 
 def main(argv: list[str] | None = None) -> int:
