@@ -3,4 +3,4 @@
 Everything that knows MuJoCo or files lives here; pure control laws live in ``controllers``.
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
