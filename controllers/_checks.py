@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TypeVar
 
 import numpy as np
 
@@ -63,6 +64,7 @@ def vector(
 
 
 _F64 = np.dtype(np.float64)
+T = TypeVar("T")
 
 
 def batch_array(
@@ -86,3 +88,20 @@ def batch_array(
     if not a.flags.c_contiguous:
         raise error(f"{name} must be C-contiguous")
     return a
+
+
+def params_tuple(params: Sequence[T], cls: type[T], name: str = "params") -> tuple[T, ...]:
+    """``params`` as a non-empty tuple of ``cls`` instances (a batch's per-robot parameters).
+
+    Raises:
+        ControllerError: empty, or an element of another type; the message names the element
+            (``params[i]``) when there is more than one.
+    """
+    items = tuple(params)
+    if not items:
+        raise ControllerError(f"{name} must hold at least one {cls.__name__}")
+    for i, p in enumerate(items):
+        if not isinstance(p, cls):
+            where = f"{name}[{i}]" if len(items) > 1 else name
+            raise ControllerError(f"{where} must be {cls.__name__}, got {type(p).__name__}")
+    return items

@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq
 
-from controllers._checks import batch_array
+from controllers._checks import batch_array, params_tuple
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
 from controllers._checks import vector as _vector
@@ -180,6 +180,25 @@ class TorqueOutput:
     def wheel_torques(self) -> np.ndarray:
         """Per-wheel torques [N m], paper order (fl, rl, rr, fr): each side split equally."""
         return np.array([self.tau_L, self.tau_L, self.tau_R, self.tau_R]) / 2.0
+
+    @classmethod
+    def from_row(cls, tau: np.ndarray, saturated: object, diag: np.ndarray) -> TorqueOutput:
+        """One robot's output from a batch's rows: tau (2,) applied (tau_L, tau_R) [N m],
+        saturated, and diag (N_DIAG,) in the columns of ``controllers.laws.DIAG``."""
+        d = diag.tolist()
+        tl, tr = tau.tolist()
+        return cls(
+            tau_L=tl,
+            tau_R=tr,
+            saturated=bool(saturated),
+            tau_L_request=d[0],
+            tau_R_request=d[1],
+            eta_ref=np.array(d[2:4]),
+            eta_ref_dot=np.array(d[4:6]),
+            error=np.array(d[6:8]),
+            estimate=np.array(d[8:10]),
+            mu_hat=d[10],
+        )
 
 
 #: The gains the layer was first tuned with, on the reduced model (11)-(12) of the tests:
@@ -418,16 +437,7 @@ class BacksteppingBatch(TorqueLayerBase):
         b: float | None = None,
         g: float | None = None,
     ) -> None:
-        params = tuple(params)
-        if not params:
-            raise ControllerError("params must hold at least one BacksteppingParams")
-        for i, p in enumerate(params):
-            if not isinstance(p, BacksteppingParams):
-                raise ControllerError(
-                    f"params[{i}] must be BacksteppingParams, got {type(p).__name__}"
-                    if len(params) > 1
-                    else f"params must be BacksteppingParams, got {type(p).__name__}"
-                )
+        params = params_tuple(params, BacksteppingParams)
         self.params = params
         self.n = n = len(params)
         self.m = _positive("m", m)
@@ -717,20 +727,7 @@ class BacksteppingTorque:
         b.cross[0] = 0.0 if cross is None else _vector("cross", cross, 2)
         bt = self.batch
         _step_batch(b.eta, b.cmd, b.cross, dt, b.active, b.tau, b.saturated, bt._ws)
-        d = bt.diag[0].tolist()
-        tl, tr = b.tau[0].tolist()
-        return TorqueOutput(
-            tau_L=tl,
-            tau_R=tr,
-            saturated=bool(b.saturated[0]),
-            tau_L_request=d[0],
-            tau_R_request=d[1],
-            eta_ref=np.array(d[2:4]),
-            eta_ref_dot=np.array(d[4:6]),
-            error=np.array(d[6:8]),
-            estimate=np.array(d[8:10]),
-            mu_hat=d[10],
-        )
+        return TorqueOutput.from_row(b.tau[0], b.saturated[0], bt.diag[0])
 
     def torques_unchecked(
         self,

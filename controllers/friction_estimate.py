@@ -59,7 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers._bind import bind_kernel
-from controllers._checks import batch_array
+from controllers._checks import batch_array, params_tuple
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
 from controllers._jit import kernel
@@ -277,14 +277,7 @@ class FrictionEstimatorBatch:
         tau_max: float,
         no_load_speed: float,
     ) -> None:
-        params = tuple(params)
-        if not params:
-            raise ControllerError("params must hold at least one FrictionEstimateParams")
-        for i, prm in enumerate(params):
-            if not isinstance(prm, FrictionEstimateParams):
-                raise ControllerError(
-                    f"params[{i}] must be FrictionEstimateParams, got {type(prm).__name__}"
-                )
+        params = params_tuple(params, FrictionEstimateParams)
         self.params = params
         self.n = n = len(params)
         model = {

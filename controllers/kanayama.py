@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers._checks import batch_array
+from controllers._checks import batch_array, params_tuple
 from controllers._jit import kernel
 from controllers._pymath import py_remainder
 from controllers.errors import ControllerError
@@ -132,12 +132,7 @@ class KanayamaBatch:
     """
 
     def __init__(self, params: Sequence[KanayamaParams]) -> None:
-        params = tuple(params)
-        if not params:
-            raise ControllerError("params must hold at least one KanayamaParams")
-        for i, p in enumerate(params):
-            if not isinstance(p, KanayamaParams):
-                raise ControllerError(f"params[{i}] must be KanayamaParams, got {type(p).__name__}")
+        params = params_tuple(params, KanayamaParams)
         self.n = len(params)
         self.params = params
         self.prm = np.array([[p.kx, p.ky, p.ktheta] for p in params], dtype=float)

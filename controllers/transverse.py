@@ -37,7 +37,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-from controllers._checks import batch_array
+from controllers._checks import batch_array, params_tuple
 from controllers._checks import finite as _finite
 from controllers._checks import positive as _positive
 from controllers._jit import kernel
@@ -780,14 +780,7 @@ class TransverseBatch:
         params: Sequence[TransverseParams],
         tunings: Sequence[Tuning | None] | None = None,
     ) -> None:
-        params = tuple(params)
-        if not params:
-            raise ControllerError("params must hold at least one TransverseParams")
-        for i, p in enumerate(params):
-            if not isinstance(p, TransverseParams):
-                raise ControllerError(
-                    f"params[{i}] must be TransverseParams, got {type(p).__name__}"
-                )
+        params = params_tuple(params, TransverseParams)
         n = len(params)
         tunings = (None,) * n if tunings is None else tuple(tunings)
         if len(tunings) != n:

@@ -26,6 +26,7 @@ import numpy as np
 
 from controllers._checks import finite as _finite
 from controllers._checks import nonnegative as _nonnegative
+from controllers._checks import params_tuple
 from controllers._checks import positive as _positive
 from controllers._jit import kernel
 from controllers.errors import ControllerError
@@ -121,14 +122,7 @@ class VelocityPIBatch(TorqueLayerBase):
     needs_wheel_speed = False
 
     def __init__(self, params: Sequence[VelocityPIParams], tau_side_max: float) -> None:
-        params = tuple(params)
-        if not params:
-            raise ControllerError("params must hold at least one VelocityPIParams")
-        for i, p in enumerate(params):
-            if not isinstance(p, VelocityPIParams):
-                raise ControllerError(
-                    f"params[{i}] must be VelocityPIParams, got {type(p).__name__}"
-                )
+        params = params_tuple(params, VelocityPIParams)
         self.params = params
         self.n = len(params)
         self.tau_side_max = _positive("tau_side_max", tau_side_max)

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers._checks import nonnegative as _nonnegative
+from controllers._checks import params_tuple
 from controllers._checks import positive as _positive
 from controllers._checks import vector as _vector
 from controllers._jit import kernel
@@ -131,16 +132,7 @@ class WheelPIBatch(TorqueLayerBase):
     def __init__(
         self, params: Sequence[WheelPIParams], c: float, r: float, tau_side_max: float
     ) -> None:
-        params = tuple(params)
-        if not params:
-            raise ControllerError("params must hold at least one WheelPIParams")
-        for i, p in enumerate(params):
-            if not isinstance(p, WheelPIParams):
-                raise ControllerError(
-                    f"params[{i}] must be WheelPIParams, got {type(p).__name__}"
-                    if len(params) > 1
-                    else f"params must be WheelPIParams, got {type(p).__name__}"
-                )
+        params = params_tuple(params, WheelPIParams)
         self.params = params
         self.n = len(params)
         self.c = _positive("c", c)
@@ -228,16 +220,4 @@ class WheelSpeedPI:
         self._w[0] = _vector("wheel_speed", wheel_speed, 4)
         b = self.batch
         _step_batch(self._eta, self._w, self._cmd, dt, self._active, self._tau, self._sat, b._ws)
-        d = b.diag[0].tolist()
-        tl, tr = self._tau[0].tolist()
-        return TorqueOutput(
-            tau_L=tl,
-            tau_R=tr,
-            saturated=bool(self._sat[0]),
-            tau_L_request=d[0],
-            tau_R_request=d[1],
-            eta_ref=np.array(d[2:4]),
-            eta_ref_dot=np.array(d[4:6]),
-            error=np.array(d[6:8]),
-            estimate=np.array(d[8:10]),
-        )
+        return TorqueOutput.from_row(self._tau[0], self._sat[0], b.diag[0])

@@ -170,3 +170,16 @@ def test_batch_inactive_robots_and_bad_input():
     batch.compute(q, ref, np.ones(2, bool), out, status)
     assert status.tolist() == [0, STATUS_NONFINITE_COMMAND]
     assert batch.describe(int(status[1]), 1).startswith("the kinematic law gave [")
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ([], r"^params must hold at least one KanayamaParams$"),
+        ([1], r"^params must be KanayamaParams, got int$"),
+        ([KanayamaParams(), "x"], r"^params\[1\] must be KanayamaParams, got str$"),
+    ],
+)
+def test_a_batch_refuses_bad_parameters_naming_the_element(params: list, message: str) -> None:
+    with pytest.raises(ControllerError, match=message):
+        KanayamaBatch(params)
