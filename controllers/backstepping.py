@@ -609,8 +609,7 @@ class BacksteppingTorque:
         b: float | None = None,
         g: float | None = None,
     ) -> None:
-        if not isinstance(params, BacksteppingParams):
-            raise ControllerError(f"params must be BacksteppingParams, got {type(params).__name__}")
+        # the batch checks params: one message for both APIs
         self.batch = BacksteppingBatch([params], m, I, c, r, tau_side_max, a, b, g)
         bt = self.batch
         self.params = params

@@ -29,7 +29,6 @@ from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import params_tuple
 from controllers._checks import positive as _positive
 from controllers._jit import kernel
-from controllers.errors import ControllerError
 from controllers.laws import N_DIAG, TorqueLayerBase
 
 __all__ = ["VelocityPI", "VelocityPIBatch", "VelocityPIParams"]
@@ -155,8 +154,7 @@ class VelocityPI:
     """
 
     def __init__(self, params: VelocityPIParams, side_max: float, dt: float) -> None:
-        if not isinstance(params, VelocityPIParams):
-            raise ControllerError(f"params must be VelocityPIParams, got {type(params).__name__}")
+        # the batch checks params: one message for both APIs
         self.params = params
         self.batch = VelocityPIBatch([params], side_max)
         self.side_max = self.batch.tau_side_max

@@ -168,8 +168,7 @@ class WheelSpeedPI:
     """
 
     def __init__(self, params: WheelPIParams, c: float, r: float, tau_side_max: float) -> None:
-        if not isinstance(params, WheelPIParams):
-            raise ControllerError(f"params must be WheelPIParams, got {type(params).__name__}")
+        # the batch checks params: one message for both APIs
         self.batch = WheelPIBatch([params], c, r, tau_side_max)
         self.params = params
         self.c, self.r, self.tau_side_max = self.batch.c, self.batch.r, self.batch.tau_side_max
