@@ -105,3 +105,10 @@ def params_tuple(params: Sequence[T], cls: type[T], name: str = "params") -> tup
             where = f"{name}[{i}]" if len(items) > 1 else name
             raise ControllerError(f"{where} must be {cls.__name__}, got {type(p).__name__}")
     return items
+
+
+def readonly(a: np.ndarray) -> np.ndarray:
+    """A read-only view of ``a`` (a batch's state shown to its callers)."""
+    v = a.view()
+    v.flags.writeable = False
+    return v

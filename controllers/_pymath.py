@@ -15,9 +15,8 @@ libm), but three things the laws use do not:
 ``py_min``/``py_max`` are Python's two-argument ``min``/``max`` (the first argument wins ties and
 NaN comparisons), so that a clip written ``min(max(x, lo), hi)`` keeps its exact semantics.
 
-Numba's cache is invalidated by a change of a kernel's own file only: after editing a kernel that
-kernels in other files call (these, or ``backstepping._saturate`` for the wheel PI), delete
-``controllers/__pycache__/*.nbi`` so that the callers are compiled again.
+Numba's own cache notices a change of a kernel's own file only; ``controllers._jit`` keys the cache
+folder on a fingerprint of every kernel source, so an edit here recompiles the callers too.
 """
 
 from __future__ import annotations

@@ -49,6 +49,7 @@ from scipy.optimize import brentq
 from controllers._checks import batch_array, params_tuple
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
+from controllers._checks import readonly as _readonly
 from controllers._checks import vector as _vector
 from controllers._jit import kernel
 from controllers._pymath import py_max, py_min
@@ -379,12 +380,6 @@ def _ultimate_bound(M: float, k: float, k_r: float, eps: float, delta: float) ->
 # ------------------------------------------------------------------------------------------------
 
 
-def _readonly(a: np.ndarray) -> np.ndarray:
-    v = a.view()
-    v.flags.writeable = False
-    return v
-
-
 def _geometry_args(geometry: object) -> tuple[tuple[float, ...], dict[str, float]]:
     """(m, I, c, r, tau_side_max), {a, b, g} of an object with attributes a, b, c, r, m, I, g,
     tau_max (per wheel [N m]): tau_side_max = 2 tau_max (two motors per side)."""
@@ -545,10 +540,10 @@ class BacksteppingBatch(TorqueLayerBase):
         Y = dM_r/dmu [N m] at eta (n, 3) (body frame), with mu (n,) on every wheel (default each
         robot's mu_nom; the law uses mu_hat). The law's own formula."""
         eta = batch_array("eta", np.ascontiguousarray(eta, dtype=float), (self.n, 3))
-        mu_v = self.prm[:, _MU_NOM] if mu is None else np.asarray(mu, dtype=float)
-        batch_array("mu", np.ascontiguousarray(mu_v), (self.n,))
+        mu_v = self.prm[:, _MU_NOM] if mu is None else mu
+        mu_v = batch_array("mu", np.ascontiguousarray(mu_v, dtype=float), (self.n,))
         out = np.empty((self.n, 3))
-        _nominal_batch(eta, np.ascontiguousarray(mu_v), self._ws, out)
+        _nominal_batch(eta, mu_v, self._ws, out)
         return out
 
     def ultimate_bound(self, delta: np.ndarray) -> np.ndarray:

@@ -62,6 +62,7 @@ from controllers._bind import bind_kernel
 from controllers._checks import batch_array, params_tuple
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
+from controllers._checks import readonly as _readonly
 from controllers._jit import kernel
 from controllers._pymath import py_max, py_min
 from controllers.errors import ControllerError
@@ -311,11 +312,12 @@ class FrictionEstimatorBatch:
                 row[col] = v
             for col, a in cols.items():
                 row[col : col + 4] = a
-        self._dt: float | None = None
         self.reset()
 
     def reset(self) -> None:
-        """Every robot back to its start: mu_hat = mu_start, the filters empty."""
+        """Every robot back to its start: mu_hat = mu_start, the filters empty (and the step dt
+        free to be set again by the next call)."""
+        self._dt: float | None = None
         self.state[:] = 0.0
         self.state[:, _MU] = self.prm[:, _MU0]
         self.state[:, _RAW] = np.nan
@@ -356,11 +358,12 @@ class FrictionEstimatorBatch:
         batch_array("tau_side", tau_side, (n, 2))
         batch_array("active", active, (n,), _BOOL)
         dt = _positive("dt", dt)
-        if self._dt is not None and dt != self._dt:
+        if self._dt is None:
+            self._dt = dt
+            # the filters' pole: exact discretisation of x' = (u - x) / T over one step
+            self.prm[:, _ALPHA] = [math.exp(-dt / p.filter_time) for p in self.params]
+        elif dt != self._dt:
             raise ControllerError(f"dt must stay {self._dt} s between resets, got {dt}")
-        self._dt = dt
-        # the filter's pole for this step: exact discretisation of x' = (u - x) / T
-        self.prm[:, _ALPHA] = [math.exp(-dt / p.filter_time) for p in self.params]
         return dt
 
     def step(
@@ -431,12 +434,6 @@ class FrictionEstimatorBatch:
         out = np.empty(self.n)
         _solve_batch(moment, fx, self._ws, out)
         return out
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    v = a.view()
-    v.flags.writeable = False
-    return v
 
 
 def lateral_moment_bound(

@@ -203,9 +203,7 @@ class KanayamaController:
 
     def __init__(self, params: KanayamaParams | None = None) -> None:
         self.params = KanayamaParams() if params is None else params
-        if not isinstance(self.params, KanayamaParams):
-            raise ControllerError(f"params must be KanayamaParams, got {type(params).__name__}")
-        self.batch = KanayamaBatch([self.params])
+        self.batch = KanayamaBatch([self.params])  # checks params: one message for both APIs
         self._q = np.zeros((1, 3))
         self._ref = RefArrays.empty(1)
         self._active = np.ones(1, dtype=bool)

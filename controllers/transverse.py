@@ -39,6 +39,7 @@ import numpy as np
 
 from controllers._checks import batch_array, params_tuple
 from controllers._checks import finite as _finite
+from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import positive as _positive
 from controllers._jit import kernel
 from controllers._pymath import py_hypot, py_remainder
@@ -138,10 +139,7 @@ class TransverseParams:
             )
         for name in ("eps_s", "T", "zs0", "eps", "c11a", "c11b", "c22"):
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
-        rho = _finite("rho", self.rho)
-        if rho < 0.0:
-            raise ControllerError(f"rho must be >= 0, got {rho!r}")
-        object.__setattr__(self, "rho", rho)
+        object.__setattr__(self, "rho", _nonnegative("rho", self.rho))
         xi = np.asarray(self.xi0, dtype=float)
         if xi.shape != (2,) or not np.all(np.isfinite(xi)):
             raise ControllerError(f"xi0 must be 2 finite numbers, got {self.xi0!r}")
