@@ -26,8 +26,6 @@ from controllers.scaling import (
     RateLimits,
     VelocityLimits,
     pack_limits,
-    rate_limited_factors,
-    scale_factors,
 )
 from controllers.transverse import TransverseBatch
 from controllers.wheel_pi import WheelPIBatch
@@ -173,9 +171,6 @@ class BatchParts:
     k_log: int
     n_samples: int
     bodies: tuple[str, ...]
-
-    scale_factors = staticmethod(scale_factors)
-    rate_limited_factors = staticmethod(rate_limited_factors)
 
     @property
     def n(self) -> int:

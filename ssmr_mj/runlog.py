@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -35,7 +34,7 @@ SIGNALS: dict[str, tuple[tuple[int, ...], str, str]] = {
     "s": ((), "-", "velocity scaling factor in (0, 1]"),
     "q": ((3,), "rad, m, m", "pose (theta, X, Y), world frame, theta continuous"),
     "q_r": ((3,), "rad, m, m", "reference pose (theta_r, X_r, Y_r), world frame"),
-    "err": ((3,), "rad, m, m", "(theta - theta_r wrapped to [-pi, pi), X - X_r, Y - Y_r), world"),
+    "err": ((3,), "rad, m, m", "(theta - theta_r wrapped to (-pi, pi], X - X_r, Y - Y_r), world"),
     "q_tilde": ((3,), "rad, m, m", "transformed error q_r^-1 o q, reference frame"),
     "eta": ((3,), "rad/s, m/s, m/s", "measured (omega, v_x, v_y), body frame"),
     "eta_cmd": ((2,), "rad/s, m/s", "commanded (omega_d, v_xd) after scaling, body frame"),
@@ -215,10 +214,6 @@ class BatchLog:
         n = int(self.count[i])
         return RunLog({k: v[i, :n].copy() for k, v in self.signals.items()}, dict(meta or {}))
 
-    def run_logs(self, metas: Sequence[dict[str, Any]]) -> list[RunLog]:
-        """Every robot's ``RunLog``, with its metadata."""
-        return [self.run_log(i, metas[i]) for i in range(self.n_robots)]
-
 
 # --------------------------------------------------------------------------------------------
 # filling a batch's log: the loop's own signals of one sample (the plant writes its measurement)
@@ -227,15 +222,6 @@ class BatchLog:
 # the law's columns (controllers.laws.CMD), as compile-time constants of the kernel
 _OMEGA_BIG, _QT, _Z = CMD["Omega"], CMD["q_tilde"].start, CMD["z"].start  # type: ignore[union-attr]
 _XI, _ZS, _PHI = CMD["xi"].start, CMD["z_s"], CMD["phi"].start  # type: ignore[union-attr]
-
-
-@kernel
-def tracking_error(q: np.ndarray, q_r: np.ndarray, out: np.ndarray) -> None:
-    """The logged error (theta - theta_r wrapped to (-pi, pi], X - X_r, Y - Y_r), world frame,
-    of poses q (N, 3) against q_r (N, 3) [rad, m, m] (``controllers.se2.wrap_angle``'s exact
-    remainder)."""
-    for i in range(q.shape[0]):
-        _error_row(q, q_r, i, out[i])
 
 
 @kernel

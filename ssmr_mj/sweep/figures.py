@@ -21,7 +21,6 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .execute import DERIVED
 from .spec import SweepSpec
 
 __all__ = ["UNITS", "write_figures"]
@@ -231,7 +230,3 @@ def write_figures(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out: Path)
     for cols in spec.figures.scatter:
         made.append(_scatter(spec, rows, cols, out))
     return [p for p in made if p is not None]
-
-
-#: Columns a figure may name beyond the metrics and the varied keys.
-FIGURE_COLUMNS = ("run_id", "index", "sample", *DERIVED)

@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import ScenarioError
 from ..scenario import Scenario
 
-__all__ = ["Path", "check_key", "format_key", "get_key", "parse_key", "set_key"]
+__all__ = ["Path", "check_key", "format_key", "parse_key", "set_key"]
 
 #: A parsed key: table names (str) and array indices (int), outermost first.
 Path = tuple[str | int, ...]
@@ -134,13 +134,6 @@ def _unknown(path: Path, depth: int, names: list[str], where: str) -> typing.NoR
     close = difflib.get_close_matches(format_key(path[: depth + 1]), full, n=1, cutoff=0.6)
     hint = f" (did you mean {close[0]!r}?)" if close else ""
     raise ScenarioError(f"{where}: not a scenario key{hint}")
-
-
-def get_key(data: Any, path: Path) -> Any:
-    """The value at ``path`` in TOML data; KeyError/IndexError when it is not there."""
-    for p in path:
-        data = data[p]
-    return data
 
 
 def set_key(data: dict[str, Any], path: Path, value: Any, where: str) -> None:

@@ -38,7 +38,7 @@ from .. import __version__
 from ..scenario import display_path
 from ..scenario import toml as _toml
 from .execute import DERIVED, RunRecord
-from .plan import Run
+from .plan import Run, scenario_path
 from .spec import SweepError, SweepSpec
 
 __all__ = ["FORMAT", "NOT_RESULTS", "Store", "atomic_write", "column_values", "rows_to_table"]
@@ -189,7 +189,7 @@ class Store:
             ),
         )
         for r in self.runs:
-            p = out / "scenarios" / f"{r.run_id}.toml"
+            p = scenario_path(out, r)
             text = r.toml
             if not (p.is_file() and p.read_text() == text):
                 atomic_write(p, text)
