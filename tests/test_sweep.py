@@ -185,7 +185,9 @@ def test_the_recording_holds_every_path_and_the_worst_run(local):
         np.testing.assert_allclose(strip[:, :2], paths[rid][:, 1:], rtol=0, atol=1e-6)
     summary = json.loads((out / "summary.json").read_text())
     assert worst.startswith(summary["recorded_run"] + ": largest err_pos_rms_steady")
+    # the worst run is logged as a run recording is, with the friction and limit panels too
     assert {"world/sweep/robots", "plots/errors", "plots/icr", "world/trail"} <= entities
+    assert {e for e in entities if e.startswith(("plots/friction", "plots/limit"))}, entities
 
 
 def test_record_all_writes_every_run_s_recording(tmp_path):

@@ -80,9 +80,11 @@ __all__ = [
     "default_blueprint",
     "entity_part",
     "has_display",
+    "has_torques",
     "line_strips_arrow",
     "log_friction_limit",
     "log_motion",
+    "log_run",
     "log_series",
     "resolve_recording",
     "serve_web",
@@ -134,6 +136,47 @@ def _recording_path(path: str | Path) -> Path:
     return p / RECORDING_NAME
 
 
+def has_torques(log: RunLog) -> bool:
+    """Whether the log holds applied torques (a torque-input plant): the blueprint's torque view."""
+    return "torque" in log.signals and bool(np.any(np.isfinite(log["torque"])))
+
+
+def _checked(
+    log: RunLog, model: Any | None, rate_3d: float, patches: Sequence[Patch]
+) -> tuple[Patch, ...]:
+    _check_log(log, rate_3d)
+    patches = tuple(patches)
+    for i, p in enumerate(patches):
+        if not isinstance(p, Patch):
+            got = type(p).__name__
+            raise InputError(f"recording: patches[{i}] must be a ssmr_mj.friction.Patch, got {got}")
+    if model is not None and not isinstance(model, mujoco.MjModel):
+        raise InputError(f"recording: model must be a mujoco.MjModel, got {type(model).__name__}")
+    return patches
+
+
+def _log_run(
+    rec: rr.RecordingStream, log: RunLog, model: Any | None, rate_3d: float,
+    patches: tuple[Patch, ...],
+) -> None:  # fmt: skip
+    meta = log.meta
+    log_motion(rec, log, model, rate_3d, patches)
+    log_series(rec, log, float(meta.get("icr_low", np.nan)), float(meta.get("icr_high", np.nan)))
+    log_friction_limit(rec, log)
+
+
+def log_run(
+    rec: rr.RecordingStream,
+    log: RunLog,
+    model: Any | None = None,
+    rate_3d: float = 30.0,
+    patches: Sequence[Patch] = (),
+) -> None:
+    """Log one run into an open stream: its 3D motion, time series and friction-limit panels
+    (what :func:`write_recording` writes; arguments and errors as there)."""
+    _log_run(rec, log, model, float(rate_3d), _checked(log, model, rate_3d, patches))
+
+
 def write_recording(
     log: RunLog,
     path: str | Path,
@@ -164,29 +207,16 @@ def write_recording(
             does not have.
         ModelError: no free joint in the model when the log has no body poses.
     """
-    _check_log(log, rate_3d)
-    patches = tuple(patches)
-    for i, p in enumerate(patches):
-        if not isinstance(p, Patch):
-            got = type(p).__name__
-            raise InputError(f"recording: patches[{i}] must be a ssmr_mj.friction.Patch, got {got}")
-    if model is not None and not isinstance(model, mujoco.MjModel):
-        raise InputError(f"recording: model must be a mujoco.MjModel, got {type(model).__name__}")
+    patches = _checked(log, model, rate_3d, patches)
     out = _recording_path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     meta = log.meta
-    icr_low = float(meta.get("icr_low", float("nan")))
-    icr_high = float(meta.get("icr_high", float("nan")))
-    has_torques = "torque" in log.signals and bool(np.any(np.isfinite(log["torque"])))
-
     rec = rr.RecordingStream(APP_ID, send_properties=False)
     name = f"{meta.get('scenario', 'run')} ({meta.get('plant', '?')})"
-    rec.save(str(out), default_blueprint=default_blueprint(has_torques))
+    rec.save(str(out), default_blueprint=default_blueprint(has_torques(log)))
     rec.send_recording_name(name)
     rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    log_motion(rec, log, model, float(rate_3d), patches)
-    log_series(rec, log, icr_low, icr_high)
-    log_friction_limit(rec, log)
+    _log_run(rec, log, model, float(rate_3d), patches)
     rec.flush()
     rec.disconnect()
     return out

@@ -116,9 +116,7 @@ def write_sweep_recording(
             model = load_model(resolve_scene(worst.scenario))
         except Exception as exc:  # the recording draws a box instead
             problems.append(f"recording: {type(exc).__name__}: {exc}")
-    has_torques = (
-        log is not None and "torque" in log.signals and bool(np.any(np.isfinite(log["torque"])))
-    )
+    has_torques = log is not None and _rec.has_torques(log)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.rrd")
     rec = rr.RecordingStream(_rec.APP_ID, send_properties=False)
@@ -128,12 +126,8 @@ def write_sweep_recording(
     _log_paths(rec, rows, paths)
     if worst is not None and log is not None and log.n >= 1:
         rec.log("sweep/worst", rr.TextDocument(f"{worst.run_id}: {why}"), static=True)
-        meta = log.meta
         sc = worst.scenario
-        _rec.log_motion(rec, log, model, float(sc.recording.rate_3d), sc.terrain)
-        _rec.log_series(
-            rec, log, float(meta.get("icr_low", np.nan)), float(meta.get("icr_high", np.nan))
-        )
+        _rec.log_run(rec, log, model, sc.recording.rate_3d, sc.terrain)
     rec.flush()
     rec.disconnect()
     tmp.replace(path)
