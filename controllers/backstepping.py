@@ -280,6 +280,18 @@ def _coulomb(omega, v_x, v_y, mu, p):  # type: ignore[no-untyped-def]
 
 
 @kernel
+def _q_nominal(omega, v_x, v_y, mu, p):  # type: ignore[no-untyped-def]
+    """The law's nominal model at (omega [rad/s], v_x, v_y [m/s]) (body frame) and mu [-]:
+    (M_r [N m], F_rx + m v_y omega [N], Y = dM_r/dmu [N m]); zeros but the Coriolis term when
+    the layer runs without it (``_NOMINAL`` = 0)."""
+    coriolis = p[_MASS] * v_y * omega
+    if p[_NOMINAL] != 0.0:
+        m_r, f_rx, y = _coulomb(omega, v_x, v_y, mu, p)
+        return m_r, f_rx + coriolis, y
+    return 0.0, coriolis, 0.0
+
+
+@kernel
 def _step_one(i, eta, cmd, cross, dt, tau, saturated, ws):  # type: ignore[no-untyped-def]
     """One physics step of robot i's layer: writes tau[i], saturated[i] and its row of ws (state,
     diagnostics)."""
@@ -311,13 +323,8 @@ def _step_one(i, eta, cmd, cross, dt, tau, saturated, ws):  # type: ignore[no-un
     ff0, ff1 = (n0 - r0) / dt, (n1 - r1) / dt
     e0, e1 = omega - r0, v_x - r1
     m = p[_MASS]
-    coriolis = m * v_y * omega
     mu = st[_S_MU]
-    if p[_NOMINAL] != 0.0:
-        m_r, f_rx, y_reg = _coulomb(omega, v_x, v_y, mu, p)
-        q0, q1 = m_r, f_rx + coriolis
-    else:
-        q0, q1, y_reg = 0.0, coriolis, 0.0
+    q0, q1, y_reg = _q_nominal(omega, v_x, v_y, mu, p)
     t0, t1 = math.tanh(e0 / p[_EPS0]), math.tanh(e1 / p[_EPS1])
     dh0, dh1 = st[_S_DHAT], st[_S_DHAT + 1]
     u0 = p[_INERTIA] * (ff0 - p[_K0] * e0) - q0 - dh0 - cross[i, 0] - p[_KR0] * t0
@@ -353,13 +360,7 @@ def _nominal_batch(eta, mu, ws, out):  # type: ignore[no-untyped-def]
     """Q_nom = (M_r, F_rx + m v_y omega) and Y at eta (N, 3) with mu (N,): out (N, 3)."""
     for i in range(eta.shape[0]):
         p = ws[i, _WS_P:_WS_D]
-        omega, v_x, v_y = eta[i, 0], eta[i, 1], eta[i, 2]
-        coriolis = p[_MASS] * v_y * omega
-        if p[_NOMINAL] != 0.0:
-            m_r, f_rx, y = _coulomb(omega, v_x, v_y, mu[i], p)
-            out[i, 0], out[i, 1], out[i, 2] = m_r, f_rx + coriolis, y
-        else:
-            out[i, 0], out[i, 1], out[i, 2] = 0.0, coriolis, 0.0
+        out[i, 0], out[i, 1], out[i, 2] = _q_nominal(eta[i, 0], eta[i, 1], eta[i, 2], mu[i], p)
 
 
 def _ultimate_bound(M: float, k: float, k_r: float, eps: float, delta: float) -> float:

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controllers._checks import batch_array, params_tuple
+from controllers._checks import positive as _positive
 from controllers._jit import kernel
 from controllers._pymath import py_remainder
 from controllers.errors import ControllerError
@@ -54,14 +55,7 @@ class KanayamaParams:
 
     def __post_init__(self) -> None:
         for name in ("kx", "ky", "ktheta"):
-            v = getattr(self, name)
-            try:
-                f = float(v)
-            except (TypeError, ValueError):
-                raise ControllerError(f"{name} must be a number, got {v!r}") from None
-            if not (math.isfinite(f) and f > 0.0):
-                raise ControllerError(f"{name} must be finite and > 0, got {f!r}")
-            object.__setattr__(self, name, f)
+            object.__setattr__(self, name, _positive(name, getattr(self, name)))
 
 
 @kernel

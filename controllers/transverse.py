@@ -788,6 +788,7 @@ class TransverseBatch:
         self.n = n
         self.params = params
         tun: list[Tuning] = []
+        kinds: list[int] = []
         for i, (p, t) in enumerate(zip(params, tunings, strict=True)):
             t = AdaptiveTuning(p.c11a, p.c11b, p.c22) if t is None else t
             if not isinstance(t, Tuning):
@@ -795,8 +796,9 @@ class TransverseBatch:
                     f"tunings[{i}] must have evaluate(z_s), got {type(t).__name__}"
                 )
             z_lo, z_hi = min(p.zs0, p.eps), max(ZS_CHECK_MAX, 2.0 * p.zs0)
+            kinds.append(_tuning_kind(t))
             try:
-                if _tuning_kind(t) == TUNING_GIVEN:
+                if kinds[-1] == TUNING_GIVEN:
                     check_tuning(t, z_lo, z_hi)
                 else:
                     _check_tuning_cached(t, z_lo, z_hi)  # type: ignore[arg-type]
@@ -805,20 +807,17 @@ class TransverseBatch:
             tun.append(t)
         self.tunings = tuple(tun)
         self.prm = np.zeros((n, N_PRM))
-        for i, (p, t) in enumerate(zip(params, self.tunings, strict=True)):
+        for i, (p, t, kind) in enumerate(zip(params, self.tunings, kinds, strict=True)):
             row = self.prm[i]
             row[_P_K : _P_K + 9] = p.K_matrix.ravel()
             row[_P_INV_T] = 1.0 / p.T
             row[_P_RHO], row[_P_EPS_S], row[_P_EPS2] = p.rho, p.eps_s, p.eps * p.eps
-            kind = _tuning_kind(t)
             row[_P_KIND] = kind
             if kind == TUNING_ADAPTIVE:
                 row[_P_C11A], row[_P_C11B], row[_P_C22] = t.c11a, t.c11b, t.c22  # type: ignore[attr-defined]
             elif kind == TUNING_CONSTANT:
                 row[_P_PHI : _P_PHI + 8] = (*t.phi1, *t.phi2)  # type: ignore[attr-defined]
-        self._given = np.array(
-            [i for i, t in enumerate(self.tunings) if _tuning_kind(t) == TUNING_GIVEN], dtype=int
-        )
+        self._given = np.array([i for i, k in enumerate(kinds) if k == TUNING_GIVEN], dtype=int)
         self.phix = np.zeros((n, 16))
         self._init = np.array([[*p.xi0, p.zs0, 0.0] for p in params])
         self.state = np.empty((n, N_STATE))

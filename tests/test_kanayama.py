@@ -183,3 +183,16 @@ def test_batch_inactive_robots_and_bad_input():
 def test_a_batch_refuses_bad_parameters_naming_the_element(params: list, message: str) -> None:
     with pytest.raises(ControllerError, match=message):
         KanayamaBatch(params)
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (-1.0, r"^ky must be > 0, got -1\.0$"),
+        (math.inf, r"^ky must be finite"),
+        ("a", r"^ky must be a number"),
+    ],
+)
+def test_gains_are_checked_as_every_law_checks_its_parameters(value: object, message: str) -> None:
+    with pytest.raises(ControllerError, match=message):
+        KanayamaParams(ky=value)  # type: ignore[arg-type]
