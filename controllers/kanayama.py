@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers._bind import bind_kernel
 from controllers._checks import batch_array, params_tuple
 from controllers._checks import positive as _positive
 from controllers._jit import kernel
@@ -204,8 +205,11 @@ class KanayamaController:
         self._out = np.zeros((1, N_CMD))
         self._status = np.zeros(1, dtype=np.int32)
         r = self._ref
-        self._args = (self._q, r.q, r.v, r.omega, self._active, self._out, self._status,
-                      self.batch.prm, self.batch.info)  # fmt: skip
+        # the batch's kernel bound once to these one-row buffers
+        self._compute = bind_kernel(
+            _compute_batch, self._q, r.q, r.v, r.omega, self._active, self._out, self._status,
+            self.batch.prm, self.batch.info,
+        )  # fmt: skip
 
     def reset(self) -> None:
         """Nothing to reset (the law has no internal state)."""
@@ -232,5 +236,5 @@ class KanayamaController:
             raise ControllerError(f"ref.v = {ref.v!r}, ref.omega = {ref.omega!r} must be finite")
         self._ref.v[0] = ref.v
         self._ref.omega[0] = ref.omega
-        _compute_batch(*self._args)
+        self._compute()
         return KinematicCommand.from_row(self._out[0])

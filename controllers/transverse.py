@@ -37,6 +37,7 @@ from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from controllers._bind import bind_kernel
 from controllers._checks import batch_array, params_tuple
 from controllers._checks import finite as _finite
 from controllers._checks import nonnegative as _nonnegative
@@ -972,8 +973,11 @@ class TransverseController:
         self._out = np.zeros((1, N_CMD))
         self._status = np.zeros(1, dtype=np.int32)
         self._dtau = np.zeros(1)
-        self._args = (self._q, self._ref.q, self._ref.dq, self._active, self._out, self._status,
-                      b.state, b.prm, b.phix, b.last, b.info)  # fmt: skip
+        # the batch's kernel bound once to these one-row buffers
+        self._compute = bind_kernel(
+            _compute_batch, self._q, self._ref.q, self._ref.dq, self._active, self._out,
+            self._status, b.state, b.prm, b.phix, b.last, b.info,
+        )  # fmt: skip
 
     # -- state ---------------------------------------------------------------------------------
 
@@ -1027,7 +1031,7 @@ class TransverseController:
         b = self.batch
         if b._given.size:
             b._evaluate_given(self._active)
-        _compute_batch(*self._args)
+        self._compute()
         code = int(self._status[0])
         if code != STATUS_OK and code != STATUS_NONFINITE_COMMAND:
             raise ControllerError(b.describe(code, 0))

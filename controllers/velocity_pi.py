@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controllers._bind import bind_kernel
 from controllers._checks import finite as _finite
 from controllers._checks import nonnegative as _nonnegative
 from controllers._checks import params_tuple
@@ -164,6 +165,11 @@ class VelocityPI:
         self._active = np.ones(1, dtype=bool)
         self._tau = np.zeros((1, 2))
         self._sat = np.zeros(1, dtype=bool)
+        # the batch's kernel bound once to these one-row buffers (a call every physics step)
+        self._step = bind_kernel(
+            _step_batch, self._eta, self._cmd, self.dt, self._active, self._tau, self._sat,
+            self.batch._ws,
+        )  # fmt: skip
 
     @property
     def int_v(self) -> float:
@@ -189,7 +195,5 @@ class VelocityPI:
         self._cmd[0, 1] = _finite("v_xd", v_xd)
         self._eta[0, 0] = _finite("omega", omega)
         self._eta[0, 1] = _finite("v_x", v_x)
-        _step_batch(
-            self._eta, self._cmd, self.dt, self._active, self._tau, self._sat, self.batch._ws
-        )
+        self._step()
         return float(self._tau[0, 0]), float(self._tau[0, 1]), bool(self._sat[0])
