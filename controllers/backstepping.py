@@ -435,7 +435,7 @@ class BacksteppingBatch(TorqueLayerBase):
     ) -> None:
         params = params_tuple(params, BacksteppingParams)
         self.params = params
-        self.n = n = len(params)
+        self.n = len(params)
         self.m = _positive("m", m)
         self.I = _positive("I", I)
         self.c = _positive("c", c)
@@ -456,11 +456,7 @@ class BacksteppingBatch(TorqueLayerBase):
             xs = np.array([a_, -b_, -b_, a_])
             ys = np.array([self.c, self.c, -self.c, -self.c])
             ns = static_loads(a_, b_, self.m, g_)
-        self._ws = np.zeros((n, N_WS))
-        self.state = self._ws[:, :_WS_P]
-        self.prm = self._ws[:, _WS_P:_WS_D]
-        self.diag = self._ws[:, _WS_D:]
-        self.diag[:] = np.nan
+        self._work_array(_WS_P, _WS_D - _WS_P)
         for i, p in enumerate(params):
             row = self.prm[i]
             row[: _NOMINAL + 1] = (

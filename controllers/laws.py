@@ -183,6 +183,15 @@ class TorqueLayerBase:
     reads_cross: bool = False
     _kernel: Callable[..., object]
 
+    def _work_array(self, n_state: int, n_prm: int) -> None:
+        """Allocate the kernel's (n, n_state + n_prm + N_DIAG) work array ``_ws`` and its views
+        ``state``, ``prm`` and ``diag`` (NaN until the first step)."""
+        self._ws = np.zeros((self.n, n_state + n_prm + N_DIAG))
+        self.state = self._ws[:, :n_state]
+        self.prm = self._ws[:, n_state : n_state + n_prm]
+        self.diag = self._ws[:, n_state + n_prm :]
+        self.diag[:] = np.nan
+
     def _kernel_args(
         self, eta: np.ndarray, wheel_speed: np.ndarray | None, cmd: np.ndarray,
         cross: np.ndarray, dt: float, active: np.ndarray, tau: np.ndarray,

@@ -126,11 +126,7 @@ class VelocityPIBatch(TorqueLayerBase):
         self.params = params
         self.n = len(params)
         self.tau_side_max = _positive("tau_side_max", tau_side_max)
-        self._ws = np.zeros((self.n, N_WS))
-        self.state = self._ws[:, :_WS_P]
-        self.prm = self._ws[:, _WS_P:_WS_D]
-        self.diag = self._ws[:, _WS_D:]
-        self.diag[:] = np.nan
+        self._work_array(_WS_P, _WS_D - _WS_P)
         self.prm[:] = [[p.kp_v, p.ki_v, p.kp_w, p.ki_w, self.tau_side_max] for p in params]
 
     def reset(self) -> None:

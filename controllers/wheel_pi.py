@@ -138,11 +138,7 @@ class WheelPIBatch(TorqueLayerBase):
         self.c = _positive("c", c)
         self.r = _positive("r", r)
         self.tau_side_max = _positive("tau_side_max", tau_side_max)
-        self._ws = np.zeros((self.n, N_WS))
-        self.state = self._ws[:, :_WS_P]
-        self.prm = self._ws[:, _WS_P:_WS_D]
-        self.diag = self._ws[:, _WS_D:]
-        self.diag[:] = np.nan
+        self._work_array(_WS_P, _WS_D - _WS_P)
         self.prm[:] = [
             [p.kp, p.ki, float(p.anti_windup), self.c, self.r, self.tau_side_max] for p in params
         ]
