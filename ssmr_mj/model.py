@@ -164,6 +164,15 @@ def load_model(scene: str | Path | None = None) -> mujoco.MjModel:
             or the scene lacks the chassis, the four wheels, their motors or the ``home`` key
             (NameNotFoundError, a ModelError, naming the missing element).
     """
+    return load_robot(scene)[0]
+
+
+def load_robot(scene: str | Path | None = None) -> tuple[mujoco.MjModel, RobotIds]:
+    """``load_model(scene)`` and the robot's ids it resolved to check the naming contract.
+
+    Raises:
+        ModelError: as ``load_model``.
+    """
     path = Path(default_scene() if scene is None else scene)
     if not path.is_file():
         raise ModelError(f"model file not found: {path}")
@@ -173,12 +182,12 @@ def load_model(scene: str | Path | None = None) -> mujoco.MjModel:
         msg = " ".join(str(exc).split())
         raise ModelError(f"cannot load model {path}: {msg}") from None
     try:
-        RobotIds.resolve(model)
+        ids = RobotIds.resolve(model)
     except NameNotFoundError as exc:
         raise NameNotFoundError(f"{path}: {exc}") from None
     except ModelError as exc:
         raise ModelError(f"{path}: {exc}") from None
-    return model
+    return model, ids
 
 
 def home_data(model: mujoco.MjModel, ids: RobotIds | None = None) -> mujoco.MjData:
@@ -190,18 +199,24 @@ def home_data(model: mujoco.MjModel, ids: RobotIds | None = None) -> mujoco.MjDa
     return data
 
 
-def wheel_centres_body(model: mujoco.MjModel, ids: RobotIds | None = None) -> np.ndarray:
-    """(4, 3) wheel centres [m] in the chassis frame at ``home``, paper order."""
+def wheel_centres_body(
+    model: mujoco.MjModel, ids: RobotIds | None = None, data: mujoco.MjData | None = None
+) -> np.ndarray:
+    """(4, 3) wheel centres [m] in the chassis frame at ``home``, paper order (``data``: the
+    model's ``home_data``, built here when not given)."""
     ids = RobotIds.resolve(model) if ids is None else ids
-    data = home_data(model, ids)
+    data = home_data(model, ids) if data is None else data
     rot = data.xmat[ids.chassis].reshape(3, 3)
     return (data.xpos[ids.wheel_bodies] - data.xpos[ids.chassis]) @ rot
 
 
-def yaw_inertia(model: mujoco.MjModel, ids: RobotIds | None = None) -> float:
-    """Yaw inertia I [kg m^2] of the whole robot about the vertical axis through its COM at home."""
+def yaw_inertia(
+    model: mujoco.MjModel, ids: RobotIds | None = None, data: mujoco.MjData | None = None
+) -> float:
+    """Yaw inertia I [kg m^2] of the whole robot about the vertical axis through its COM at home
+    (``data``: the model's ``home_data``, built here when not given)."""
     ids = RobotIds.resolve(model) if ids is None else ids
-    data = home_data(model, ids)
+    data = home_data(model, ids) if data is None else data
     com = data.subtree_com[ids.chassis]
     total = 0.0
     for b in ids.bodies:
@@ -247,8 +262,9 @@ def wheel_spin_inertia(model: mujoco.MjModel, body: int, dof: int) -> float:
     return float(a @ (np.asarray(model.body_inertia[body]) * a) + model.dof_armature[dof])
 
 
-def read_geometry(model: mujoco.MjModel) -> Geometry:
-    """The robot's Geometry read from the compiled model (nothing retyped).
+def read_geometry(model: mujoco.MjModel, ids: RobotIds | None = None) -> Geometry:
+    """The robot's Geometry read from the compiled model (nothing retyped); ``ids`` its resolved
+    names (resolved here when not given). One ``home_data`` serves the wheel centres and I.
 
     a, b: mean body-frame x of the front (fl, fr) and minus that of the rear (rl, rr) wheel
     centres; c: mean |y| of the wheel centres; r: radius of the tyre geoms; m: mass of the chassis
@@ -259,8 +275,9 @@ def read_geometry(model: mujoco.MjModel) -> Geometry:
         ModelError: the wheels are not placed as the paper's (front pair at one x, rear pair at
             one x, left at +y), or the four wheels' radii or motors differ.
     """
-    ids = RobotIds.resolve(model)
-    p = wheel_centres_body(model, ids)
+    ids = RobotIds.resolve(model) if ids is None else ids
+    home = home_data(model, ids)
+    p = wheel_centres_body(model, ids, home)
     fl, rl, rr, fr = p
     tol = 1e-6
     if abs(fl[0] - fr[0]) > tol or abs(rl[0] - rr[0]) > tol:
@@ -285,7 +302,7 @@ def read_geometry(model: mujoco.MjModel) -> Geometry:
         c=float(np.mean(c_all)),
         r=float(radii[0]),
         m=float(model.body_subtreemass[ids.chassis]),
-        I=yaw_inertia(model, ids),
+        I=yaw_inertia(model, ids, home),
         g=float(np.linalg.norm(model.opt.gravity)),
         tau_max=float(ranges[0, 1]),
         wheel_speed_max=float(speeds[0]),
@@ -294,7 +311,7 @@ def read_geometry(model: mujoco.MjModel) -> Geometry:
 
 def load_geometry(scene: str | Path | None = None) -> Geometry:
     """``read_geometry(load_model(scene))``: the robot's parameters from a scene file."""
-    return read_geometry(load_model(scene))
+    return read_geometry(*load_robot(scene))
 
 
 def measured_vx_omega_limit(scene: str | Path | None = None) -> float | None:

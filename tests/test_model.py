@@ -10,7 +10,16 @@ import numpy as np
 import pytest
 
 from ssmr_mj.errors import ModelError, NameNotFoundError
-from ssmr_mj.model import RobotIds, home_data, load_geometry, load_model, read_geometry
+from ssmr_mj.model import (
+    RobotIds,
+    home_data,
+    load_geometry,
+    load_model,
+    load_robot,
+    read_geometry,
+    wheel_centres_body,
+    yaw_inertia,
+)
 from ssmr_mj.paths import default_scene, models_dir
 from ssmr_mj.plant import MujocoPlant
 from ssmr_mj.plant_base import WHEELS
@@ -149,6 +158,21 @@ def test_wheel_friction_wins_over_floor() -> None:
             if g in (g1, g2):
                 got[k] = d.contact.friction[i, 0]
     assert got == {0: 0.35, 1: 0.5, 2: 0.6, 3: 0.9}
+
+
+def test_resolved_ids_and_one_home_data_give_the_same_geometry() -> None:
+    """``load_robot`` returns the ids ``load_model`` resolved; geometry read with them (and one
+    home MjData for the wheel centres and I) equals the one that resolves everything itself."""
+    model, ids = load_robot()
+    fresh = RobotIds.resolve(model)
+    for name in ("chassis", "root", "home_key"):
+        assert getattr(ids, name) == getattr(fresh, name)
+    np.testing.assert_array_equal(ids.bodies, fresh.bodies)
+    np.testing.assert_array_equal(ids.wheel_geoms, fresh.wheel_geoms)
+    assert read_geometry(model, ids) == read_geometry(model)
+    data = home_data(model, ids)
+    assert wheel_centres_body(model, ids, data).tobytes() == wheel_centres_body(model).tobytes()
+    assert yaw_inertia(model, ids, data) == yaw_inertia(model)
 
 
 def test_load_geometry_default_is_default_scene() -> None:
