@@ -267,15 +267,13 @@ class SmoothRandom(_ScheduleBase):
     def bounds(self) -> tuple[float, float]:
         """Guaranteed range of mu [-], strictly inside (lo, hi)."""
         s = math.tanh(math.sqrt(2.0 * self.modes))
-        mid, half = 0.5 * (self.lo + self.hi), 0.5 * (self.hi - self.lo)
+        mid, half = self.mid, self.half
         return (mid - half * s, mid + half * s)
 
     @property
     def rate_bound(self) -> float:
         """Upper bound on |d mu / dt| [1/s] for this draw."""
-        return (
-            0.5 * (self.hi - self.lo) * math.sqrt(2.0 / self.modes) * float(np.sum(np.abs(self._w)))
-        )
+        return self.half * math.sqrt(2.0 / self.modes) * float(np.sum(np.abs(self._w)))
 
 
 def _seq(name: str, value: Any) -> tuple[float, ...]:

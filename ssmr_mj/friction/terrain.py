@@ -192,10 +192,10 @@ class TerrainBatch:
     Robot i's terrain ``terrains[i]`` gives its four wheels' mu_i(t) off the patches and its
     patches (a wheel on a patch gets the patch's mu; the later patch wins on overlap); a robot
     without terrain (None) keeps the model's constant ``mu_model[i]`` on every wheel. All robots'
-    schedules are evaluated together (one array operation per schedule kind: the SmoothRandom modes
-    of every robot and wheel in one ``cos`` and one ``add.accumulate``) and all robots' patches
-    together (padded to the most patches of any robot); the values are bit-identical to each
-    robot's ``Terrain.mu``.
+    schedules and patches are evaluated together, in one kernel call per time
+    (``friction.stack._terrain_mu``: each schedule through its kind's formula kernel, one of
+    another class called first in Python; the patches padded to the most patches of any robot);
+    the values are bit-identical to each robot's ``Terrain.mu``.
 
     Args:
         terrains: one ``Terrain`` or None per robot.
