@@ -207,6 +207,14 @@ def _first_bad_mu(mu):
 
 
 @kernel
+def rolling_speeds(v_x: float, omega: float, c: float, r: float) -> tuple[float, float]:
+    """The wheel speeds [rad/s] of rolling without slip at body velocity (omega [rad/s], v_x
+    [m/s]): (left, right) = ((v_x - c omega) / r, (v_x + c omega) / r), c the half track [m], r
+    the wheel radius [m]; the one formulation of the plants and the reduced model."""
+    return (v_x - c * omega) / r, (v_x + c * omega) / r
+
+
+@kernel
 def out_ok(a, n, row, tail):
     """Whether log array a is (n, S, *tail) with 0 <= row < S (the measurement kernels' own
     bounds check: they write a[i, row, ...] for i < n)."""

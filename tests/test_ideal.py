@@ -24,7 +24,13 @@ from ssmr_mj.ideal import (
     lateral_step,
     se2_step,
 )
-from ssmr_mj.plant_base import BatchPlant, Geometry, Plant, measurement_buffers
+from ssmr_mj.plant_base import (
+    BatchPlant,
+    Geometry,
+    Plant,
+    measurement_buffers,
+    rolling_speeds,
+)
 
 # The paper's a = b = 0.075 m, m = 14 kg, g = 9.81 m/s^2 (Sec. IV); c, r as in models/mms/README.md.
 GEO = Geometry(
@@ -686,6 +692,21 @@ def test_batch_measure_writes_the_kinematic_signals():
         plant.measure({**out, "mu": np.zeros((N_BATCH, 3, 3))}, 0, np.ones(N_BATCH, dtype=bool))
     with pytest.raises(InputError, match="row 3 < S"):
         plant.measure(out, 3, np.ones(N_BATCH, dtype=bool))
+
+
+def test_batch_wheel_speeds_are_the_rolling_formula_bit_for_bit():
+    """The kinematic wheel speeds are (v_x - c omega) / r on the left, (v_x + c omega) / r on the
+    right, exactly (one kernel, ``plant_base.rolling_speeds``, shared with the MuJoCo reset and the
+    reduced model)."""
+    plant = IdealBatchPlant(GEO_ASYM, dt=1e-3, mu=MU_ROWS, n=N_BATCH)
+    run_batch(plant, 0.05)
+    om, vx = plant.eta[:, 0], plant.eta[:, 1]
+    c, r = GEO_ASYM.c, GEO_ASYM.r
+    left, right = (vx - c * om) / r, (vx + c * om) / r
+    want = np.column_stack([left, left, right, right])
+    assert plant.wheel_speed.tobytes() == want.tobytes()
+    for i in range(N_BATCH):
+        assert rolling_speeds(vx[i], om[i], c, r) == (left[i], right[i])
 
 
 def test_batch_bad_input_names_the_robot():

@@ -13,6 +13,7 @@ from ..friction.terrain import wheel_point
 from ..plant_base import (
     icr_x,
     out_ok,
+    rolling_speeds,
 )
 
 # --------------------------------------------------------------------------------------------
@@ -241,11 +242,9 @@ def _velocity_step(lateral_model, par, active, q, eta, lateral, mu, steps, statu
 def _rolling(par, eta, wheel_speed, i):
     """Robot i's kinematic wheel speeds [rad/s]: (v_x - c omega) / r left, (v_x + c omega) / r
     right (rolling without slip)."""
-    c, r = par[_P_C], par[_P_R]
-    omega, v_x = eta[i, 0], eta[i, 1]
+    w_left, w_right = rolling_speeds(eta[i, 1], eta[i, 0], par[_P_C], par[_P_R])
     for k in range(4):
-        side = -1.0 if k < 2 else 1.0  # left wheels at y = +c: v_xi = v_x - c omega
-        wheel_speed[i, k] = (v_x + side * c * omega) / r
+        wheel_speed[i, k] = w_left if k < 2 else w_right
 
 
 @kernel

@@ -18,6 +18,7 @@ from controllers._checks import positive, vector
 from controllers.reduced_dynamics import coulomb_wrench, static_loads
 
 from ..errors import InputError
+from ..plant_base import rolling_speeds
 
 __all__ = ["ReducedDynamics", "ReducedParams"]
 
@@ -110,6 +111,5 @@ class ReducedDynamics:
     def wheel_speeds(self, eta: np.ndarray) -> np.ndarray:
         """Rolling wheel speeds [rad/s], paper order: (v_x -+ c omega)/r left/right."""
         p = self.params
-        w_l = (eta[1] - p.c * eta[0]) / p.r
-        w_r = (eta[1] + p.c * eta[0]) / p.r
+        w_l, w_r = rolling_speeds(eta[1], eta[0], p.c, p.r)
         return np.array([w_l, w_l, w_r, w_r])

@@ -14,6 +14,7 @@ from controllers._jit import kernel
 from ..plant_base import (
     icr_x,
     out_ok,
+    rolling_speeds,
 )
 
 _VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
@@ -185,11 +186,31 @@ def _place(state, lay, nu, q, eta, c, r):
         state[i, va + 3] = 0.0
         state[i, va + 4] = 0.0
         state[i, va + 5] = omega
-        w_left, w_right = (vx - c * omega) / r, (vx + c * omega) / r
+        w_left, w_right = rolling_speeds(vx, omega, c, r)
         for k in range(4):
             state[i, qv + lay[_L_WDOF + k]] = w_left if k < 2 else w_right
         for k in range(nu):
             state[i, ct + k] = 0.0
+
+
+@kernel
+def _side_check(tl, tr, limit):
+    """0 when side torques tl, tr [N m] are finite and within +-limit, 1 when one is not finite,
+    2 when one is beyond the limit."""
+    if not (math.isfinite(tl) and math.isfinite(tr)):
+        return 1
+    if abs(tl) > limit or abs(tr) > limit:
+        return 2
+    return 0
+
+
+@kernel
+def _write_split(state, lay, i, tl, tr):
+    """Robot i's motor inputs from its side torques: tl / 2 to wheels 1, 2, tr / 2 to 3, 4."""
+    ct = lay[_L_CTRL]
+    half_l, half_r = 0.5 * tl, 0.5 * tr
+    for k in range(4):
+        state[i, ct + lay[_L_CTRLID + k]] = half_l if k < 2 else half_r
 
 
 @kernel
@@ -208,17 +229,12 @@ def _split_torques(tau, active, state, lay, limit):
         return -3
     for i in range(n):
         if active[i]:
-            tl, tr = tau[i, 0], tau[i, 1]
-            if not (math.isfinite(tl) and math.isfinite(tr)):
-                return 2 * i
-            if abs(tl) > limit or abs(tr) > limit:
-                return 2 * i + 1
-    ct = lay[_L_CTRL]
+            bad = _side_check(tau[i, 0], tau[i, 1], limit)
+            if bad:
+                return 2 * i + bad - 1
     for i in range(n):
         if active[i]:
-            half_l, half_r = 0.5 * tau[i, 0], 0.5 * tau[i, 1]
-            for k in range(4):
-                state[i, ct + lay[_L_CTRLID + k]] = half_l if k < 2 else half_r
+            _write_split(state, lay, i, tau[i, 0], tau[i, 1])
     return -1
 
 
@@ -227,19 +243,16 @@ def _split_each(tau, active, state, lay, limit, status):
     """``_split_torques`` robot by robot, for a bound per-step call: an active robot whose side
     torques are not finite or beyond +-limit gets ``BAD_TORQUE`` in status and its motors keep
     their inputs (nothing clamped); the others are written. Returns the number refused."""
-    ct = lay[_L_CTRL]
     bad = 0
     for i in range(state.shape[0]):
         if not active[i]:
             continue
         tl, tr = tau[i, 0], tau[i, 1]
-        if not (math.isfinite(tl) and math.isfinite(tr)) or abs(tl) > limit or abs(tr) > limit:
+        if _side_check(tl, tr, limit):
             status[i] |= BAD_TORQUE
             bad += 1
             continue
-        half_l, half_r = 0.5 * tl, 0.5 * tr
-        for k in range(4):
-            state[i, ct + lay[_L_CTRLID + k]] = half_l if k < 2 else half_r
+        _write_split(state, lay, i, tl, tr)
     return bad
 
 
