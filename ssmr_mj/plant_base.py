@@ -19,7 +19,7 @@ Wheel order everywhere is the paper's: 0 = 1 front-left, 1 = 2 rear-left, 2 = 3 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Literal, Protocol, runtime_checkable
 
@@ -28,7 +28,7 @@ import numpy as np
 from controllers._jit import kernel
 from controllers.reduced_dynamics import static_loads
 
-from .errors import InputError, SimulationError
+from .errors import InputError
 from .runlog import SIGNALS
 
 #: Wheel names in the paper's order (M_r): 1 FL, 2 RL, 3 RR, 4 FR.
@@ -135,14 +135,21 @@ def icr_x(omega: float, v_y: float) -> float:
     return math.nan
 
 
-def rows(name: str, value: object, n: int, k: int) -> np.ndarray:
-    """``value`` as a finite, C-contiguous float64 array of shape (n, k), else InputError."""
+def float_rows(name: str, value: object, n: int, k: int) -> np.ndarray:
+    """``value`` as a C-contiguous float64 array of shape (n, k) (not copied when it is one),
+    else InputError; its finiteness is the caller's check (``rows`` makes it)."""
     try:
-        arr = np.array(value, dtype=float, order="C")
+        arr = np.asarray(value, dtype=float, order="C")
     except (TypeError, ValueError):
         raise InputError(f"{name} must be {n} rows of {k} numbers, got {value!r}") from None
     if arr.shape != (n, k):
         raise InputError(f"{name} must have shape ({n}, {k}), got shape {arr.shape}")
+    return arr
+
+
+def rows(name: str, value: object, n: int, k: int) -> np.ndarray:
+    """``value`` as a finite, C-contiguous float64 array of shape (n, k), else InputError."""
+    arr = float_rows(name, value, n, k)
     bad = ~np.isfinite(arr)
     if bad.any():
         i = int(np.argmax(bad.any(axis=1)))
@@ -212,6 +219,20 @@ def rolling_speeds(v_x: float, omega: float, c: float, r: float) -> tuple[float,
     [m/s]): (left, right) = ((v_x - c omega) / r, (v_x + c omega) / r), c the half track [m], r
     the wheel radius [m]; the one formulation of the plants and the reduced model."""
     return (v_x - c * omega) / r, (v_x + c * omega) / r
+
+
+def collect_failures(
+    status: np.ndarray,
+    failed: np.ndarray,
+    reasons: list[str | None],
+    describe: Callable[[int, int], str],
+) -> int:
+    """Mark the robots with a status code (``status[i] != 0``) not yet ``failed`` as failed, with
+    their reasons ``describe(code, i)``; returns the number failed now (a batch's ``n_failed``)."""
+    for i in np.flatnonzero((status != 0) & ~failed).tolist():
+        failed[i] = True
+        reasons[i] = describe(int(status[i]), i)
+    return int(failed.sum())
 
 
 @kernel
@@ -367,38 +388,3 @@ def measurement_buffers(n: int, samples: int, n_bodies: int | None = None) -> di
         out["body_pos"] = np.zeros((n, samples, n_bodies, 3))
         out["body_quat"] = np.zeros((n, samples, n_bodies, 4))
     return out
-
-
-class OneRobot:
-    """A single-robot facade's measurement through its batch of one (``batch_plant``, N = 1;
-    ``n_bodies`` with 3D poses, None on the velocity plants): the batch's kernel fills one
-    log-shaped sample and ``measure`` reads the ``Measurement`` from it."""
-
-    def __init__(self, batch_plant: BatchPlant, n_bodies: int | None = None) -> None:
-        self.plant = batch_plant
-        self.one = np.ones(1, dtype=bool)
-        self.out = measurement_buffers(1, 1, n_bodies)
-        self._row = {name: a[0, 0] for name, a in self.out.items() if a.ndim > 2}  # views
-
-    def measure(self, t: float) -> Measurement:
-        """The robot's Measurement at time t [s] (see ``Measurement`` for frames and units).
-
-        Raises:
-            SimulationError: the robot failed (its MuJoCo data may have been reset).
-        """
-        bp = self.plant
-        if bp.failed[0]:
-            raise SimulationError(f"no measurement after the failure: {bp.reasons[0]}")
-        bp.measure(self.out, 0, self.one)
-        r = self._row
-        return Measurement(
-            t=t,
-            q=r["q"].copy(),
-            eta=r["eta"].copy(),
-            p_ix=float(self.out["p_ix"][0, 0]),  # a scalar: not a view in _row
-            wheel_speed=r["wheel_speed"].copy(),
-            slip=r["wheel_slip"].copy(),
-            v_yi=r["wheel_vy"].copy(),
-            normal_force=r["wheel_normal"].copy(),
-            mu=r["mu"].copy(),
-        )

@@ -719,6 +719,11 @@ def test_batch_bad_input_names_the_robot():
     np.testing.assert_array_equal(plant.eta[:, :2], 0.0)  # nothing applied
     with pytest.raises(InputError, match=r"shape \(3, 2\)"):
         plant.set_velocity(np.zeros((2, 2)), every)
+    for ragged in ([[1.0, 1.0], [1.0], [1.0, 1.0]], [[1.0, 1.0]] * 2, "fast"):  # not (3, 2) floats
+        with pytest.raises(InputError, match=r"velocity command must") as info:
+            plant.set_velocity(ragged, every)
+        assert "\n" not in str(info.value)
+    np.testing.assert_array_equal(plant.eta[:, :2], 0.0)  # nothing applied
     with pytest.raises(InputError, match=r"active must be an \(3,\) bool array"):
         plant.step(np.ones(3))
     with pytest.raises(InputError, match=r"pose q must have shape \(3, 3\)"):

@@ -278,6 +278,8 @@ def test_bad_reset_and_step(plant: MujocoPlant) -> None:
     for n in (0, -1, 1.5, True):
         with pytest.raises(InputError, match="positive integer"):
             plant.step(n)
+    with pytest.raises(InputError, match=r"\(tau_L, tau_R\) must be 1 rows of 2 numbers"):
+        plant.batch_plant.set_side_torques([[1.0, 2.0], [3.0]], np.ones(1, dtype=bool))
 
 
 def test_mujoco_warning_is_simulation_error(plant: MujocoPlant) -> None:

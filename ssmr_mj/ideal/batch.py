@@ -8,7 +8,7 @@ from typing import Literal, Self
 
 import numpy as np
 
-from controllers._checks import finite, vector
+from controllers._checks import finite
 
 from .. import model as _model
 from ..errors import InputError
@@ -18,6 +18,8 @@ from ..plant_base import (
     Geometry,
     active_mask,
     check_out,
+    collect_failures,
+    float_rows,
     friction_rows,
     log_arrays,
     rows,
@@ -45,11 +47,6 @@ from .kernels import (
 # --------------------------------------------------------------------------------------------
 
 
-def _finite_vector(name: str, value: object, n: int) -> np.ndarray:
-    """``value`` as n finite floats, else InputError naming ``name``."""
-    return vector(name, value, n, InputError)  # type: ignore[arg-type]
-
-
 def _finite_scalar(name: str, value: object) -> float:
     """``value`` as a finite float, else InputError naming ``name``."""
     return finite(name, value, InputError)
@@ -70,13 +67,13 @@ def _model_defaults(
 ) -> tuple[Geometry, float, object]:
     """Fill geometry, dt and mu from the compiled default MJCF where not given (one compile)."""
     if geometry is None or dt is None or mu is None:
-        mj_model = _model.load_model()
+        mj_model, ids = _model.load_robot()
         if geometry is None:
-            geometry = _model.read_geometry(mj_model)
+            geometry = _model.read_geometry(mj_model, ids)
         if dt is None:
             dt = float(mj_model.opt.timestep)
         if mu is None:
-            mu = _mjcf_mu(mj_model)
+            mu = _mjcf_mu(mj_model, ids)
     geometry = _check_geometry(geometry)
     dt = _finite_scalar("dt", dt)
     if dt <= 0.0:
@@ -84,10 +81,20 @@ def _model_defaults(
     return geometry, dt, mu
 
 
-def _mjcf_mu(mj_model: object) -> np.ndarray:
+def _mjcf_mu(mj_model: object, ids: _model.RobotIds | None = None) -> np.ndarray:
     """The wheel geoms' sliding friction [-] of a compiled model, paper order."""
-    wheel_geoms = _model.RobotIds.resolve(mj_model).wheel_geoms  # type: ignore[arg-type]
-    return np.array(mj_model.geom_friction[wheel_geoms, 0], dtype=float)  # type: ignore[attr-defined]
+    ids = _model.RobotIds.resolve(mj_model) if ids is None else ids  # type: ignore[arg-type]
+    return np.array(mj_model.geom_friction[ids.wheel_geoms, 0], dtype=float)  # type: ignore[attr-defined]
+
+
+def _model_args(mj_model: object, mu: object | None) -> tuple[Geometry, float, object]:
+    """A compiled model's (geometry, dt [s], mu [-]) for a plant's constructor (``from_model``):
+    its Geometry, its time step and, unless ``mu`` is given, its wheel geoms' sliding friction;
+    the model's names resolved once."""
+    ids = _model.RobotIds.resolve(mj_model)  # type: ignore[arg-type]
+    geometry = _model.read_geometry(mj_model, ids)  # type: ignore[arg-type]
+    mu = _mjcf_mu(mj_model, ids) if mu is None else mu
+    return geometry, float(mj_model.opt.timestep), mu  # type: ignore[attr-defined]
 
 
 # --------------------------------------------------------------------------------------------
@@ -144,8 +151,8 @@ class _VelocityBatch:
         par[_P_WY : _P_WY + 4] = g.wheel_y
         par[_P_LOADS : _P_LOADS + 4] = loads
         self._par = par
-        self._wheel_x = np.ascontiguousarray(g.wheel_x)
-        self._wheel_y = np.ascontiguousarray(g.wheel_y)
+        self._wheel_x = par[_P_WX : _P_WX + 4]  # views
+        self._wheel_y = par[_P_WY : _P_WY + 4]
         n_ = self.n
         self.q = np.zeros((n_, 3))
         self.eta = np.zeros((n_, 3))
@@ -164,9 +171,7 @@ class _VelocityBatch:
     def from_model(cls, mj_model: object, mu: object | None = None, n: int = 1) -> Self:
         """The plant for an already compiled ``mujoco.MjModel``: its geometry, time step and (unless
         ``mu`` is given) its wheel geoms' sliding friction, without compiling the MJCF again."""
-        mu = _mjcf_mu(mj_model) if mu is None else mu
-        geometry = _model.read_geometry(mj_model)  # type: ignore[arg-type]
-        return cls(geometry, float(mj_model.opt.timestep), mu, n=n)  # type: ignore[attr-defined]
+        return cls(*_model_args(mj_model, mu), n=n)
 
     @property
     def t(self) -> np.ndarray:
@@ -206,12 +211,14 @@ class _VelocityBatch:
                 command is changed).
         """
         if type(cmd) is not np.ndarray:
-            cmd = np.ascontiguousarray(cmd, dtype=float)
+            cmd = float_rows("velocity command", cmd, self.n, 2)
         if type(active) is not np.ndarray:
             active = active_mask(active, self.n)
         code = _command(cmd, active, self._par, self.eta, self.wheel_speed)
         if code == -2:
-            raise InputError(f"velocity command must have shape ({self.n}, 2), got {cmd.shape}")
+            raise InputError(
+                f"velocity command must have shape ({self.n}, 2), got shape {cmd.shape}"
+            )
         if code == -3:
             active_mask(active, self.n)
         if code >= 0:
@@ -241,10 +248,7 @@ class _VelocityBatch:
             self._bad,
         )
         if nfail:
-            for i in np.flatnonzero((self.status != 0) & ~self.failed).tolist():
-                self.failed[i] = True
-                self.reasons[i] = self.describe(int(self.status[i]), i)
-            self.n_failed = int(self.failed.sum())
+            self.n_failed = collect_failures(self.status, self.failed, self.reasons, self.describe)
 
     def describe(self, code: int, i: int) -> str:
         """The one-line reason for failure ``code`` of robot i."""
@@ -273,12 +277,19 @@ class _VelocityBatch:
         arrays = log_arrays(out, MEASURED)
         if type(active) is not np.ndarray:
             active = active_mask(active, self.n)
-        if self.failed.any() and active.shape == self.failed.shape:
-            active = active & ~self.failed  # a failed robot's last good sample is logged already
+        # the kernel skips the failed robots (status != 0): their last good sample is logged
         if not (
             arrays
             and _measure(
-                self._par, self.q, self.eta, self.wheel_speed, self.mu, active, int(row), *arrays
+                self._par,
+                self.q,
+                self.eta,
+                self.wheel_speed,
+                self.mu,
+                active,
+                self.status,
+                int(row),
+                *arrays,
             )
         ):
             active_mask(active, self.n)

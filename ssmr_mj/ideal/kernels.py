@@ -275,6 +275,7 @@ def _measure(
     wheel_speed,
     mu,
     active,
+    status,
     row,
     o_q,
     o_eta,
@@ -286,8 +287,9 @@ def _measure(
     o_mu,
     o_xy,
 ):
-    """Sample ``row`` of every active robot (see ``IdealBatchPlant.measure``); False, writing
-    nothing, unless every log array is (N, S, ...) with row < S and active is (N,)."""
+    """Sample ``row`` of every active robot that has not failed (status 0; see
+    ``IdealBatchPlant.measure``); False, writing nothing, unless every log array is (N, S, ...)
+    with row < S and active is (N,)."""
     n = q.shape[0]
     ok = (
         active.shape[0] == n
@@ -307,7 +309,7 @@ def _measure(
     wheel_y = par[_P_WY : _P_WY + 4]
     loads = par[_P_LOADS : _P_LOADS + 4]
     for i in range(n):
-        if not active[i]:
+        if not active[i] or status[i] != 0:
             continue
         omega, v_y = eta[i, 0], eta[i, 2]
         for j in range(3):

@@ -6,20 +6,13 @@ from typing import Literal, Self
 
 import numpy as np
 
-from .. import model as _model
-from ..errors import InputError, SimulationError
-from ..plant_base import (
-    Geometry,
-    Measurement,
-    OneRobot,
-    friction_rows,
-)
+from ..one_robot import OneRobot
+from ..plant_base import Geometry, Measurement
 from .batch import (
     IdealBatchPlant,
     UnicycleBatchPlant,
     _finite_scalar,
-    _finite_vector,
-    _mjcf_mu,
+    _model_args,
     _VelocityBatch,
 )
 
@@ -28,31 +21,27 @@ from .batch import (
 # --------------------------------------------------------------------------------------------
 
 
-class _VelocityPlant:
-    """One robot of a velocity-input plant: the batch plant of one behind today's API."""
+class _VelocityPlant(OneRobot):
+    """One robot of a velocity-input plant: the batch plant of one behind today's API (``step``
+    and ``wheel_contact_xy`` are ``OneRobot``'s, the batch's own calls)."""
 
     input_kind: Literal["torque", "velocity"] = "velocity"
     _batch_cls: type[_VelocityBatch] = _VelocityBatch
+    batch_plant: _VelocityBatch
 
     def __init__(
         self, geometry: Geometry | None = None, dt: float | None = None, mu: object | None = None
     ) -> None:
-        if mu is not None:
-            mu = friction_rows(mu, 1)[0]
-        self.batch_plant = self._batch_cls(geometry, dt, mu, n=1)
+        super().__init__(self._batch_cls(geometry, dt, mu, n=1))  # it checks mu (same messages)
         self.geometry: Geometry = self.batch_plant.geometry
         self.dt: float = self.batch_plant.dt
-        self._one = np.ones(1, dtype=bool)
         self._cmd = np.zeros((1, 2))
-        self._one_robot = OneRobot(self.batch_plant)
 
     @classmethod
     def from_model(cls, mj_model: object, mu: object | None = None) -> Self:
         """The plant for an already compiled ``mujoco.MjModel``: its geometry, time step and (unless
         ``mu`` is given) its wheel geoms' sliding friction, without compiling the MJCF again."""
-        mu = _mjcf_mu(mj_model) if mu is None else mu
-        geometry = _model.read_geometry(mj_model)  # type: ignore[arg-type]
-        return cls(geometry, float(mj_model.opt.timestep), mu)  # type: ignore[attr-defined]
+        return cls(*_model_args(mj_model, mu))
 
     # -- state --------------------------------------------------------------------------------
 
@@ -80,9 +69,7 @@ class _VelocityPlant:
             eta: (omega [rad/s], v_x [m/s], v_y [m/s]), body frame. Its (omega, v_x) also becomes
                 the held command until :meth:`set_velocity` is called.
         """
-        q_arr = _finite_vector("pose q", q, 3)
-        eta_arr = None if eta is None else _finite_vector("velocity eta", eta, 3)[None]
-        self.batch_plant.reset(q_arr[None], eta_arr)
+        self._reset(q, eta, "pose q", "velocity eta")
 
     def set_velocity(self, omega: float, v_x: float) -> None:
         """Set the command (omega [rad/s], v_x [m/s]), body frame; held from the next step on."""
@@ -92,23 +79,7 @@ class _VelocityPlant:
 
     def set_friction(self, mu: object) -> None:
         """Set mu_i [-] of the four wheels (a scalar sets all); each finite and > 0."""
-        self.batch_plant.set_friction(friction_rows(mu, 1))
-
-    def step(self, n: int = 1) -> None:
-        """Advance n steps of dt holding the current command (omega, v_x).
-
-        Raises:
-            InputError: n is not an integer >= 1.
-            SimulationError: the state became non-finite (the step that did; the plant keeps the
-                state before it).
-        """
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-            raise InputError(f"step count n must be an integer >= 1, got {n!r}")
-        bp, one = self.batch_plant, self._one
-        for _ in range(int(n)):
-            bp.step(one)
-            if bp.failed[0]:
-                raise SimulationError(bp.reasons[0])
+        self.batch_plant.set_friction(mu)  # the batch of one checks it (the same messages)
 
     # -- measurement --------------------------------------------------------------------------
 
@@ -130,11 +101,7 @@ class _VelocityPlant:
         (v_x + c omega)/r on the right, and ``slip`` is zero: this model has no longitudinal wheel
         dynamics, so these two are kinematic values, not measured ones.
         """
-        return self._one_robot.measure(self.time)
-
-    def wheel_contact_xy(self) -> np.ndarray:
-        """World (X, Y) [m] of each wheel's contact point, shape (4, 2), paper order."""
-        return self.batch_plant.wheel_contact_xy()[0]
+        return super().measure()
 
 
 class IdealPlant(_VelocityPlant):

@@ -14,13 +14,15 @@ from controllers._bind import bind_kernel
 from controllers._checks import batch_array
 
 from ..errors import InputError, SimulationError
-from ..model import RobotIds, load_model, read_geometry
+from ..model import RobotIds, load_robot, read_geometry
 from ..plant_base import (
     MEASURED,
     MEASURED_BODIES,
     Geometry,
     active_mask,
     check_out,
+    collect_failures,
+    float_rows,
     friction_rows,
     log_arrays,
     rows,
@@ -88,12 +90,14 @@ class MujocoBatchPlant:
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < lo:
                 raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
         self.n = int(n)
-        self.model: mujoco.MjModel = (
-            scene if isinstance(scene, mujoco.MjModel) else load_model(scene)
+        model, ids = (
+            (scene, RobotIds.resolve(scene))
+            if isinstance(scene, mujoco.MjModel)
+            else load_robot(scene)
         )
-        model = self.model
-        self.ids: RobotIds = RobotIds.resolve(model)
-        self.geometry: Geometry = read_geometry(model)
+        self.model: mujoco.MjModel = model
+        self.ids: RobotIds = ids
+        self.geometry: Geometry = read_geometry(model, ids)
         self.dt: float = float(model.opt.timestep)
         self.body_names: tuple[str, ...] = self.ids.body_names(model)
         self.batch = mujoco.batch.Batch(model, self.n, int(nthread), persistent=True)
@@ -127,7 +131,6 @@ class MujocoBatchPlant:
         self.reasons: list[str | None] = [None] * n_
         self._errors: dict[int, str] = {}
         self._all = np.ones(n_, dtype=bool)
-        self._n_bodies = len(self.body_names)
         self._out_names = (*MEASURED, *MEASURED_BODIES)
         self._active_key = b""
         self._active = self._all.copy()
@@ -212,7 +215,7 @@ class MujocoBatchPlant:
                 side limit +-2 tau_max; then no robot's torque is changed (nothing is clamped).
         """
         if type(tau) is not np.ndarray:
-            tau = _float_rows("(tau_L, tau_R)", tau, self.n, 2)
+            tau = float_rows("(tau_L, tau_R)", tau, self.n, 2)
         if type(active) is not np.ndarray:
             active = active_mask(active, self.n)
         code = _split_torques(tau, active, self._state, self._lay, self._side_limit)
@@ -296,10 +299,7 @@ class MujocoBatchPlant:
 
     def _collect(self, active: np.ndarray) -> None:
         """Mark the robots with a new status code failed, with their reasons; re-select."""
-        for i in np.flatnonzero((self.status != 0) & ~self.failed).tolist():
-            self.failed[i] = True
-            self.reasons[i] = self.describe(int(self.status[i]), i)
-        self.n_failed = int(self.failed.sum())
+        self.n_failed = collect_failures(self.status, self.failed, self.reasons, self.describe)
         self._select(active)
 
     def describe(self, code: int, i: int) -> str:
@@ -341,8 +341,7 @@ class MujocoBatchPlant:
         arrays = log_arrays(out, self._out_names)
         if type(active) is not np.ndarray:
             active = active_mask(active, self.n)
-        if self.failed.any() and active.shape == self.failed.shape:
-            active = active & ~self.failed  # a failed robot's last good sample is logged already
+        # the kernel skips the failed robots (status != 0): their last good sample is logged
         if not (
             arrays
             and _measure(
@@ -354,6 +353,7 @@ class MujocoBatchPlant:
                 self._xpos,
                 self._xquat,
                 active,
+                self.status,
                 self._lay,
                 self._bodies,
                 self._wheel_x,
@@ -364,21 +364,10 @@ class MujocoBatchPlant:
             )
         ):
             active_mask(active, self.n)
-            check_out(out, row, self.n, self._n_bodies)  # raises the error
+            check_out(out, row, self.n, len(self.body_names))  # raises the error
 
     def normal_forces(self) -> np.ndarray:
         """(N, 4) ground normal force on each wheel [N]: -z of its contact sensor (the world net
         force of its tyre's contacts in the last step's constraint solve; after ``reset``, the
         reset pose's)."""
         return -self._sensordata[:, self._lay[_L_SENSOR : _L_SENSOR + 4] + 2]
-
-
-def _float_rows(name: str, value: object, n: int, k: int) -> np.ndarray:
-    """``value`` as a C-contiguous float64 (n, k) array (finiteness is the caller's check)."""
-    try:
-        arr = np.ascontiguousarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(f"{name} must be {n} rows of {k} numbers, got {value!r}") from None
-    if arr.shape != (n, k):
-        raise InputError(f"{name} must have shape ({n}, {k}), got shape {arr.shape}")
-    return arr

@@ -283,6 +283,7 @@ def _measure(
     xpos,
     xquat,
     active,
+    status,
     lay,
     bodies,
     wheel_x,
@@ -301,7 +302,8 @@ def _measure(
     o_bpos,
     o_bquat,
 ):
-    """Sample ``row`` of every active robot (see ``MujocoBatchPlant.measure`` for the signals).
+    """Sample ``row`` of every active robot that has not failed (status 0; a failed robot's
+    MuJoCo data may have been reset): see ``MujocoBatchPlant.measure`` for the signals.
 
     Returns False, writing nothing, unless every log array is (N, S, ...) with row < S and
     active is (N,).
@@ -324,7 +326,7 @@ def _measure(
     if not ok:
         return False
     for i in range(n):
-        if not active[i]:
+        if not active[i] or status[i] != 0:
             continue
         omega, vx, vy = eta[i, 0], eta[i, 1], eta[i, 2]
         for j in range(3):

@@ -9,16 +9,10 @@ import mujoco
 import mujoco.batch
 import numpy as np
 
-from controllers._checks import vector
-
-from ..errors import InputError, SimulationError
+from ..errors import InputError
 from ..model import RobotIds
-from ..plant_base import (
-    Geometry,
-    Measurement,
-    OneRobot,
-    friction_rows,
-)
+from ..one_robot import OneRobot, finite_vector
+from ..plant_base import Geometry
 from .batch import MujocoBatchPlant
 
 
@@ -49,8 +43,9 @@ class RobotData:
         return float(self._plant.batch.bind("time")[self._i])
 
 
-class MujocoPlant:
-    """One MMS robot in MuJoCo with one torque motor per wheel: the batch plant of one.
+class MujocoPlant(OneRobot):
+    """One MMS robot in MuJoCo with one torque motor per wheel: the batch plant of one
+    (``step``, ``measure`` and ``wheel_contact_xy`` are ``OneRobot``'s, the batch's own calls).
 
     Attributes:
         input_kind: ``"torque"``: the plant takes wheel torques [N m].
@@ -64,22 +59,21 @@ class MujocoPlant:
     """
 
     input_kind: Literal["torque"] = "torque"
+    batch_plant: MujocoBatchPlant
 
     def __init__(self, scene: str | Path | mujoco.MjModel | None = None) -> None:
         """Load ``scene`` (default ``paths.default_scene()``, or a compiled MjModel); reset to
         ``home`` at the origin."""
-        self.batch_plant = MujocoBatchPlant(scene, n=1, nthread=1)
-        bp = self.batch_plant
+        bp = MujocoBatchPlant(scene, n=1, nthread=1)
+        super().__init__(bp, len(bp.body_names))
         self.model: mujoco.MjModel = bp.model
         self.ids: RobotIds = bp.ids
         self.geometry: Geometry = bp.geometry
         self.dt: float = bp.dt
         self.data = RobotData(bp, 0)
-        self._one = np.ones(1, dtype=bool)
         self._tau = np.zeros((1, 2))
         self._eta = bp.eta[0]
         self._snapshot: mujoco.MjData | None = None
-        self._one_robot = OneRobot(bp, len(bp.body_names))
 
     # ------------------------------------------------------------------ state
     @property
@@ -97,9 +91,7 @@ class MujocoPlant:
         Raises:
             InputError: q or eta is not 3 finite numbers.
         """
-        q = _finite_vector("q", q, 3)
-        eta = None if eta is None else _finite_vector("eta", eta, 3)[None]
-        self.batch_plant.reset(q[None], eta)
+        self._reset(q, eta, "q", "eta")
 
     # ------------------------------------------------------------------ inputs
     def set_torques(self, tau_L: float, tau_R: float) -> None:
@@ -125,7 +117,7 @@ class MujocoPlant:
         Raises:
             InputError: not 4 finite numbers, or outside a motor's ctrlrange (no clamping).
         """
-        tau = _finite_vector("wheel torques", tau4, 4)
+        tau = finite_vector("wheel torques", tau4, 4)
         lo = self.model.actuator_ctrlrange[self.ids.actuators, 0]
         hi = self.model.actuator_ctrlrange[self.ids.actuators, 1]
         bad = (tau < lo) | (tau > hi)
@@ -143,28 +135,11 @@ class MujocoPlant:
         Raises:
             InputError: mu is not finite or not > 0, or not 1 or 4 numbers.
         """
-        self.batch_plant.set_friction(friction_rows(mu, 1))
+        self.batch_plant.set_friction(mu)  # the batch of one checks it (the same messages)
 
     def friction(self) -> np.ndarray:
         """(4,) friction coefficients mu_i [-] of the wheels' geoms (the ones in force)."""
         return self.batch_plant.friction()[0]
-
-    # ------------------------------------------------------------------ stepping
-    def step(self, n: int = 1) -> None:
-        """Advance n physics steps holding the current torques.
-
-        Raises:
-            InputError: n is not a positive integer.
-            SimulationError: MuJoCo raised a warning or an error, or the state is not finite (the
-                step that failed; the plant's q, eta are those before it).
-        """
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-            raise InputError(f"step count n must be a positive integer, got {n!r}")
-        bp, one = self.batch_plant, self._one
-        for _ in range(int(n)):
-            bp.step(one)
-            if bp.failed[0]:
-                raise SimulationError(bp.reasons[0])
 
     # ------------------------------------------------------------------ outputs
     def body_velocity(self) -> tuple[float, float, float]:
@@ -189,20 +164,7 @@ class MujocoPlant:
         """(4,) torque [N m] each motor delivers now (after its back-EMF/voltage limit)."""
         return self.mjdata().actuator_force[self.ids.actuators].copy()
 
-    def measure(self) -> Measurement:
-        """The current Measurement (see ssmr_mj.plant_base.Measurement for frames and units)."""
-        return self._one_robot.measure(self.time)
-
-    def wheel_contact_xy(self) -> np.ndarray:
-        """(4, 2) world (X, Y) [m] of each wheel's ground contact: centre projected on floor."""
-        return self.batch_plant.wheel_contact_xy()[0]
-
     def body_poses(self) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
         """The robot's bodies for 3D logging: (names, pos (nb, 3) world [m], quat (nb, 4) wxyz)."""
         b = self.ids.bodies
         return self.batch_plant.body_names, self.data.xpos[b].copy(), self.data.xquat[b].copy()
-
-
-def _finite_vector(name: str, value: object, n: int) -> np.ndarray:
-    """``value`` as n finite floats, else InputError naming ``name``."""
-    return vector(name, value, n, InputError)  # type: ignore[arg-type]
