@@ -24,7 +24,13 @@ from ssmr_mj.ideal import (
     lateral_step,
     se2_step,
 )
-from ssmr_mj.plant_base import BatchPlant, Geometry, Plant, measurement_buffers
+from ssmr_mj.plant_base import (
+    BatchPlant,
+    Geometry,
+    Plant,
+    measurement_buffers,
+    rolling_speeds,
+)
 
 # The paper's a = b = 0.075 m, m = 14 kg, g = 9.81 m/s^2 (Sec. IV); c, r as in models/mms/README.md.
 GEO = Geometry(
@@ -688,6 +694,21 @@ def test_batch_measure_writes_the_kinematic_signals():
         plant.measure(out, 3, np.ones(N_BATCH, dtype=bool))
 
 
+def test_batch_wheel_speeds_are_the_rolling_formula_bit_for_bit():
+    """The kinematic wheel speeds are (v_x - c omega) / r on the left, (v_x + c omega) / r on the
+    right, exactly (one kernel, ``plant_base.rolling_speeds``, shared with the MuJoCo reset and the
+    reduced model)."""
+    plant = IdealBatchPlant(GEO_ASYM, dt=1e-3, mu=MU_ROWS, n=N_BATCH)
+    run_batch(plant, 0.05)
+    om, vx = plant.eta[:, 0], plant.eta[:, 1]
+    c, r = GEO_ASYM.c, GEO_ASYM.r
+    left, right = (vx - c * om) / r, (vx + c * om) / r
+    want = np.column_stack([left, left, right, right])
+    assert plant.wheel_speed.tobytes() == want.tobytes()
+    for i in range(N_BATCH):
+        assert rolling_speeds(vx[i], om[i], c, r) == (left[i], right[i])
+
+
 def test_batch_bad_input_names_the_robot():
     plant = IdealBatchPlant(GEO, dt=1e-3, mu=0.7, n=3)
     every = np.ones(3, dtype=bool)
@@ -698,6 +719,11 @@ def test_batch_bad_input_names_the_robot():
     np.testing.assert_array_equal(plant.eta[:, :2], 0.0)  # nothing applied
     with pytest.raises(InputError, match=r"shape \(3, 2\)"):
         plant.set_velocity(np.zeros((2, 2)), every)
+    for ragged in ([[1.0, 1.0], [1.0], [1.0, 1.0]], [[1.0, 1.0]] * 2, "fast"):  # not (3, 2) floats
+        with pytest.raises(InputError, match=r"velocity command must") as info:
+            plant.set_velocity(ragged, every)
+        assert "\n" not in str(info.value)
+    np.testing.assert_array_equal(plant.eta[:, :2], 0.0)  # nothing applied
     with pytest.raises(InputError, match=r"active must be an \(3,\) bool array"):
         plant.step(np.ones(3))
     with pytest.raises(InputError, match=r"pose q must have shape \(3, 3\)"):
