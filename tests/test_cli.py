@@ -715,6 +715,32 @@ def test_show_prints_toml_that_loads_back_to_the_same_scenario(name: str, tmp_pa
     assert load_scenario(f) == load_scenario(name)  # from another folder too
 
 
+def test_show_names_a_scene_beside_a_relative_scenario_path_absolutely(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import dataclasses
+
+    from ssmr_mj.scenario import resolve_scene
+    from ssmr_mj.scenario.show import show_toml
+
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    (sub / "myscene.xml").write_text("<mujoco/>")
+    (sub / "t.toml").write_text("[plant]\nkind = 'ideal'\nscene = 'myscene.xml'\n")
+    monkeypatch.chdir(tmp_path)
+    sc = load_scenario("sub/t.toml")  # a relative path: the scene is found beside it
+    text = show_toml(sc)
+    scene = (sub / "myscene.xml").resolve()
+    assert f'scene = "{scene}"' in text
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    (other / "mine.toml").write_text(text)
+    monkeypatch.chdir(other)  # the printed text works from any folder
+    back = load_scenario("mine.toml")
+    assert resolve_scene(back) == scene and back.plant.scene == str(scene)
+    assert back == dataclasses.replace(sc, plant=back.plant, source=back.source)
+
+
 def test_run_of_the_shown_toml_gives_identical_metrics(tmp_path: Path) -> None:
     res = _cli("show", "figure-eight", cwd=tmp_path)
     assert res.returncode == 0, res.stderr

@@ -14,7 +14,8 @@ One module per job:
 - ``sections`` and ``limits``: the sections; ``schema``: ``Scenario`` (the top level) and
   ``mu_warnings``;
 - ``load``: built-in names, ``.toml`` files and ``.py`` scripts (``load_scenario``,
-  ``resolve_scene``); ``overrides``: ``with_overrides`` (the CLI's options).
+  ``resolve_scene``, ``with_absolute_scene``); ``overrides``: ``with_overrides`` (the CLI's
+  options).
 
 Components' own parameter classes (``controllers.transverse.TransverseParams``,
 ``controllers.kanayama.KanayamaParams``, ``controllers.backstepping.BacksteppingParams``,
@@ -60,7 +61,7 @@ from controllers.references import REFERENCE_KINDS, Circle, FigureEight, FixedPo
 from ..friction import SCHEDULE_KINDS
 from .convert import display_path, from_dict, kind_of, one_of, to_dict
 from .limits import LimitsSection
-from .load import builtin_names, load_scenario, resolve_scene
+from .load import builtin_names, load_scenario, resolve_scene, with_absolute_scene
 from .overrides import with_overrides
 from .schema import PAPER_MU_RANGE, Scenario, mu_warnings
 from .sections import (
@@ -107,5 +108,6 @@ __all__ = [
     "resolve_scene",
     "to_dict",
     "to_toml",
+    "with_absolute_scene",
     "with_overrides",
 ]

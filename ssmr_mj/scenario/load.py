@@ -91,6 +91,20 @@ def resolve_scene(scenario: Scenario) -> Path:
     )
 
 
+def with_absolute_scene(scenario: Scenario) -> Scenario:
+    """``scenario`` with a scene found beside its file (not in models_dir()) named by its absolute
+    path, so its TOML text loads from any folder; a scene of models_dir() is left as written.
+
+    Raises:
+        ScenarioError: the scene is not found (``resolve_scene``).
+    """
+    scene = resolve_scene(scenario).resolve()
+    if scene == (models_dir() / scenario.plant.scene).resolve():
+        return scenario
+    plant = dataclasses.replace(scenario.plant, scene=str(scene))
+    return dataclasses.replace(scenario, plant=plant)
+
+
 def _validate(sc: Scenario, where: str) -> Scenario:
     resolve_scene(sc)
     return sc

@@ -9,9 +9,8 @@ import textwrap
 from collections.abc import Iterator
 from typing import Any
 
-from ..paths import models_dir
 from .convert import display_path
-from .load import resolve_scene
+from .load import with_absolute_scene
 from .schema import Scenario
 from .toml import to_toml
 
@@ -63,9 +62,7 @@ def show_toml(sc: Scenario) -> str:
     comments, and a scene that is found next to the scenario file (not in the models folder) is
     written as its absolute path, so the text works from any folder.
     """
-    scene = resolve_scene(sc)
-    if scene.resolve() != (models_dir() / sc.plant.scene).resolve():
-        sc = dataclasses.replace(sc, plant=dataclasses.replace(sc.plant, scene=str(scene)))
+    sc = with_absolute_scene(sc)
     lines = to_toml(sc).splitlines()
     headers = {ln[1:-1]: i for i, ln in enumerate(lines) if ln.startswith("[") and "[[" not in ln}
     groups: dict[tuple[str, str], list[str]] = {}  # fields with one text share one comment

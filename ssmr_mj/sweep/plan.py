@@ -34,8 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SsmrError
-from ..paths import models_dir
-from ..scenario import Scenario, from_dict, resolve_scene, to_dict, to_toml
+from ..scenario import Scenario, from_dict, to_dict, to_toml, with_absolute_scene
 from ..scenario.toml import inline
 from . import keys as K
 from .overrides import Override, _schema_table
@@ -100,18 +99,13 @@ def _validate(data: dict[str, Any], base: Scenario) -> Scenario:
     """The scenario of ``data``, validated as ``load_scenario`` validates a file; messages are
     anchored at ``_AT`` (``"@: limits.safety: must be in (0, 1], got 1.2"``)."""
     sc = from_dict(Scenario, data, _AT)
-    probe = dataclasses.replace(sc, source=base.source)
     try:
-        scene = resolve_scene(probe)
+        # a scene beside the base file: the exported scenario names it by its absolute path
+        probe = with_absolute_scene(dataclasses.replace(sc, source=base.source))
     except SsmrError as exc:
         body = str(exc).split(": ", 1)[-1]
         raise SweepError(f"{_AT}: {body}") from None
-    if scene.resolve() != (models_dir() / sc.plant.scene).resolve():
-        # a scene beside the base file: the exported scenario names it by its absolute path
-        data = copy.deepcopy(data)
-        data["plant"]["scene"] = str(scene.resolve())
-        sc = from_dict(Scenario, data, _AT)
-    return sc
+    return dataclasses.replace(probe, source=sc.source)
 
 
 @dataclass(frozen=True)
