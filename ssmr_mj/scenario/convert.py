@@ -157,7 +157,7 @@ def _convert(value: Any, tp: Any, where: str) -> Any:
             )
         pairs = enumerate(zip(value, args, strict=True))
         return tuple(_convert(v, a, _child(where, i)) for i, (v, a) in pairs)
-    if tp is dict or origin in (dict, Mapping) or tp is Mapping:
+    if is_free_table(tp):
         if not isinstance(value, Mapping):
             raise ScenarioError(f"{where}: expected a table, got {_toml_kind(value)} {value!r}")
         return copy.deepcopy(dict(value))
@@ -219,6 +219,18 @@ def kind_of(kinds: Mapping[str, type], obj: Any) -> str | None:
     return next((k for k, c in kinds.items() if type(obj) is c), None)
 
 
+def toml_fields(cls: Any) -> dict[str, dataclasses.Field]:
+    """The fields of the dataclass (type or instance) ``cls`` that its TOML table holds, by name:
+    those of ``__init__``, less the ones marked ``metadata={"toml": False}``."""
+    return {f.name: f for f in dataclasses.fields(cls) if f.init and f.metadata.get("toml", True)}
+
+
+def is_free_table(tp: Any) -> bool:
+    """Whether the type ``tp`` is a free table (``dict``, ``Mapping``): a table kept as is, whose
+    keys the schema does not describe."""
+    return tp is dict or get_origin(tp) in (dict, Mapping) or tp is Mapping
+
+
 def _kinds(f: dataclasses.Field) -> Mapping[str, type] | None:
     return f.metadata.get("kinds")
 
@@ -246,7 +258,7 @@ def from_dict(cls: type, data: Mapping[str, Any], where: str = "") -> Any:
     if not isinstance(data, Mapping):
         raise ScenarioError(f"{where}: expected a table, got {_toml_kind(data)} {data!r}")
     hints = get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init and f.metadata.get("toml", True)}
+    fields = toml_fields(cls)
     for key in data:
         if key not in fields:
             where_key = _child(where, key)
@@ -306,9 +318,7 @@ def to_dict(obj: Any) -> dict[str, Any]:
     fields marked ``metadata={"toml": False}``. A tagged-union field gets its ``kind`` key back.
     """
     out: dict[str, Any] = {}
-    for f in dataclasses.fields(obj):
-        if not f.init or not f.metadata.get("toml", True):
-            continue
+    for f in toml_fields(obj).values():
         value = getattr(obj, f.name)
         if value is None:
             continue

@@ -6,7 +6,16 @@ import dataclasses
 from typing import Any, get_type_hints
 
 from ..errors import ScenarioError
-from .convert import _COMPONENT_ERRORS, _child, _convert, _kinds, _suggest, component_error, kind_of
+from .convert import (
+    _COMPONENT_ERRORS,
+    _child,
+    _convert,
+    _kinds,
+    _suggest,
+    component_error,
+    kind_of,
+    toml_fields,
+)
 from .schema import Scenario
 
 #: Shortcuts of with_overrides for the CLI: keyword -> (section, field).
@@ -31,7 +40,7 @@ def with_overrides(scenario: Scenario, **overrides: Any) -> Scenario:
     """
     where = f"{scenario.name}: override"
     hints = get_type_hints(Scenario)
-    top = {f.name for f in dataclasses.fields(Scenario) if f.metadata.get("toml", True)}
+    top = toml_fields(Scenario)
     changes: dict[str, Any] = {}
     for key, value in overrides.items():
         if value is None:
@@ -47,8 +56,7 @@ def with_overrides(scenario: Scenario, **overrides: Any) -> Scenario:
             except _COMPONENT_ERRORS as exc:
                 raise _override_error(exc, at) from None
         elif key in top:
-            f = next(f for f in dataclasses.fields(Scenario) if f.name == key)
-            kinds = _kinds(f)
+            kinds = _kinds(top[key])
             if kinds is not None:
                 if kind_of(kinds, value) is None:
                     names = ", ".join(c.__name__ for c in kinds.values())
@@ -57,7 +65,7 @@ def with_overrides(scenario: Scenario, **overrides: Any) -> Scenario:
             else:
                 changes[key] = _convert(value, hints[key], at)
         else:
-            names = sorted(top | set(_SHORTCUTS))
+            names = sorted({*top, *_SHORTCUTS})
             raise ScenarioError(f"{at}: unknown keyword{_suggest(key, names)}")
     try:
         return dataclasses.replace(scenario, **changes)

@@ -9,7 +9,7 @@ import textwrap
 from collections.abc import Iterator
 from typing import Any
 
-from .convert import display_path
+from .convert import display_path, toml_fields
 from .load import with_absolute_scene
 from .schema import Scenario
 from .toml import to_toml
@@ -45,9 +45,7 @@ def _field_docs(cls: type) -> dict[str, str]:
 def _unset_fields(obj: Any, path: str) -> Iterator[tuple[str, str, str]]:
     """(section path, field, its documentation) of every field left unset (None) under obj."""
     docs = _field_docs(type(obj))
-    for f in dataclasses.fields(obj):
-        if not f.init or not f.metadata.get("toml", True):
-            continue
+    for f in toml_fields(obj).values():
         value = getattr(obj, f.name)
         if value is None:
             yield path, f.name, docs.get(f.name, "")

@@ -10,17 +10,16 @@ the scenario loader (``from_dict``) afterwards, so every value gets the loader's
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import re
 import types
 import typing
-from collections.abc import Mapping
 from typing import Any, Union, get_args, get_origin, get_type_hints
 
 import numpy as np
 
 from ..errors import ScenarioError
 from ..scenario import Scenario
+from ..scenario.convert import _suggest, is_free_table, toml_fields
 
 __all__ = ["Path", "check_key", "format_key", "parse_key", "set_key"]
 
@@ -63,18 +62,9 @@ def _unwrap_optional(tp: Any) -> Any:
     return tp
 
 
-def _toml_fields(cls: type) -> dict[str, tuple[Any, dataclasses.Field]]:
-    hints = get_type_hints(cls)
-    return {
-        f.name: (hints[f.name], f)
-        for f in dataclasses.fields(cls)
-        if f.init and f.metadata.get("toml", True)
-    }
-
-
 def _free(tp: Any) -> bool:
-    """A type whose content the schema does not describe (a free table, ``dict``)."""
-    return tp is Any or tp is dict or get_origin(tp) in (dict, Mapping) or tp is Mapping
+    """A type whose content the schema does not describe (a free table, or any value)."""
+    return tp is Any or is_free_table(tp)
 
 
 def check_key(path: Path, where: str) -> None:
@@ -105,22 +95,22 @@ def check_key(path: Path, where: str) -> None:
                 raise ScenarioError(f"{where}: {done} is not an array, it has no element [{part}]")
             continue
         if isinstance(tp, type) and dataclasses.is_dataclass(tp):
-            fields = _toml_fields(tp)
+            fields = toml_fields(tp)
             if part not in fields:
                 _unknown(path, depth, list(fields), where)
-            ftp, f = fields[part]
+            f = fields[part]
             kinds = f.metadata.get("kinds")
             if kinds is not None:  # a tagged union: the kind, or a field of any of its classes
                 if depth + 1 < len(path):
                     sub = path[depth + 1]
-                    names = {"kind"} | {n for c in kinds.values() for n in _toml_fields(c)}
+                    names = {"kind"} | {n for c in kinds.values() for n in toml_fields(c)}
                     if not isinstance(sub, str) or sub not in names:
                         _unknown(path, depth + 1, sorted(names), where)
                     if depth + 2 < len(path):
                         rest = format_key(path[: depth + 2])
                         raise ScenarioError(f"{where}: {rest} is a value, it has no keys below it")
                 return
-            tp = ftp
+            tp = get_type_hints(tp)[part]
             continue
         if tp is np.ndarray or get_origin(tp) is tuple:
             raise ScenarioError(f"{where}: {done} is an array: name an element as {done}[i]")
@@ -131,8 +121,7 @@ def check_key(path: Path, where: str) -> None:
 def _unknown(path: Path, depth: int, names: list[str], where: str) -> typing.NoReturn:
     prefix = format_key(path[:depth])
     full = [f"{prefix}.{n}" if prefix else n for n in names]
-    close = difflib.get_close_matches(format_key(path[: depth + 1]), full, n=1, cutoff=0.6)
-    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    hint = _suggest(format_key(path[: depth + 1]), full)
     raise ScenarioError(f"{where}: not a scenario key{hint}")
 
 
