@@ -53,23 +53,19 @@ class Run:
     Attributes:
         index: i, the run's position in the sweep (see the module docstring).
         run_id: the stable id (``0007-3f2a9c1b``), the key of its row and of its files.
-        grid_index: the index of the value of every grid key.
         sample: j, the sample.
         values: every varied key (grid, then random) -> the run's value.
         scenario: the validated scenario (its ``name`` is ``<sweep>-<index>``).
+        toml: the scenario as the file ``scenarios/<run_id>.toml`` holds it (``to_toml``; the
+            run id hashes this text).
     """
 
     index: int
     run_id: str
-    grid_index: tuple[int, ...]
     sample: int
     values: dict[str, Any]
     scenario: Scenario
-
-    @property
-    def toml(self) -> str:
-        """The scenario as the file ``scenarios/<run_id>.toml`` holds it."""
-        return to_toml(self.scenario)
+    toml: str = dataclasses.field(repr=False)
 
 
 def sample_rng(seed: int, sample: int, key: str) -> np.random.Generator:
@@ -246,8 +242,9 @@ def expand(spec: SweepSpec, *, force: bool = False) -> list[Run]:
             label = ", ".join(f"{k} = {inline(v)}" for k, v in values.items())
             context = f"run {i:0{width}d}" + (f" ({label})" if label else "")
             sc = _checked(d, base, [*blames, *set_blames], spec, context)
-            h = hashlib.sha256(to_toml(sc).encode()).hexdigest()[:8]
-            runs.append(Run(i, f"{i:0{width}d}-{h}", tuple(gi), j, values, sc))
+            text = to_toml(sc)
+            h = hashlib.sha256(text.encode()).hexdigest()[:8]
+            runs.append(Run(i, f"{i:0{width}d}-{h}", j, values, sc, text))
     return runs
 
 

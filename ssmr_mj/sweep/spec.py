@@ -8,6 +8,7 @@ starts with the sweep file and names the key: ``sweep.toml: grid."limits.scaling
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -77,6 +78,7 @@ class SweepSpec:
         description: one line.
         base: the base scenario as written (a built-in name or a path).
         base_scenario: the base scenario, loaded and validated.
+        base_ref: the base as the resolved spec writes it: a built-in name, or an absolute path.
         samples: random draws per grid point (>= 1).
         seed: seeds the draws and the runs' scenario seeds (>= 0).
         max_runs: more runs than this need ``--force``.
@@ -91,6 +93,7 @@ class SweepSpec:
     description: str
     base: str
     base_scenario: Scenario
+    base_ref: str
     samples: int = 1
     seed: int = 0
     max_runs: int = DEFAULT_MAX_RUNS
@@ -116,13 +119,6 @@ class SweepSpec:
         """The keys that differ between runs: the grid's, then the random ones."""
         return [o.key for o in self.overrides if o.section != "set"]
 
-    def base_ref(self) -> str:
-        """The base as the resolved spec writes it: a built-in name, or an absolute path."""
-        if self.base in builtin_names() and not _looks_like_path(self.base):
-            return self.base
-        src = self.base_scenario.source
-        return str(Path(src).resolve()) if src is not None else self.base
-
     def data(self) -> dict[str, Any]:
         """The resolved spec as TOML data (defaults filled in, the base resolved)."""
         fig = self.figures
@@ -134,7 +130,7 @@ class SweepSpec:
         if fig.heatmap is not None:
             figures["heatmap"] = list(fig.heatmap)
         return {
-            "base": self.base_ref(),
+            "base": self.base_ref,
             "name": self.name,
             "description": self.description,
             "samples": self.samples,
@@ -146,8 +142,10 @@ class SweepSpec:
             "figures": figures,
         }
 
+    @functools.cached_property
     def spec_hash(self) -> str:
-        """sha256 of the resolved spec and of the base scenario's full TOML (what the runs are)."""
+        """sha256 of the resolved spec and of the base scenario's full TOML (what the runs are);
+        computed once (the spec is frozen: the cache is the instance's ``__dict__``)."""
         h = hashlib.sha256()
         h.update(json.dumps(self.data(), sort_keys=True, default=str).encode())
         h.update(b"\0")
@@ -158,6 +156,14 @@ class SweepSpec:
 def _looks_like_path(s: str) -> bool:
     p = Path(s)
     return p.suffix in (".toml", ".py") or len(p.parts) > 1
+
+
+def _base_ref(base: str, scenario: Scenario) -> str:
+    """The base as the resolved spec writes it: a built-in name, or an absolute path."""
+    if base in builtin_names() and not _looks_like_path(base):
+        return base
+    src = scenario.source
+    return str(Path(src).resolve()) if src is not None else base
 
 
 # --------------------------------------------------------------------------------------------
@@ -272,6 +278,7 @@ def load_spec(path: str | Path) -> SweepSpec:
         description=description,
         base=base,
         base_scenario=scenario,
+        base_ref=_base_ref(base, scenario),
         samples=samples,
         seed=seed,
         max_runs=max_runs,

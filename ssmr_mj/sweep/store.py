@@ -136,7 +136,7 @@ class Store:
                     f"{self.where}: exists and is not a sweep folder (no manifest.json); "
                     "choose another --out"
                 )
-        h = self.spec.spec_hash()
+        h = self.spec.spec_hash
         self._changed = False
         if manifest.is_file():
             try:
@@ -199,7 +199,7 @@ class Store:
                 {
                     "format": FORMAT,
                     "name": self.spec.name,
-                    "spec_hash": self.spec.spec_hash(),
+                    "spec_hash": self.spec.spec_hash,
                     "runs": len(self.runs),
                     "ssmr_mj": __version__,
                     "varied": self.spec.varied,
