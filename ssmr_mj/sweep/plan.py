@@ -162,10 +162,6 @@ def _checked(
         raise _anchor(exc, blames, spec, context) from None
 
 
-def _apply_checked(data: dict[str, Any], b: _Blame, value: Any, spec: SweepSpec) -> None:
-    _apply(data, b.override.path, value, b.where(spec))
-
-
 def expand(spec: SweepSpec, *, force: bool = False) -> list[Run]:
     """Every run of ``spec``, validated (see the module docstring for the order and the ids).
 
@@ -194,21 +190,21 @@ def expand(spec: SweepSpec, *, force: bool = False) -> list[Run]:
     # [set] alone, then every grid value and every choice alone: a bad value is named precisely
     set_data = copy.deepcopy(base_data)
     for o in sets:
-        _apply_checked(set_data, _Blame(o), o.value, spec)
+        _apply(set_data, o.path, o.value, _Blame(o).where(spec))
     set_blames = [_Blame(o) for o in sets]
     _checked(copy.deepcopy(set_data), base, set_blames, spec, "base with [set]")
     for o in grid:
         for k, v in enumerate(o.value):
             d = copy.deepcopy(set_data)
             b = _Blame(o, k)
-            _apply_checked(d, b, v, spec)
+            _apply(d, o.path, v, b.where(spec))
             _checked(d, base, [b, *set_blames], spec, f'grid."{o.key}"[{k}]')
     for o in rand:
         if o.value.kind == "choice":
             for k, v in enumerate(o.value.args):
                 d = copy.deepcopy(set_data)
                 b = _Blame(o, label=f"{o.where(spec.where)}: choice[{k}]")
-                _apply_checked(d, b, v, spec)
+                _apply(d, o.path, v, b.where(spec))
                 _checked(d, base, [b, *set_blames], spec, f'random."{o.key}": choice[{k}]')
 
     draws = [
@@ -230,13 +226,13 @@ def expand(spec: SweepSpec, *, force: bool = False) -> list[Run]:
             blames: list[_Blame] = []
             for o, k in zip(grid, gi, strict=True):
                 b = _Blame(o, k)
-                _apply_checked(d, b, o.value[k], spec)
+                _apply(d, o.path, o.value[k], b.where(spec))
                 values[o.key] = o.value[k]
                 blames.append(b)
             for o in rand:
                 v = draws[j][o.key]
                 b = _Blame(o, None, v, f"{i:0{width}d}")
-                _apply_checked(d, b, v, spec)
+                _apply(d, o.path, v, b.where(spec))
                 values[o.key] = v
                 blames.append(b)
             label = ", ".join(f"{k} = {inline(v)}" for k, v in values.items())

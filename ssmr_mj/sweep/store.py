@@ -81,15 +81,16 @@ def _column_kind(values: Sequence[Any]) -> str:
     return "toml"
 
 
-def column_values(runs: Sequence[Run], key: str) -> tuple[str, dict[str, Any]]:
-    """The column of a varied key: its kind and run_id -> cell (tables as inline TOML text)."""
+def column_values(runs: Sequence[Run], key: str) -> dict[str, Any]:
+    """The column of a varied key: run_id -> cell (ints with floats as floats, tables and mixed
+    kinds as inline TOML text)."""
     values = [r.values[key] for r in runs]
     kind = _column_kind(values)
     if kind == "float":
-        return kind, {r.run_id: float(r.values[key]) for r in runs}
+        return {r.run_id: float(r.values[key]) for r in runs}
     if kind == "toml":
-        return kind, {r.run_id: _toml.inline(r.values[key]) for r in runs}
-    return kind, {r.run_id: r.values[key] for r in runs}
+        return {r.run_id: _toml.inline(r.values[key]) for r in runs}
+    return {r.run_id: r.values[key] for r in runs}
 
 
 class Store:
@@ -245,13 +246,18 @@ class Store:
             )
         self._dropped_files = bool(dropped)
 
+    def _head(self, run_id: str) -> dict[str, Any]:
+        """The first columns of a run's row: run_id, index, sample and this spec's varied keys."""
+        run = self.by_id[run_id]
+        head: dict[str, Any] = {"run_id": run_id, "index": run.index, "sample": run.sample}
+        for key, cells in self._columns.items():
+            head[key] = cells[run_id]
+        return head
+
     def _refreshed(self, row: dict[str, Any]) -> dict[str, Any]:
         """A stored row with this spec's index, sample and varied columns (a run kept through
         ``--force`` on a changed spec gets the new spec's columns; the results are its own)."""
-        run = self.by_id[row["run_id"]]
-        out: dict[str, Any] = {"run_id": run.run_id, "index": run.index, "sample": run.sample}
-        for key, (_, cells) in self._columns.items():
-            out[key] = cells[run.run_id]
+        out = self._head(row["run_id"])
         skip = {"run_id", "index", "sample", *self._old_varied, *self._columns}
         out.update({k: v for k, v in row.items() if k not in skip})
         return out
@@ -279,10 +285,7 @@ class Store:
 
     def row(self, rec: RunRecord) -> dict[str, Any]:
         """One results row: run_id, index, sample, the varied keys, DERIVED, the metrics."""
-        run = self.by_id[rec.run_id]
-        row: dict[str, Any] = {"run_id": rec.run_id, "index": run.index, "sample": run.sample}
-        for key, (_, cells) in self._columns.items():
-            row[key] = cells[rec.run_id]
+        row = self._head(rec.run_id)
         for k in DERIVED:
             row[k] = rec.derived.get(k)
         for k, v in rec.metrics.items():
