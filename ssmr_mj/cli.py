@@ -20,11 +20,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 import tempfile
 from pathlib import Path
-from typing import Any
 
 from controllers.errors import ControllerError
 
@@ -262,28 +260,24 @@ def _cmd_view(args: argparse.Namespace) -> int:
 def _serve(rrd: Path, web_port: int, grpc_port: int) -> int:
     """Serve ``rrd`` through the web viewer until Ctrl-C (or SIGTERM), then stop the server."""
     from .recording import serve_web, stop_web
+    from .sweep.cli import sigterm_as_interrupt
 
     try:
         proc, url = serve_web(rrd, web_port=web_port, grpc_port=grpc_port)
     except OSError as exc:
         sys.stderr.write(f"ssmr-mj: error: {exc}\n")
         return EXIT_FAILED
-
-    def _stop(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, _stop)
     try:
-        print(f"ssmr-mj: serving {rrd} at {url}", flush=True)
-        print("  open it in a browser on this machine (or forward both ports); Ctrl-C stops it")
-        sys.stdout.flush()
-        rc = proc.wait()
-        sys.stderr.write(f"ssmr-mj: the Rerun web viewer stopped with code {rc}\n")
-        return EXIT_FAILED
+        with sigterm_as_interrupt():
+            print(f"ssmr-mj: serving {rrd} at {url}", flush=True)
+            print("  open it in a browser on this machine (or forward both ports); Ctrl-C stops it")
+            sys.stdout.flush()
+            rc = proc.wait()
+            sys.stderr.write(f"ssmr-mj: the Rerun web viewer stopped with code {rc}\n")
+            return EXIT_FAILED
     except KeyboardInterrupt:
         return EXIT_OK
     finally:
-        signal.signal(signal.SIGTERM, previous)
         stop_web(proc)
 
 

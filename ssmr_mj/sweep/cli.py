@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import signal
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from ..paths import sweeps_dir
 from .spec import SweepError
 
-__all__ = ["add_parser", "builtin_sweeps", "command", "resolve_sweep"]
+__all__ = ["add_parser", "builtin_sweeps", "command", "resolve_sweep", "sigterm_as_interrupt"]
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -59,8 +59,22 @@ def resolve_sweep(name: str) -> Path:
     raise SweepError(f"{name}: no such sweep file or built-in study; built-ins: {names}")
 
 
-def _sigterm(signum: int, frame: Any) -> None:
+def _interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Inside the block SIGTERM raises KeyboardInterrupt (a kill stops as Ctrl-C does), and the
+    old handler is back after it; outside the main thread the default is kept."""
+    old = None
+    with contextlib.suppress(ValueError):  # not the main thread: keep the default
+        old = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        yield
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
 
 
 def command(args: argparse.Namespace) -> int:
@@ -68,11 +82,7 @@ def command(args: argparse.Namespace) -> int:
     from .run import run_sweep
 
     path = resolve_sweep(args.sweep)
-    interactive = sys.stderr.isatty() and not os.environ.get("CI")
-    old = None
-    with contextlib.suppress(ValueError):  # not the main thread: keep the default
-        old = signal.signal(signal.SIGTERM, _sigterm)  # a kill stores what finished, as Ctrl-C
-    try:
+    with sigterm_as_interrupt():  # a kill stores what finished, as Ctrl-C does
         outcome = run_sweep(
             path,
             out=args.out,
@@ -81,11 +91,8 @@ def command(args: argparse.Namespace) -> int:
             record=args.record,
             figures=not args.no_figures,
             force=args.force,
-            progress=interactive,
+            progress=True,  # shown on a terminal only (not under CI)
         )
-    finally:
-        if old is not None:
-            signal.signal(signal.SIGTERM, old)
     for p in outcome.problems:
         sys.stderr.write(f"ssmr-mj: warning: {p}\n")
     return outcome.exit_code

@@ -23,7 +23,7 @@ from .execute import Batch, BatchLost, make_batches, open_executor
 from .plan import expand
 from .spec import SweepError, load_spec
 from .store import Store, atomic_write
-from .summary import summarize, worst_run
+from .summary import summarize
 
 __all__ = ["Outcome", "run_sweep"]
 
@@ -220,7 +220,8 @@ def _finish(
             try:
                 from .record import write_sweep_recording
 
-                worst = worst_run(rows, spec.figures.metric)
+                rid = summary["recorded_run"]  # summary.worst_run
+                worst = store.rows[rid] if rid is not None else None
                 why = (
                     f"diverged: {worst.get('reason')}"
                     if worst and worst.get("diverged")
