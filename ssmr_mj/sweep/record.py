@@ -15,7 +15,6 @@ function of its scenario, so the re-run reproduces its row (checked; a mismatch 
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -29,7 +28,7 @@ from ..runlog import RunLog
 from ..scenario import resolve_scene
 from . import engine
 from .plan import Run
-from .store import NOT_RESULTS
+from .store import NOT_RESULTS, atomic_with
 
 __all__ = ["write_sweep_recording"]
 
@@ -118,27 +117,31 @@ def write_sweep_recording(
             problems.append(f"recording: {type(exc).__name__}: {exc}")
     has_torques = log is not None and _rec.has_torques(log)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.rrd")
-    rec = rr.RecordingStream(_rec.APP_ID, send_properties=False)
-    rec.save(str(tmp), default_blueprint=_rec.default_blueprint(has_torques))
-    rec.send_recording_name(f"sweep {worst.scenario.name if worst else ''}".strip())
-    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    _log_paths(rec, rows, paths)
-    if worst is not None and log is not None and log.n >= 1:
-        rec.log("sweep/worst", rr.TextDocument(f"{worst.run_id}: {why}"), static=True)
-        sc = worst.scenario
-        _rec.log_run(rec, log, model, sc.recording.rate_3d, sc.terrain)
-    rec.flush()
-    rec.disconnect()
-    tmp.replace(path)
+
+    def write(tmp: Path) -> None:
+        rec = rr.RecordingStream(_rec.APP_ID, send_properties=False)
+        rec.save(str(tmp), default_blueprint=_rec.default_blueprint(has_torques))
+        rec.send_recording_name(f"sweep {worst.scenario.name if worst else ''}".strip())
+        rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        _log_paths(rec, rows, paths)
+        if worst is not None and log is not None and log.n >= 1:
+            rec.log("sweep/worst", rr.TextDocument(f"{worst.run_id}: {why}"), static=True)
+            sc = worst.scenario
+            _rec.log_run(rec, log, model, sc.recording.rate_3d, sc.terrain)
+        rec.flush()
+        rec.disconnect()
+
+    atomic_with(path, write, suffix=".rrd")
     return problems
 
 
 def write_run_recording(path: Path, log: RunLog, scenario: Any) -> None:
     """One run's own recording (``--record all``: ``recordings/<run_id>.rrd``)."""
     model = load_model(resolve_scene(scenario))
-    tmp = path.with_name(f".{path.stem}.tmp-{os.getpid()}.rrd")
-    _rec.write_recording(
-        log, tmp, model, rate_3d=scenario.recording.rate_3d, patches=scenario.terrain
+    atomic_with(
+        path,
+        lambda tmp: _rec.write_recording(
+            log, tmp, model, rate_3d=scenario.recording.rate_3d, patches=scenario.terrain
+        ),
+        suffix=".rrd",
     )
-    tmp.replace(path)

@@ -25,7 +25,7 @@ import json
 import os
 import re
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +41,15 @@ from .execute import DERIVED, RunRecord
 from .plan import Run, scenario_path
 from .spec import SweepError, SweepSpec
 
-__all__ = ["FORMAT", "NOT_RESULTS", "Store", "atomic_write", "column_values", "rows_to_table"]
+__all__ = [
+    "FORMAT",
+    "NOT_RESULTS",
+    "Store",
+    "atomic_with",
+    "atomic_write",
+    "column_values",
+    "rows_to_table",
+]
 
 #: Version of the out folder's layout (manifest.json "format").
 FORMAT = 1
@@ -50,23 +58,21 @@ _PART = re.compile(r"part-(\d{5,})\.parquet")
 NOT_RESULTS = ("wall_s", "real_time_factor", "batch_size")
 
 
-def atomic_write(path: Path, data: bytes | str) -> None:
-    """Write ``data`` to ``path`` atomically (temporary file, fsync, rename)."""
-    raw = data.encode() if isinstance(data, str) else data
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(raw)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _atomic_with(path: Path, writer: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+def atomic_with(path: Path, writer: Callable[[Path], Any], suffix: str = "") -> None:
+    """Write ``path`` atomically: ``writer`` writes a temporary file in the same folder (named
+    ``.<name>.tmp-<pid><suffix>``: ``suffix`` for a writer that wants an ending, ``.rrd``), which
+    is flushed to disk (fsync) and renamed over ``path``."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}{suffix}")
     writer(tmp)
     with open(tmp, "rb") as f:
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def atomic_write(path: Path, data: bytes | str) -> None:
+    """Write ``data`` to ``path`` atomically (``atomic_with``)."""
+    raw = data.encode() if isinstance(data, str) else data
+    atomic_with(path, lambda tmp: tmp.write_bytes(raw))
 
 
 def _column_kind(values: Sequence[Any]) -> str:
@@ -301,12 +307,12 @@ class Store:
         p = self.out / "parts" / f"part-{n:05d}.parquet"
         (self.out / "parts").mkdir(exist_ok=True)
         if paths:
-            _atomic_with(
+            atomic_with(
                 p.with_suffix(".npz"),
                 lambda tmp: _savez(tmp, paths),
             )
         table = rows_to_table(rows)
-        _atomic_with(p, lambda tmp: pq.write_table(table, tmp))
+        atomic_with(p, lambda tmp: pq.write_table(table, tmp))
         return p
 
     def add(self, records: Iterable[RunRecord]) -> int:
@@ -335,8 +341,8 @@ class Store:
     def write_results(self) -> pa.Table:
         """Rebuild ``results.parquet`` and ``results.csv`` from the rows (atomically)."""
         table = self.table()
-        _atomic_with(self.out / "results.parquet", lambda tmp: pq.write_table(table, tmp))
-        _atomic_with(self.out / "results.csv", lambda tmp: pacsv.write_csv(table, tmp))
+        atomic_with(self.out / "results.parquet", lambda tmp: pq.write_table(table, tmp))
+        atomic_with(self.out / "results.csv", lambda tmp: pacsv.write_csv(table, tmp))
         self._last_results = time.monotonic()
         return table
 
