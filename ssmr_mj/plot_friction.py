@@ -15,45 +15,33 @@ log).
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .icr_boundary import PAPER_MU_LOW
 from .plant_base import WHEELS
+from .plot_base import WHEEL_COLORS, has_finite, legend_beside, new_figure
 from .runlog import RunLog
 
 __all__ = ["CAPTION", "friction_limit_figure", "has_friction_limit"]
 
 CAPTION = "Friction estimate and the limit that follows it"
-_WHEEL_COLORS = ("#d62728", "#9467bd", "#8c564b", "#e377c2")
 
 
 def has_friction_limit(log: RunLog) -> bool:
     """Whether the log has an estimate or a limit to draw (finite mu_hat or a_max)."""
-    return any(
-        name in log.signals and bool(np.any(np.isfinite(log.signals[name])))
-        for name in ("mu_hat", "a_max")
-    )
-
-
-def _legend(ax) -> None:  # type: ignore[no-untyped-def]
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
-                  fontsize="x-small")  # fmt: skip
+    return any(has_finite(log, name) for name in ("mu_hat", "a_max"))
 
 
 def friction_limit_figure(log: RunLog, title: str = CAPTION) -> Figure:
     """The two panels (module docstring); NaN samples stay gaps."""
-    fig = Figure(figsize=(8.6, 5.2), dpi=120)
-    FigureCanvasAgg(fig)
-    fig.subplots_adjust(left=0.1, right=0.76, bottom=0.1, top=0.92, hspace=0.15)
+    fig = new_figure((8.6, 5.2), bottom=0.1, top=0.92, hspace=0.15)
     ax_mu, ax_a = fig.subplots(2, 1, sharex=True)
     t = log["t"]
     sig = log.signals
     nan = np.full(log.n, np.nan)
     if "mu" in sig:
         for i, w in enumerate(WHEELS):
-            ax_mu.plot(t, sig["mu"][:, i], color=_WHEEL_COLORS[i], linewidth=0.8,
+            ax_mu.plot(t, sig["mu"][:, i], color=WHEEL_COLORS[i], linewidth=0.8,
                        label=f"$\\mu_{i + 1}$ ({w}), true")  # fmt: skip
     ax_mu.plot(t, sig.get("mu_hat", nan), color="#1f77b4", linewidth=2.0,
                label=r"$\hat\mu$, estimate")  # fmt: skip
@@ -65,7 +53,7 @@ def friction_limit_figure(log: RunLog, title: str = CAPTION) -> Figure:
     ax_mu.set_ylabel(r"friction $\mu$ [-]")
     ax_mu.set_ylim(bottom=0.0)
     ax_mu.grid(True, alpha=0.3)
-    _legend(ax_mu)
+    legend_beside(ax_mu, fontsize="x-small")
     ax_a.plot(t, sig.get("a_max", nan), color="#d62728", linewidth=2.0,
               label=r"$a_{max}(t)$ [m/s$^2$]")  # fmt: skip
     if "eta" in sig:
@@ -74,7 +62,7 @@ def friction_limit_figure(log: RunLog, title: str = CAPTION) -> Figure:
     ax_a.set_ylabel(r"limit on $|v_x \omega|$ [m/s$^2$]")
     ax_a.set_xlabel("t [s]")
     ax_a.grid(True, alpha=0.3)
-    _legend(ax_a)
+    legend_beside(ax_a, fontsize="x-small")
     m = log.meta
     run = ", ".join(str(m[k]) for k in ("scenario", "plant", "a_max_from") if m.get(k))
     ax_mu.set_title(title + (f"  [{run}]" if run else ""), fontsize="medium")

@@ -27,12 +27,12 @@ from typing import Literal
 
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .errors import InputError
 from .metrics import ICR_OMEGA_MIN
 from .plant_base import WHEELS
+from .plot_base import DPI, WHEEL_COLORS, has_finite, legend_beside, new_figure
 from .plot_friction import CAPTION, friction_limit_figure, has_friction_limit
 from .runlog import RunLog
 
@@ -42,14 +42,9 @@ _COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c")
 #: Commanded traces: a darker shade of the measured signal's colour, dotted, drawn on top.
 _CMD_COLORS = ("#0b2e59", "#8a3b00")
 _CMD_STYLE = ":"
-_WHEEL_COLORS = ("#d62728", "#9467bd", "#8c564b", "#e377c2")
 #: ICR bounds: (rear axle -b, front axle a), grey in two styles.
 _BOUND_STYLES = (":", "-.")
 _BOUND_COLOR = "0.45"
-_DPI = 120
-_SIZE = (8.6, 3.6)
-#: Right edge of the axes [figure fraction]: the legends sit to the right of it.
-_AXES_RIGHT = 0.76
 
 #: Figure name -> caption (the paper's, with "SSMR" or "Unicycle").
 CAPTIONS: dict[str, str] = {
@@ -64,38 +59,17 @@ CAPTIONS: dict[str, str] = {
 }
 
 
-def _new_figure(size: tuple[float, float] = _SIZE, **adjust: float) -> Figure:
-    """A figure on the Agg canvas; fixed margins (a layout engine would double the drawing time)."""
-    fig = Figure(figsize=size, dpi=_DPI)
-    FigureCanvasAgg(fig)
-    margins = {"left": 0.1, "right": _AXES_RIGHT, "bottom": 0.13, "top": 0.9, **adjust}
-    fig.subplots_adjust(**margins)
-    return fig
-
-
 def _title(log: RunLog, name: str, caption: str | None = None) -> str:
     m = log.meta
     run = ", ".join(str(m[k]) for k in ("scenario", "plant") if k in m)
     return (caption or CAPTIONS[name]) + (f"  [{run}]" if run else "")
 
 
-def _legend_beside(ax: Axes, fontsize: str = "small", ncol: int = 1) -> None:
-    """The axes' legend outside its right edge (top aligned), where it cannot cover data."""
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(
-            loc="upper left",
-            bbox_to_anchor=(1.01, 1.0),
-            borderaxespad=0.0,
-            fontsize=fontsize,
-            ncol=ncol,
-        )
-
-
 def _finish(ax: Axes, ylabel: str) -> None:
     ax.set_xlabel("t [s]")
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
-    _legend_beside(ax)
+    legend_beside(ax)
 
 
 def _styled(ax: Axes, t: np.ndarray, cols: Sequence[np.ndarray], labels: Sequence[str]) -> None:
@@ -104,7 +78,7 @@ def _styled(ax: Axes, t: np.ndarray, cols: Sequence[np.ndarray], labels: Sequenc
 
 
 def _errors(log: RunLog, name: str) -> Figure:
-    fig = _new_figure()
+    fig = new_figure()
     ax = fig.add_subplot()
     e = log["err"]
     _styled(
@@ -117,7 +91,7 @@ def _errors(log: RunLog, name: str) -> Figure:
 
 
 def _velocities(log: RunLog, name: str, with_vy: bool) -> Figure:
-    fig = _new_figure()
+    fig = new_figure()
     ax = fig.add_subplot()
     t, eta = log["t"], log["eta"]
     cols = [eta[:, 0], eta[:, 1]] + ([eta[:, 2]] if with_vy else [])
@@ -134,7 +108,7 @@ def _velocities(log: RunLog, name: str, with_vy: bool) -> Figure:
 
 
 def _aux(log: RunLog, name: str) -> Figure:
-    fig = _new_figure()
+    fig = new_figure()
     ax = fig.add_subplot()
     z = log["z"]
     # z = q~ o x_d^-1 (22): z_1 an angle, (z_2, z_3) a position (docs/derivation.md)
@@ -170,7 +144,7 @@ def _draw_icr_bounds(ax: Axes, log: RunLog, labelled: bool = True) -> None:
 
 
 def _icr_zs(log: RunLog, name: str) -> Figure:
-    fig = _new_figure()
+    fig = new_figure()
     ax = fig.add_subplot()
     label = rf"$p_{{Ix}}$ [m] ($|\omega| \geq {ICR_OMEGA_MIN:g}$ rad/s)"
     _styled(ax, log["t"], [_p_ix_judged(log), log["z_s"]], [label, r"$z_s$ [m]"])
@@ -192,16 +166,14 @@ WHEEL_PANELS: tuple[tuple[str, str, str, str], ...] = (
 
 def _wheel_panels(log: RunLog) -> list[tuple[str, str, str, str]]:
     """The panels of torques_and_wheels the log has finite data for (no empty panel)."""
-    return [p for p in WHEEL_PANELS if _has_finite(log, p[0])]
+    return [p for p in WHEEL_PANELS if has_finite(log, p[0])]
 
 
 def _torques_and_wheels(log: RunLog, name: str) -> Figure:
     panels = _wheel_panels(log)
     n = len(panels)
     height = 1.2 + 1.75 * n
-    fig = _new_figure(
-        size=(8.6, height), bottom=0.55 / height, top=1.0 - 0.45 / height, hspace=0.15
-    )
+    fig = new_figure(size=(8.6, height), bottom=0.55 / height, top=1.0 - 0.45 / height, hspace=0.15)
     axs = np.atleast_1d(fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0])
     t = log["t"]
     sig = log.signals
@@ -215,11 +187,11 @@ def _torques_and_wheels(log: RunLog, name: str) -> Figure:
             ax.set_ylabel("scaling s [-]")
         else:
             for i, w in enumerate(WHEELS):
-                ax.plot(t, sig[key][:, i], color=_WHEEL_COLORS[i], linewidth=1.0,
+                ax.plot(t, sig[key][:, i], color=WHEEL_COLORS[i], linewidth=1.0,
                         label=f"${sym}_{i + 1}$ ({w}) [{unit}]")  # fmt: skip
             ax.set_ylabel(f"{what[:-1] if what.endswith('s') else what} ${sym}_i$ [{unit}]")
         ax.grid(True, alpha=0.3)
-        _legend_beside(ax, fontsize="x-small")
+        legend_beside(ax, fontsize="x-small")
     axs[-1].set_xlabel("t [s]")
     shown = [p[1] for p in panels]
     caption = ", ".join(shown[:-1]) + f" and {shown[-1]}" if len(shown) > 1 else shown[0]
@@ -258,10 +230,6 @@ def _check(log: RunLog) -> None:
         raise InputError(f"plots: the run log has {log.n} sample(s); a figure needs at least 2")
 
 
-def _has_finite(log: RunLog, name: str) -> bool:
-    return name in log.signals and bool(np.any(np.isfinite(log.signals[name])))
-
-
 def figure_names(log: RunLog, which: Literal["auto", "all"] = "auto") -> list[str]:
     """The figures ``paper_figures`` writes for this log (see the module docstring)."""
     if which == "all":
@@ -271,7 +239,7 @@ def figure_names(log: RunLog, which: Literal["auto", "all"] = "auto") -> list[st
     if log.meta.get("plant") == "unicycle":
         return ["fig7_errors", "fig8_velocities"]
     names = ["fig3_errors", "fig4_velocities", "fig5_aux", "fig6_icr_zs"]
-    if _has_finite(log, "torque") or _has_finite(log, "wheel_normal"):
+    if has_finite(log, "torque") or has_finite(log, "wheel_normal"):
         names.append("torques_and_wheels")
     return names + (["friction_limit"] if has_friction_limit(log) else [])
 
@@ -300,7 +268,7 @@ def paper_figures(
     for name in figure_names(log, which):
         fig = _BUILDERS[name](log, name)
         p = out / f"{name}.png"
-        fig.savefig(p, dpi=_DPI, metadata={"Software": None})
+        fig.savefig(p, dpi=DPI, metadata={"Software": None})
         paths.append(p)
     return paths
 
@@ -337,7 +305,7 @@ def compare_figure(logs: Sequence[RunLog]) -> Figure:
     scen = {str(lg.meta["scenario"]) for lg in logs if "scenario" in lg.meta}
     if len(scen) > 1:
         raise InputError(f"compare_plants: the runs are of different scenarios {sorted(scen)}")
-    fig = _new_figure(size=(12.0, 8.2), left=0.07, right=0.98, bottom=0.07, top=0.91, wspace=0.3)
+    fig = new_figure(size=(12.0, 8.2), left=0.07, right=0.98, bottom=0.07, top=0.91, wspace=0.3)
     axs = fig.subplots(3, 3, sharex=True)
     colors = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b")
     for i, lg in enumerate(logs):
@@ -395,5 +363,5 @@ def compare_plants(logs: Sequence[RunLog], out_path: str | Path) -> Path:
     if out.suffix.lower() not in (".png", ".pdf", ".svg"):
         out = out / "compare_plants.png"
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=_DPI, metadata={"Software": None} if out.suffix == ".png" else None)
+    fig.savefig(out, dpi=DPI, metadata={"Software": None} if out.suffix == ".png" else None)
     return out
