@@ -23,6 +23,14 @@ from .runlog import RunLog
 #: |omega| [rad/s] from which a sample counts for the ICR metrics.
 ICR_OMEGA_MIN = 0.1
 
+
+def is_turning(omega: np.ndarray) -> np.ndarray:
+    """Where the robot turns enough for its ICR to be judged: |omega| >= ``ICR_OMEGA_MIN``
+    (omega [rad/s], the body yaw rate; NaN is not turning). The metrics, Fig. 6 and the
+    recording's ICR all use it."""
+    return np.abs(omega) >= ICR_OMEGA_MIN
+
+
 _NAMES = (
     "t",
     "err",
@@ -95,7 +103,7 @@ def compute_metrics_batch(
     steady = valid & (np.where(valid, t, np.inf) >= steady_from[:, None])
     err, eta = signals["err"], signals["eta"]
     omega, v_x, v_y = eta[..., 0], eta[..., 1], eta[..., 2]
-    turning = valid & (np.abs(np.where(valid, omega, 0.0)) >= ICR_OMEGA_MIN)
+    turning = valid & is_turning(np.where(valid, omega, 0.0))
     p_ix = signals["p_ix"]
     lo, hi = icr_bounds
     outside = turning & ((p_ix < lo) | (p_ix > hi))

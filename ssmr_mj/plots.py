@@ -30,7 +30,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from .errors import InputError
-from .metrics import ICR_OMEGA_MIN
+from .metrics import ICR_OMEGA_MIN, is_turning
 from .plant_base import WHEELS
 from .plot_base import DPI, WHEEL_COLORS, has_finite, legend_beside, new_figure
 from .plot_friction import CAPTION, friction_limit_figure, has_friction_limit
@@ -131,7 +131,7 @@ def _p_ix_judged(log: RunLog) -> np.ndarray:
     """p_Ix [m] where the metrics judge it (|omega| >= ICR_OMEGA_MIN), NaN (a gap) elsewhere:
     near omega = 0 it is a ratio of two small numbers, and its spikes are not an ICR excursion."""
     omega = log["eta"][:, 0]
-    return np.where(np.abs(omega) >= ICR_OMEGA_MIN, log["p_ix"], np.nan)
+    return np.where(is_turning(omega), log["p_ix"], np.nan)
 
 
 def _draw_icr_bounds(ax: Axes, log: RunLog, labelled: bool = True) -> None:

@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 
 from ..errors import InputError
 from ..friction import Patch
-from ..metrics import ICR_OMEGA_MIN
+from ..metrics import is_turning
 from ..runlog import RunLog
 from .entities import _C_WHEEL, ENTITIES, TIMELINE
 from .geometry import _body_name, _free_root_body, _log_model_geoms, _xyzw, entity_part
@@ -203,7 +203,7 @@ def log_motion(
         show = (
             np.isfinite(p_ix)
             & np.isfinite(omega)
-            & (np.abs(np.nan_to_num(omega)) >= ICR_OMEGA_MIN)
+            & is_turning(np.nan_to_num(omega))
             & np.all(np.isfinite(qi), axis=1)
         )
         th = qi[show, 0]
