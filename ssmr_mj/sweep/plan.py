@@ -34,8 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SsmrError
-from ..paths import models_dir
-from ..scenario import Scenario, from_dict, resolve_scene, to_dict, to_toml
+from ..scenario import Scenario, from_dict, to_dict, to_toml, with_absolute_scene
 from ..scenario.toml import inline
 from . import keys as K
 from .overrides import Override, _schema_table
@@ -54,23 +53,19 @@ class Run:
     Attributes:
         index: i, the run's position in the sweep (see the module docstring).
         run_id: the stable id (``0007-3f2a9c1b``), the key of its row and of its files.
-        grid_index: the index of the value of every grid key.
         sample: j, the sample.
         values: every varied key (grid, then random) -> the run's value.
         scenario: the validated scenario (its ``name`` is ``<sweep>-<index>``).
+        toml: the scenario as the file ``scenarios/<run_id>.toml`` holds it (``to_toml``; the
+            run id hashes this text).
     """
 
     index: int
     run_id: str
-    grid_index: tuple[int, ...]
     sample: int
     values: dict[str, Any]
     scenario: Scenario
-
-    @property
-    def toml(self) -> str:
-        """The scenario as the file ``scenarios/<run_id>.toml`` holds it."""
-        return to_toml(self.scenario)
+    toml: str = dataclasses.field(repr=False)
 
 
 def sample_rng(seed: int, sample: int, key: str) -> np.random.Generator:
@@ -100,18 +95,13 @@ def _validate(data: dict[str, Any], base: Scenario) -> Scenario:
     """The scenario of ``data``, validated as ``load_scenario`` validates a file; messages are
     anchored at ``_AT`` (``"@: limits.safety: must be in (0, 1], got 1.2"``)."""
     sc = from_dict(Scenario, data, _AT)
-    probe = dataclasses.replace(sc, source=base.source)
     try:
-        scene = resolve_scene(probe)
+        # a scene beside the base file: the exported scenario names it by its absolute path
+        probe = with_absolute_scene(dataclasses.replace(sc, source=base.source))
     except SsmrError as exc:
         body = str(exc).split(": ", 1)[-1]
         raise SweepError(f"{_AT}: {body}") from None
-    if scene.resolve() != (models_dir() / sc.plant.scene).resolve():
-        # a scene beside the base file: the exported scenario names it by its absolute path
-        data = copy.deepcopy(data)
-        data["plant"]["scene"] = str(scene.resolve())
-        sc = from_dict(Scenario, data, _AT)
-    return sc
+    return dataclasses.replace(probe, source=sc.source)
 
 
 @dataclass(frozen=True)
@@ -172,10 +162,6 @@ def _checked(
         raise _anchor(exc, blames, spec, context) from None
 
 
-def _apply_checked(data: dict[str, Any], b: _Blame, value: Any, spec: SweepSpec) -> None:
-    _apply(data, b.override.path, value, b.where(spec))
-
-
 def expand(spec: SweepSpec, *, force: bool = False) -> list[Run]:
     """Every run of ``spec``, validated (see the module docstring for the order and the ids).
 
@@ -204,21 +190,21 @@ def expand(spec: SweepSpec, *, force: bool = False) -> list[Run]:
     # [set] alone, then every grid value and every choice alone: a bad value is named precisely
     set_data = copy.deepcopy(base_data)
     for o in sets:
-        _apply_checked(set_data, _Blame(o), o.value, spec)
+        _apply(set_data, o.path, o.value, _Blame(o).where(spec))
     set_blames = [_Blame(o) for o in sets]
     _checked(copy.deepcopy(set_data), base, set_blames, spec, "base with [set]")
     for o in grid:
         for k, v in enumerate(o.value):
             d = copy.deepcopy(set_data)
             b = _Blame(o, k)
-            _apply_checked(d, b, v, spec)
+            _apply(d, o.path, v, b.where(spec))
             _checked(d, base, [b, *set_blames], spec, f'grid."{o.key}"[{k}]')
     for o in rand:
         if o.value.kind == "choice":
             for k, v in enumerate(o.value.args):
                 d = copy.deepcopy(set_data)
                 b = _Blame(o, label=f"{o.where(spec.where)}: choice[{k}]")
-                _apply_checked(d, b, v, spec)
+                _apply(d, o.path, v, b.where(spec))
                 _checked(d, base, [b, *set_blames], spec, f'random."{o.key}": choice[{k}]')
 
     draws = [
@@ -240,20 +226,21 @@ def expand(spec: SweepSpec, *, force: bool = False) -> list[Run]:
             blames: list[_Blame] = []
             for o, k in zip(grid, gi, strict=True):
                 b = _Blame(o, k)
-                _apply_checked(d, b, o.value[k], spec)
+                _apply(d, o.path, o.value[k], b.where(spec))
                 values[o.key] = o.value[k]
                 blames.append(b)
             for o in rand:
                 v = draws[j][o.key]
                 b = _Blame(o, None, v, f"{i:0{width}d}")
-                _apply_checked(d, b, v, spec)
+                _apply(d, o.path, v, b.where(spec))
                 values[o.key] = v
                 blames.append(b)
             label = ", ".join(f"{k} = {inline(v)}" for k, v in values.items())
             context = f"run {i:0{width}d}" + (f" ({label})" if label else "")
             sc = _checked(d, base, [*blames, *set_blames], spec, context)
-            h = hashlib.sha256(to_toml(sc).encode()).hexdigest()[:8]
-            runs.append(Run(i, f"{i:0{width}d}-{h}", tuple(gi), j, values, sc))
+            text = to_toml(sc)
+            h = hashlib.sha256(text.encode()).hexdigest()[:8]
+            runs.append(Run(i, f"{i:0{width}d}-{h}", j, values, sc, text))
     return runs
 
 

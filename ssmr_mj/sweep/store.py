@@ -25,7 +25,7 @@ import json
 import os
 import re
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +41,15 @@ from .execute import DERIVED, RunRecord
 from .plan import Run, scenario_path
 from .spec import SweepError, SweepSpec
 
-__all__ = ["FORMAT", "NOT_RESULTS", "Store", "atomic_write", "column_values", "rows_to_table"]
+__all__ = [
+    "FORMAT",
+    "NOT_RESULTS",
+    "Store",
+    "atomic_with",
+    "atomic_write",
+    "column_values",
+    "rows_to_table",
+]
 
 #: Version of the out folder's layout (manifest.json "format").
 FORMAT = 1
@@ -50,23 +58,21 @@ _PART = re.compile(r"part-(\d{5,})\.parquet")
 NOT_RESULTS = ("wall_s", "real_time_factor", "batch_size")
 
 
-def atomic_write(path: Path, data: bytes | str) -> None:
-    """Write ``data`` to ``path`` atomically (temporary file, fsync, rename)."""
-    raw = data.encode() if isinstance(data, str) else data
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as f:
-        f.write(raw)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _atomic_with(path: Path, writer: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+def atomic_with(path: Path, writer: Callable[[Path], Any], suffix: str = "") -> None:
+    """Write ``path`` atomically: ``writer`` writes a temporary file in the same folder (named
+    ``.<name>.tmp-<pid><suffix>``: ``suffix`` for a writer that wants an ending, ``.rrd``), which
+    is flushed to disk (fsync) and renamed over ``path``."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}{suffix}")
     writer(tmp)
     with open(tmp, "rb") as f:
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def atomic_write(path: Path, data: bytes | str) -> None:
+    """Write ``data`` to ``path`` atomically (``atomic_with``)."""
+    raw = data.encode() if isinstance(data, str) else data
+    atomic_with(path, lambda tmp: tmp.write_bytes(raw))
 
 
 def _column_kind(values: Sequence[Any]) -> str:
@@ -81,15 +87,16 @@ def _column_kind(values: Sequence[Any]) -> str:
     return "toml"
 
 
-def column_values(runs: Sequence[Run], key: str) -> tuple[str, dict[str, Any]]:
-    """The column of a varied key: its kind and run_id -> cell (tables as inline TOML text)."""
+def column_values(runs: Sequence[Run], key: str) -> dict[str, Any]:
+    """The column of a varied key: run_id -> cell (ints with floats as floats, tables and mixed
+    kinds as inline TOML text)."""
     values = [r.values[key] for r in runs]
     kind = _column_kind(values)
     if kind == "float":
-        return kind, {r.run_id: float(r.values[key]) for r in runs}
+        return {r.run_id: float(r.values[key]) for r in runs}
     if kind == "toml":
-        return kind, {r.run_id: _toml.inline(r.values[key]) for r in runs}
-    return kind, {r.run_id: r.values[key] for r in runs}
+        return {r.run_id: _toml.inline(r.values[key]) for r in runs}
+    return {r.run_id: r.values[key] for r in runs}
 
 
 class Store:
@@ -136,7 +143,7 @@ class Store:
                     f"{self.where}: exists and is not a sweep folder (no manifest.json); "
                     "choose another --out"
                 )
-        h = self.spec.spec_hash()
+        h = self.spec.spec_hash
         self._changed = False
         if manifest.is_file():
             try:
@@ -199,7 +206,7 @@ class Store:
                 {
                     "format": FORMAT,
                     "name": self.spec.name,
-                    "spec_hash": self.spec.spec_hash(),
+                    "spec_hash": self.spec.spec_hash,
                     "runs": len(self.runs),
                     "ssmr_mj": __version__,
                     "varied": self.spec.varied,
@@ -245,13 +252,18 @@ class Store:
             )
         self._dropped_files = bool(dropped)
 
+    def _head(self, run_id: str) -> dict[str, Any]:
+        """The first columns of a run's row: run_id, index, sample and this spec's varied keys."""
+        run = self.by_id[run_id]
+        head: dict[str, Any] = {"run_id": run_id, "index": run.index, "sample": run.sample}
+        for key, cells in self._columns.items():
+            head[key] = cells[run_id]
+        return head
+
     def _refreshed(self, row: dict[str, Any]) -> dict[str, Any]:
         """A stored row with this spec's index, sample and varied columns (a run kept through
         ``--force`` on a changed spec gets the new spec's columns; the results are its own)."""
-        run = self.by_id[row["run_id"]]
-        out: dict[str, Any] = {"run_id": run.run_id, "index": run.index, "sample": run.sample}
-        for key, (_, cells) in self._columns.items():
-            out[key] = cells[run.run_id]
+        out = self._head(row["run_id"])
         skip = {"run_id", "index", "sample", *self._old_varied, *self._columns}
         out.update({k: v for k, v in row.items() if k not in skip})
         return out
@@ -279,10 +291,7 @@ class Store:
 
     def row(self, rec: RunRecord) -> dict[str, Any]:
         """One results row: run_id, index, sample, the varied keys, DERIVED, the metrics."""
-        run = self.by_id[rec.run_id]
-        row: dict[str, Any] = {"run_id": rec.run_id, "index": run.index, "sample": run.sample}
-        for key, (_, cells) in self._columns.items():
-            row[key] = cells[rec.run_id]
+        row = self._head(rec.run_id)
         for k in DERIVED:
             row[k] = rec.derived.get(k)
         for k, v in rec.metrics.items():
@@ -298,12 +307,12 @@ class Store:
         p = self.out / "parts" / f"part-{n:05d}.parquet"
         (self.out / "parts").mkdir(exist_ok=True)
         if paths:
-            _atomic_with(
+            atomic_with(
                 p.with_suffix(".npz"),
                 lambda tmp: _savez(tmp, paths),
             )
         table = rows_to_table(rows)
-        _atomic_with(p, lambda tmp: pq.write_table(table, tmp))
+        atomic_with(p, lambda tmp: pq.write_table(table, tmp))
         return p
 
     def add(self, records: Iterable[RunRecord]) -> int:
@@ -332,8 +341,8 @@ class Store:
     def write_results(self) -> pa.Table:
         """Rebuild ``results.parquet`` and ``results.csv`` from the rows (atomically)."""
         table = self.table()
-        _atomic_with(self.out / "results.parquet", lambda tmp: pq.write_table(table, tmp))
-        _atomic_with(self.out / "results.csv", lambda tmp: pacsv.write_csv(table, tmp))
+        atomic_with(self.out / "results.parquet", lambda tmp: pq.write_table(table, tmp))
+        atomic_with(self.out / "results.csv", lambda tmp: pacsv.write_csv(table, tmp))
         self._last_results = time.monotonic()
         return table
 
