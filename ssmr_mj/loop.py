@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers._bind import bind_kernel
 from controllers._jit import kernel
 from controllers.laws import N_CMD
 
@@ -61,7 +62,7 @@ class LoopState:
         sat_steps: (N,) saturated torque steps since the last sample.
         last_sample: (N,) the physics step of each robot's last sample (-1: none yet).
         steps: (N,) physics steps each robot completed.
-        reason: one line per robot that stopped early, else None.
+        reason: one line per robot that stopped early, else None (set when it stops).
     """
 
     n: int
@@ -130,7 +131,7 @@ class ClosedLoop:
     def __init__(self, parts: Any, log: BatchLog) -> None:
         self.p = parts
         self.log = log
-        self.state = LoopState(parts.n)
+        self.state: LoopState  # built by reset()
         self.dt = float(parts.dt)
         self.ctrl_dt = parts.k_ctrl * self.dt  # the tick's length in physics steps
         self._mu = np.zeros((parts.n, 4))
@@ -139,13 +140,18 @@ class ClosedLoop:
         self._dtau = np.zeros(parts.n)
         self._tau_side = np.zeros((parts.n, 2))
         self._sat = np.zeros(parts.n, dtype=bool)
-        self._stopping = np.zeros(parts.n, dtype=bool)
+        self._stopping = np.zeros(parts.n, dtype=bool)  # unstable at this tick: logged, stopped
+        self._unstable: list[tuple[int, str]] = []  # those robots and their reasons
         self._moving = np.ones(parts.n, dtype=bool)  # active and not stopping: gets torques
         self._ref = parts.reference.sample(np.zeros(parts.n))
+        self._torque = parts.plant.input_kind == "torque"
         self._layer_step: Callable[[], None] | None = None
         self._drive: Callable[[], None] | None = None
-        self._estimate_step: Callable[[], object] | None = None
+        self._estimate_step: Callable[[], object] = _nothing
+        self._count_saturated: Callable[[], object] = _nothing
         self._known_failed = 0
+        self._row = 0  # the next row of the running robots (they share their sample count)
+        self._fill: tuple[Any, ...] = ()  # fill_sample's arguments after (which, row, k)
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self) -> None:
@@ -155,8 +161,18 @@ class ClosedLoop:
         p.law.reset()
         self.state = st = LoopState(p.n)
         self._moving[:] = True
+        self._stopping[:] = False
+        self._unstable = []
         self._known_failed = 0
+        self._row = 0
         p.friction.reset()
+        fr, a = p.friction, self.log.signals
+        self._fill = (
+            self.dt, st.tau, st.s, self._ref.q, p.plant.q, st.eta_d, st.cmd, self._mu,
+            p.terrain is not None, fr.mu_hat, fr.mu_used, p.scaled, p.limits, A_MAX_COL,
+            self._torque, self._tau_side, self._moving, st.last_sample, st.sat_steps,
+            self.log.count, *(a[name] for name in _FILLED),
+        )  # fmt: skip
         if p.layer is not None:
             p.layer.reset()
             ws = p.plant.wheel_speed if p.layer.needs_wheel_speed else None
@@ -166,7 +182,9 @@ class ClosedLoop:
                 self._sat,
             )  # fmt: skip
             self._drive = p.plant.bind_side_torques(self._tau_side, self._moving)
-            self._estimate_step = p.friction.bind(p.plant, self._tau_side, self.dt, self._moving)
+            est = p.friction.bind(p.plant, self._tau_side, self.dt, self._moving)
+            self._estimate_step = est if est is not None else _nothing
+            self._count_saturated = bind_kernel(_count_saturated, st.sat_steps, self._sat)
 
     def _stop(self, i: int, k: int, reason: str) -> None:
         st = self.state
@@ -212,6 +230,7 @@ class ClosedLoop:
         )  # fmt: skip
         stopping = self._stopping
         stopping[:] = False
+        self._unstable = []
         if np.any(code[act]):  # rare: name each robot's reason
             for i in np.flatnonzero(act & (code != 0)).tolist():
                 c = int(code[i])
@@ -221,13 +240,13 @@ class ClosedLoop:
                 elif c == command.NONFINITE:
                     raw = st.cmd[i, :2]
                     self._stop(i, k, f"the kinematic law gave {raw} at t = {t:.3f} s")
-                else:  # unstable: log this last sample, then stop the robot
+                else:  # unstable: log this last sample, then stop the robot (run)
                     stopping[i] = True
-                    st.reason[i] = reason(c, q[i], eta[i], ref.q[i], t)
+                    self._unstable.append((i, reason(c, q[i], eta[i], ref.q[i], t)))
             act = st.active
         p.law.advance(self._dtau, act)
         np.logical_and(act, ~stopping, out=self._moving)
-        if p.plant.input_kind == "velocity":
+        if not self._torque:
             p.plant.set_velocity(st.eta_d, self._moving)
 
     def torque_step(self) -> None:
@@ -236,36 +255,28 @@ class ClosedLoop:
         saturated."""
         self._layer_step()  # type: ignore[misc]
         self._drive()  # type: ignore[misc]
-        if self._estimate_step is not None:
-            self._estimate_step()
-        np.add(self.state.sat_steps, self._sat, out=self.state.sat_steps)
+        self._estimate_step()
+        self._count_saturated()
 
     def measure(self, which: np.ndarray) -> None:
-        """Before the tick: the plant's state at t_k (pose, velocity, wheels, loads) of the robots
-        in ``which`` (N,) bool into their next row (counted by :meth:`record`)."""
+        """Before the tick: the plant's state at t_k (pose, velocity, wheels, loads) of the running
+        robots in ``which`` (N,) bool into their next row (counted by :meth:`record`)."""
         if which.any():
-            self.p.plant.measure(self.log.signals, int(self.log.count[which][0]), which)
+            self.p.plant.measure(self.log.signals, self._row, which)
 
     def record(self, k: int, which: np.ndarray, measured: bool) -> None:
-        """After the torque layer: one sample of the robots in ``which`` (N,) bool, at their next
-        row: the tick's command and law outputs, the torques and the friction in force from t_k
-        on (``ssmr_mj.runlog.fill_sample``), and (unless ``measured`` before the tick) the
-        plant's state."""
-        p, st, log = self.p, self.state, self.log
+        """After the torque layer: one sample of the running robots in ``which`` (N,) bool, at
+        their next row: the tick's command and law outputs, the torques and the friction in force
+        from t_k on (``ssmr_mj.runlog.fill_sample``, arguments bound in :meth:`reset`), and
+        (unless ``measured`` before the tick) the plant's state.
+
+        The running robots share their row (every one is sampled at every logged step; a robot
+        that stops stops counting): :meth:`run` moves it on after each logged sample."""
         if not which.any():
             return
-        row = int(log.count[which][0])  # robots still running share their sample count
-        a = log.signals
         if not measured:
-            p.plant.measure(a, row, which)
-        fr = p.friction
-        fill_sample(
-            which, row, k, self.dt, st.tau, st.s, self._ref.q, p.plant.q, st.eta_d, st.cmd,
-            self._mu, p.terrain is not None, fr.mu_hat, fr.mu_used, p.scaled, p.limits,
-            A_MAX_COL, p.plant.input_kind == "torque", self._tau_side, self._moving,
-            st.last_sample, st.sat_steps, log.count,
-            *(a[name] for name in _FILLED),
-        )  # fmt: skip
+            self.p.plant.measure(self.log.signals, self._row, which)
+        fill_sample(which, self._row, k, *self._fill)
 
     # ------------------------------------------------------------------ the run
     def run(self, progress: Callable[[float], None] | None = None) -> None:
@@ -276,7 +287,7 @@ class ClosedLoop:
         """
         p, st = self.p, self.state
         dt, n_steps, k_ctrl, k_log = self.dt, p.n_steps, p.k_ctrl, p.k_log
-        torque = p.plant.input_kind == "torque"
+        torque = self._torque
         plant = p.plant
         last_clock = 0
         k = 0
@@ -295,18 +306,17 @@ class ClosedLoop:
                 self.measure(st.active)
             if tick:
                 self.control_tick(k)
-                stop = self._stopping & st.active
-                if stop.any():  # log the offending sample, then stop
-                    self.record(k, stop, measured=logged)
-                    for i in np.flatnonzero(stop):
-                        self._stop(int(i), k, st.reason[i] or "unstable")
-                    self._stopping[:] = False
+                if self._unstable:  # log the offending sample, then stop
+                    self.record(k, self._stopping, measured=logged)
+                    for i, why in self._unstable:
+                        self._stop(i, k, why)
                 if not st.active.any():
                     break
             if torque:
                 self.torque_step()
             if logged:
                 self.record(k, st.active, measured=True)
+                self._row += 1
                 if progress is not None:
                     progress(k * dt)
             if k == n_steps:
@@ -315,6 +325,18 @@ class ClosedLoop:
         if plant.n_failed != self._known_failed:
             self._collect_plant_failures()
         st.steps[st.active] = k
+
+
+def _nothing() -> None:
+    """The per-step call of a part that is not there (no friction estimate)."""
+
+
+@kernel
+def _count_saturated(sat_steps: np.ndarray, sat: np.ndarray) -> None:
+    """sat_steps_i += 1 where sat_i, for every robot: the torque steps that saturated."""
+    for i in range(sat_steps.shape[0]):
+        if sat[i]:
+            sat_steps[i] += 1
 
 
 @kernel
