@@ -257,10 +257,8 @@ def build_batch(scenarios: Sequence[Scenario], *, nthread: int = 0) -> BatchPart
         eta0=eta0,
         scaled=np.array([p.limits is not None for p in parts]),
         limits=limits,
-        rated=np.array([p.rates is not None for p in parts]),
-        rates=np.array(
-            [(p.rates.alpha_max, p.rates.accel_max) if p.rates else (1.0, 1.0) for p in parts]
-        ),
+        rated=friction.rated,
+        rates=friction.rates0.copy(),  # the rates in force (follow friction, ``FrictionLimit``)
         dt=dt,
         control_dt=first.rates.control_dt,
         n_steps=n_steps,

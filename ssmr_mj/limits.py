@@ -265,6 +265,10 @@ class FrictionLimit:
     Attributes:
         estimator: the ``FrictionEstimatorBatch`` (torque plants; it runs in every mode, so a
             fixed run logs what the estimate would have said), or None.
+        follows: (N,) bool, the robots whose a_max follows friction.
+        rated: (N,) bool, the robots with rate limits.
+        rates0: (N, 2) their fixed (alpha_max [rad/s^2], accel_max [m/s^2]) (1 where none): the
+            rates in force start there and are scaled from them.
         mu_used: (N,) the friction the last tick's a_max was read at [-] (NaN: fixed).
         clamped: (N,) ticks whose friction lay below the table's lowest mu (module docstring).
     """
@@ -292,6 +296,7 @@ class FrictionLimit:
             ],
             dtype=np.int64,
         )
+        self.follows = self.mode != _FIXED  # the modes never change
         self.safety = np.array([r.safety for r in robots], dtype=float)
         self._loads = np.ascontiguousarray(geometry.static_loads, dtype=float)
         self._mass = float(geometry.m)
@@ -323,15 +328,10 @@ class FrictionLimit:
         slope = float(np.max(np.diff(self._tlim) / np.diff(self._tmu))) if self._tmu.size > 1 else 0
         self._a_rise = np.array([r.safety * slope * r.estimate.rise_rate for r in robots])
         self._a_prev = np.full(n, np.nan)
-        self._rated = np.array([r.rates is not None for r in robots])
-        self._rates0 = np.array(
+        self.rated = np.array([r.rates is not None for r in robots])
+        self.rates0 = np.array(
             [(r.rates.alpha_max, r.rates.accel_max) if r.rates else (1.0, 1.0) for r in robots]
         )
-
-    @property
-    def follows(self) -> np.ndarray:
-        """(N,) bool: the robots whose a_max follows friction."""
-        return self.mode != _FIXED
 
     @property
     def mu_hat(self) -> np.ndarray:
@@ -371,6 +371,7 @@ class FrictionLimit:
             mu_true: (N, 4) the friction in force [-] (None: the MJCF's, no schedules).
             active: (N,) bool.
             limits: the packed limits the scaling reads.
+            rates: (N, 2) the rate limits in force (``rates0`` x f for the rated robots).
             tick: the time since the last tick [s].
 
         Returns:
@@ -382,8 +383,8 @@ class FrictionLimit:
         mu = self._mu_model if mu_true is None else mu_true
         bad = _follow_batch(
             self.mode, self.mu_hat, mu, self.safety, self._loads, self._mass, self._tmu,
-            self._tlim, active, limits, self._v0, self.mu_used, self.clamped, self._rated,
-            self._rates0, rates, MU_REF, self._a_prev, self._a_rise, tick,
+            self._tlim, active, limits, self._v0, self.mu_used, self.clamped, self.rated,
+            self.rates0, rates, MU_REF, self._a_prev, self._a_rise, tick,
         )  # fmt: skip
         if bad == 0:
             return np.empty(0, dtype=np.intp)

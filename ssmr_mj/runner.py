@@ -69,12 +69,13 @@ def _identity(scenario: Scenario, has_layer: bool, dt: float, a_max_from: str) -
 
 
 def run_meta(
-    scenario: Scenario, parts: Parts, has_layer: bool, dt: float, bodies: Sequence[str]
+    identity: dict[str, Any], scenario: Scenario, parts: Parts, bodies: Sequence[str]
 ) -> dict[str, Any]:
-    """Metadata stored with the log: what ran, the bounds, patches and the bodies' names."""
+    """Metadata stored with the log: what ran (``identity``, shared with metrics.json), the
+    bounds, patches and the bodies' names."""
     g = parts.geometry
     return {
-        **_identity(scenario, has_layer, dt, parts.limit.a_max_from),
+        **identity,
         "log_dt_s": scenario.rates.log_dt,
         # the wheelbase in the body frame: rear axle x = -b, front axle x = +a (the paper's (15)
         # prints [-a, b]; the two agree for the MMS, a = b; see docs/derivation.md)
@@ -122,10 +123,6 @@ def run_batch(
     st = loop.state
     fl = bp.friction
     has_layer = bp.layer is not None
-    metas = [
-        run_meta(sc, p, has_layer, bp.dt, bp.bodies)
-        for sc, p in zip(bp.scenarios, bp.parts, strict=True)
-    ]
     metrics = compute_metrics_batch(
         log.signals,
         log.count,
@@ -137,11 +134,12 @@ def run_batch(
         ],
     )
     results = []
-    for i, sc in enumerate(bp.scenarios):
+    for i, (sc, p) in enumerate(zip(bp.scenarios, bp.parts, strict=True)):
         steps = int(st.steps[i])
         reason = st.reason[i]
+        ident = _identity(sc, has_layer, bp.dt, p.limit.a_max_from)  # metrics and log share it
         m: dict[str, Any] = {
-            **_identity(sc, has_layer, bp.dt, bp.parts[i].limit.a_max_from),
+            **ident,
             "duration_s": steps * bp.dt,
             "steps": steps,
             **metrics[i],
@@ -153,8 +151,9 @@ def run_batch(
             "rate_limit_misses": int(st.rate_misses[i]) if bp.rated[i] else None,
             "a_max_clamped_ticks": int(fl.clamped[i]) if fl.follows[i] else None,
         }
+        meta = run_meta(ident, sc, p, bp.bodies)
         results.append(
-            RunResult(sc, log.run_log(i, metas[i]), m, diverged=reason is not None, reason=reason)
+            RunResult(sc, log.run_log(i, meta), m, diverged=reason is not None, reason=reason)
         )
     return results
 
