@@ -1,8 +1,9 @@
-"""Build what the closed loop of N robots steps: each scenario resolved on its model, then one
-batch of every component (``build_batch``).
+"""Build what the closed loop of N robots steps: their scene read once (``ResolvedScene``), each
+scenario resolved on it, then one batch of every component (``build_batch``).
 
-Robots of one batch must share what one physics batch and one loop clock need: the scene, the
-plant kind, the law kind, the torque-layer kind, the rates and the duration. Anything else may
+Robots of one batch must share what one physics batch and one loop clock need (``batch_key``):
+the scene, the plant kind, the law kind, the torque-layer kind (on the MuJoCo plant), the rates
+and the duration. Anything else may
 differ per robot: seed, friction schedules, terrain, initial pose, reference, gains, limits (and
 how a_max is chosen), scaling on or off.
 
@@ -12,11 +13,13 @@ A batch whose log would not fit in memory is refused before anything is built
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from controllers.backstepping import BacksteppingBatch
@@ -32,15 +35,24 @@ from controllers.wheel_pi import WheelPIBatch
 
 from .errors import InputError
 from .friction import Terrain, TerrainBatch
+from .icr_boundary import IcrBoundary, icr_boundary_path, load_icr_boundary
 from .ideal import IdealBatchPlant, UnicycleBatchPlant
-from .limits import FrictionLimit, RobotLimits, resolve_limits
+from .limits import GYRO_SENSOR, FrictionLimit, RobotLimits, resolve_limits
 from .model import RobotIds, load_model, read_geometry
 from .plant import MujocoBatchPlant
 from .plant_base import Geometry
 from .runlog import check_memory
 from .scenario import Scenario, resolve_scene
 
-__all__ = ["BatchParts", "Parts", "build", "build_batch"]
+__all__ = [
+    "BatchParts",
+    "Parts",
+    "ResolvedScene",
+    "batch_key",
+    "build",
+    "build_batch",
+    "log_samples",
+]
 
 
 @dataclass(frozen=True)
@@ -88,56 +100,117 @@ def _steps_per(period: float, dt: float, name: str) -> int:
     return n
 
 
-def _resolve(scenario: Scenario, model: Any, scene: Path, geometry: Geometry) -> Parts:
-    """The scenario's limits, rates and terrain on its model (limits: ``resolve_limits``)."""
-    ids = RobotIds.resolve(model)
-    mu_model = float(model.geom_friction[int(ids.wheel_geoms[0]), 0])
+@dataclass(frozen=True)
+class ResolvedScene:
+    """What every robot of a batch reads from their one scene, read once (:meth:`read`).
+
+    Attributes:
+        path: the MJCF scene file.
+        model: the compiled scene.
+        geometry: the robot read from it.
+        plant_kind: ``"mujoco"``, ``"ideal"`` or ``"unicycle"``.
+        ids: the robot's ids in the model.
+        mu_model: the MJCF's wheel friction [-].
+        boundary: the robot's ICR boundary table (read on the MuJoCo plant only), or None.
+        gyro: the model has the friction estimate's gyro (``ssmr_mj.limits.GYRO_SENSOR``).
+    """
+
+    path: Path
+    model: Any
+    geometry: Geometry
+    plant_kind: str
+    ids: RobotIds
+    mu_model: float
+    boundary: IcrBoundary | None
+    gyro: bool
+
+    @classmethod
+    def read(cls, path: Path, plant_kind: str) -> ResolvedScene:
+        """Compile the scene at ``path`` and read what its robots share.
+
+        Raises:
+            ModelError: the scene or its robot's ICR boundary table is malformed.
+        """
+        model = load_model(path)
+        ids = RobotIds.resolve(model)
+        table = icr_boundary_path(path) if plant_kind == "mujoco" else None
+        return cls(
+            path=path,
+            model=model,
+            geometry=read_geometry(model),
+            plant_kind=plant_kind,
+            ids=ids,
+            mu_model=float(model.geom_friction[int(ids.wheel_geoms[0]), 0]),
+            boundary=load_icr_boundary(table) if table is not None else None,
+            gyro=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, GYRO_SENSOR) >= 0,
+        )
+
+
+def _resolve(scenario: Scenario, scene: ResolvedScene) -> Parts:
+    """The scenario's limits, rates and terrain on its scene (limits: ``resolve_limits``)."""
+    mu_model = scene.mu_model
     terrain = scenario.terrain_model(mu_model)
     bounds = terrain.bounds if terrain is not None else (mu_model, mu_model)
     limit = resolve_limits(
         scenario.limits,
-        plant_kind=scenario.plant.kind,
-        scene=scene,
-        geometry=geometry,
+        plant_kind=scene.plant_kind,
+        scene=scene.path,
+        geometry=scene.geometry,
         mu_bounds=(np.asarray(bounds[0]), np.asarray(bounds[1])),
-        model=model,
+        boundary=scene.boundary,
+        gyro=scene.gyro,
     )
-    return Parts(scene, geometry, limit, terrain, mu_model)
+    return Parts(scene.path, scene.geometry, limit, terrain, mu_model)
 
 
 def build(scenario: Scenario) -> Parts:
     """Resolve one scenario against its model (limits, rates, terrain); see :class:`Parts`."""
-    scene = resolve_scene(scenario)
-    model = load_model(scene)
-    return _resolve(scenario, model, scene, read_geometry(model))
+    return _resolve(scenario, ResolvedScene.read(resolve_scene(scenario), scenario.plant.kind))
 
 
+#: What the robots of one batch must share (``batch_key``), in the order they are checked.
 _SHARED = (
     ("plant.kind", lambda s: s.plant.kind),
     ("controller.kind", lambda s: s.controller.kind),
-    ("torque_layer.kind", lambda s: s.torque_layer.kind),
+    # velocity plants use no torque layer
+    ("torque_layer.kind", lambda s: s.torque_layer.kind if s.plant.kind == "mujoco" else None),
     ("rates.control_dt", lambda s: s.rates.control_dt),
     ("rates.log_dt", lambda s: s.rates.log_dt),
     ("duration", lambda s: s.duration),
+    ("plant.scene", lambda s: str(resolve_scene(s).resolve())),
 )
 
 
-def _check_shared(scenarios: Sequence[Scenario], scenes: Sequence[Path]) -> None:
+def batch_key(scenario: Scenario) -> tuple[Any, ...]:
+    """What the robots of one batch must share: plant kind, law kind, torque-layer kind (on the
+    MuJoCo plant), rates, duration and scene (the file, resolved); equal keys can share one."""
+    return tuple(get(scenario) for _, get in _SHARED)
+
+
+def _check_shared(scenarios: Sequence[Scenario]) -> None:
     first = scenarios[0]
+    key0 = batch_key(first)
     for i, sc in enumerate(scenarios[1:], start=1):
-        for key, get in _SHARED:
-            if key == "torque_layer.kind" and first.plant.kind != "mujoco":
-                continue  # velocity plants use no torque layer
-            if get(sc) != get(first):
+        for (name, _), mine, theirs in zip(_SHARED, batch_key(sc), key0, strict=True):
+            if mine != theirs:
                 raise InputError(
-                    f"batch: every robot must share {key}: robot {i} ({sc.name}) has "
-                    f"{get(sc)!r}, robot 0 ({first.name}) has {get(first)!r}"
+                    f"batch: every robot must share {name}: robot {i} ({sc.name}) has "
+                    f"{mine!r}, robot 0 ({first.name}) has {theirs!r}"
                 )
-        if scenes[i].resolve() != scenes[0].resolve():
-            raise InputError(
-                f"batch: every robot must share plant.scene: robot {i} ({sc.name}) has "
-                f"{scenes[i]}, robot 0 ({first.name}) has {scenes[0]}"
-            )
+
+
+def log_samples(duration: float, dt: float, k_log: int) -> int:
+    """Samples of one robot's log, as ``ssmr_mj.loop.ClosedLoop.run`` takes them: one at t = 0
+    and one every ``k_log`` physics steps of ``dt`` [s] over the duration's round(duration / dt)
+    steps (``duration`` [s]).
+
+    Raises:
+        InputError: a duration of more physics steps than a float holds.
+    """
+    steps = duration / dt
+    if not math.isfinite(steps):
+        raise InputError(f"duration: {duration} s is too many physics steps of {dt} s to count")
+    return round(steps) // k_log + 1
 
 
 @dataclass
@@ -207,20 +280,19 @@ def build_batch(scenarios: Sequence[Scenario], *, nthread: int = 0) -> BatchPart
     scenarios = list(scenarios)
     if not scenarios:
         raise InputError("batch: needs at least one scenario")
-    scenes = [resolve_scene(sc) for sc in scenarios]
-    _check_shared(scenarios, scenes)
+    _check_shared(scenarios)
     first = scenarios[0]
-    model = load_model(scenes[0])
-    geometry = read_geometry(model)
+    kind = first.plant.kind
+    scene = ResolvedScene.read(resolve_scene(first), kind)
+    model, geometry = scene.model, scene.geometry
     dt = float(model.opt.timestep)
     k_ctrl = _steps_per(first.rates.control_dt, dt, "control_dt")
     k_log = _steps_per(first.rates.log_dt, dt, "log_dt")
-    kind = first.plant.kind
-    n_bodies = len(RobotIds.resolve(model).bodies) if kind == "mujoco" else 0
-    n_steps_f = first.duration / dt
-    check_memory(len(scenarios), n_steps_f / k_log + 1, n_bodies, first.name)
-    n_steps = round(n_steps_f)
-    parts = [_resolve(sc, model, scenes[0], geometry) for sc in scenarios]
+    n_samples = log_samples(first.duration, dt, k_log)
+    n_bodies = len(scene.ids.bodies) if kind == "mujoco" else 0
+    check_memory(len(scenarios), n_samples, n_bodies, first.name)
+    n_steps = round(first.duration / dt)
+    parts = [_resolve(sc, scene) for sc in scenarios]
     plant = _plant(kind, model, len(scenarios), nthread)
     if first.controller.kind == "transverse":
         law: Any = TransverseBatch([sc.controller.transverse for sc in scenarios])
@@ -230,10 +302,10 @@ def build_batch(scenarios: Sequence[Scenario], *, nthread: int = 0) -> BatchPart
     layer = _layer(scenarios, geometry) if torque else None
     terrains = [p.terrain for p in parts]
     terrain = (
-        TerrainBatch(terrains, parts[0].mu_model) if any(t is not None for t in terrains) else None
+        TerrainBatch(terrains, scene.mu_model) if any(t is not None for t in terrains) else None
     )
     friction = FrictionLimit(
-        [p.limit for p in parts], geometry, model if torque else None, parts[0].mu_model
+        [p.limit for p in parts], geometry, model if torque else None, scene.mu_model
     )
     unlimited = VelocityLimits(1.0, 1.0, 1.0, 1.0, geometry.c, geometry.r)  # rows never read
     limits = pack_limits([p.limits if p.limits is not None else unlimited for p in parts])
@@ -264,6 +336,6 @@ def build_batch(scenarios: Sequence[Scenario], *, nthread: int = 0) -> BatchPart
         n_steps=n_steps,
         k_ctrl=k_ctrl,
         k_log=k_log,
-        n_samples=n_steps // k_log + 1,
+        n_samples=n_samples,
         bodies=tuple(plant.body_names) if torque else (),
     )

@@ -34,7 +34,6 @@ value; below the first mu nothing was measured and ``a_max`` refuses.
 from __future__ import annotations
 
 import csv
-import functools
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable
@@ -218,9 +217,8 @@ def conservative_limit(path: Path, points: Iterable[IcrPoint]) -> tuple[np.ndarr
 
 
 def load_icr_boundary(path: str | Path) -> IcrBoundary:
-    """Read and check a boundary table (format: module docstring); a table read before is
-    returned again while its file is unchanged (its size and modification time), since every
-    robot of a batch asks for it.
+    """Read and check a boundary table (format: module docstring). A batch reads it once for all
+    its robots (``ssmr_mj.batch.ResolvedScene``).
 
     Raises:
         ModelError: the file is missing or unreadable, its header row is not ``COLUMNS``, a cell is
@@ -230,16 +228,6 @@ def load_icr_boundary(path: str | Path) -> IcrBoundary:
             one).
     """
     path = Path(path)
-    try:
-        st = path.stat()
-    except OSError as exc:
-        raise ModelError(f"{path}: cannot read the ICR boundary table ({exc.strerror})") from None
-    return _load(path, st.st_size, st.st_mtime_ns)
-
-
-@functools.lru_cache(maxsize=16)
-def _load(path: Path, size: int, mtime_ns: int) -> IcrBoundary:
-    """The table at ``path`` as it is with this size and modification time (the cache key)."""
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:

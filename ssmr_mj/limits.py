@@ -70,7 +70,7 @@ from controllers.friction_estimate import FrictionEstimateParams, FrictionEstima
 from controllers.scaling import LIMITS, RateLimits, VelocityLimits, a_max_from_friction
 
 from .errors import InputError
-from .icr_boundary import PAPER_MU_LOW, IcrBoundary, icr_boundary_path, load_icr_boundary
+from .icr_boundary import PAPER_MU_LOW, IcrBoundary
 from .model import RobotIds, wheel_spin_inertia
 from .plant_base import Geometry
 
@@ -131,23 +131,26 @@ def resolve_limits(
     scene: Path,
     geometry: Geometry,
     mu_bounds: tuple[np.ndarray, np.ndarray],
-    model: mujoco.MjModel | None = None,
+    boundary: IcrBoundary | None,
+    gyro: bool,
 ) -> RobotLimits:
     """The one path from the model and the scenario's ``[limits]`` to the scaling's limits.
 
     Args:
         section: the scenario's ``LimitsSection``.
         plant_kind: ``"mujoco"``, ``"ideal"`` or ``"unicycle"``.
-        scene: the MJCF scene (its robot's ICR boundary table is looked up beside the robot).
+        scene: the MJCF scene (named in the messages).
         geometry: the robot read from the compiled model.
         mu_bounds: the lowest and highest friction (4,) each wheel will see [-] (the schedules'
             and patches' bounds, or the MJCF's mu).
-        model: the compiled scene, to check that the estimate's gyro exists (MuJoCo plant).
+        boundary: the robot's ICR boundary table (on the MuJoCo plant; ``icr_boundary_path``),
+            or None. The scene's table, gyro and geometry are read once for all the robots of a
+            batch (``ssmr_mj.batch.ResolvedScene``).
+        gyro: the model has the estimate's gyro ``GYRO_SENSOR``.
 
     Raises:
         InputError: a mode that cannot run here (one line: why, and what to use), or the
             friction bounds not finite and > 0.
-        ModelError: the robot's table is malformed (naming the file).
     """
     lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (4,)) for b in mu_bounds)
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo > 0)):
@@ -161,9 +164,6 @@ def resolve_limits(
     v = section.v_max if section.v_max is not None else g.r * w
     om = section.omega_max if section.omega_max is not None else g.r * w / g.c
     torque = plant_kind == "mujoco"
-    table = icr_boundary_path(scene) if torque else None
-    boundary = load_icr_boundary(table) if table is not None else None
-    gyro = model is None or mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, GYRO_SENSOR) >= 0
     mode = section.a_max_from  # a known mode, not beside a given a_max: LimitsSection checks
     if mode is None:
         mode = "estimate" if boundary is not None and gyro and section.a_max is None else "fixed"

@@ -145,9 +145,8 @@ def check_memory(n_robots: int, n_samples: float, n_bodies: int, what: str) -> f
 
     Args:
         n_robots: robots in the batch.
-        n_samples: samples per robot (the duration over the log period, plus one); a float, so
-            that an absurd duration is measured before it is rounded (1e300 s is refused, not an
-            OverflowError).
+        n_samples: samples per robot (``ssmr_mj.batch.log_samples``); an absurd duration's
+            count (1e300 s: some 1e302 samples) is measured as a float, and refused.
         n_bodies: bodies whose 3D poses are logged (0 on the paper's plants).
         what: the run's name for the message.
 

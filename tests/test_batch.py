@@ -21,9 +21,11 @@ from controllers.friction_estimate import _BAD  # a state column: the measuremen
 from controllers.references import Circle, Line
 from controllers.transverse import TransverseParams
 from ssmr_mj import loop as loop_mod
+from ssmr_mj.batch import batch_key, log_samples
 from ssmr_mj.errors import InputError
 from ssmr_mj.runner import RunResult, build_batch, run, run_batch
 from ssmr_mj.scenario import InitialSection, Scenario, load_scenario, with_overrides
+from ssmr_mj.sweep import engine
 
 #: metrics that measure the machine or the batch, not the run
 TIMING = {"wall_s", "real_time_factor", "batch_size"}
@@ -166,6 +168,32 @@ def test_robots_that_cannot_share_a_batch_are_refused() -> None:
         build_batch([fe, with_overrides(fe, duration=2.0)])
     with pytest.raises(InputError, match="at least one scenario"):
         build_batch([])
+
+
+def test_what_a_batch_shares_is_one_key_for_the_batch_and_the_sweep() -> None:
+    """``batch_key`` is what ``build_batch`` checks and what the sweep groups by: the torque layer
+    counts on the MuJoCo plant only (the velocity plants have none)."""
+    fe = with_overrides(load_scenario("figure-eight"), duration=1.0, record=False)
+    pi = dataclasses.replace(fe, torque_layer=dataclasses.replace(fe.torque_layer, kind="wheel_pi"))
+    assert fe.torque_layer.kind != pi.torque_layer.kind
+    assert batch_key(fe) != batch_key(pi) and engine.batch_key is batch_key
+    with pytest.raises(InputError, match=r"share torque_layer\.kind: robot 1"):
+        build_batch([fe, pi])
+    ideal, ideal_pi = (with_overrides(s, plant="ideal") for s in (fe, pi))
+    assert batch_key(ideal) == batch_key(ideal_pi)
+    assert build_batch([ideal, ideal_pi]).n == 2
+    assert batch_key(with_overrides(fe, duration=2.0)) != batch_key(fe)
+
+
+def test_the_sample_count_is_the_logs() -> None:
+    """``log_samples`` counts what the loop logs, also for a duration of no whole log periods
+    (15.5 physics steps round to 16: samples at steps 0 and 10)."""
+    sc = with_overrides(load_scenario("figure-eight"), duration=0.0155, plant="ideal", record=False)
+    bp = build_batch([sc])
+    assert bp.dt == 0.001 and bp.k_log == 10
+    assert bp.n_samples == log_samples(sc.duration, bp.dt, bp.k_log) == 2 == run(sc).log.n
+    with pytest.raises(InputError, match="too many physics steps"):
+        log_samples(1e308, 1e-3, 10)
 
 
 def test_a_log_that_does_not_fit_is_refused_before_the_run() -> None:

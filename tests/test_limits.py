@@ -23,7 +23,7 @@ import pytest
 
 from controllers.friction_estimate import _BAD, _MU  # the state's columns
 from controllers.scaling import LIMITS, a_max_from_friction
-from ssmr_mj.batch import build
+from ssmr_mj.batch import ResolvedScene, build
 from ssmr_mj.errors import InputError, ScenarioError
 from ssmr_mj.icr_boundary import PAPER_MU_LOW, icr_boundary_path, load_icr_boundary
 from ssmr_mj.limits import A_MAX_MODES, MU_REF, FrictionLimit, resolve_limits
@@ -37,10 +37,10 @@ V, A = LIMITS.index("v_max"), LIMITS.index("a_max")
 
 
 def _resolve(section: LimitsSection, plant: str = "mujoco", scene: Path = SCENE, mu=0.5):
-    model = load_model(scene)
+    rs = ResolvedScene.read(scene, plant)
     return resolve_limits(
-        section, plant_kind=plant, scene=scene, geometry=read_geometry(model),
-        mu_bounds=(np.full(4, mu), np.full(4, 1.0)), model=model,
+        section, plant_kind=plant, scene=scene, geometry=rs.geometry,
+        mu_bounds=(np.full(4, mu), np.full(4, 1.0)), boundary=rs.boundary, gyro=rs.gyro,
     )  # fmt: skip
 
 

@@ -2,54 +2,34 @@
 
 ``ssmr_mj.runner.run_batch(scenarios, *, progress=None, nthread=0) -> list[RunResult]`` runs N
 scenarios as one batch; the robots of a batch must share the scene, the plant kind, the law kind,
-the torque-layer kind, the rates and the duration (``batch_key``), and a batch whose log does not
-fit in memory is refused before it starts (``ssmr_mj.runlog.check_memory``). The sweep sizes its
-batches with ``max_batch_for_memory`` so that none is refused.
+the torque-layer kind (on the MuJoCo plant), the rates and the duration (``batch_key``, the
+batch's own), and a batch whose log does not fit in memory is refused before it starts
+(``ssmr_mj.runlog.check_memory``). The sweep sizes its batches with ``max_batch_for_memory`` so
+that none is refused.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
-from typing import Any
 
-from .. import runlog, runner
+from .. import batch, runlog, runner
+from ..model import load_model
 from ..scenario import Scenario, resolve_scene
 
-__all__ = ["batch_key", "log_samples", "max_batch_for_memory", "run_batch"]
+__all__ = ["batch_key", "max_batch_for_memory", "run_batch"]
 
 run_batch = runner.run_batch
+batch_key = batch.batch_key
 
 
-def batch_key(sc: Scenario) -> tuple[Any, ...]:
-    """What the robots of one batch must share: scene, plant, law, torque layer, rates, duration."""
-    return (
-        str(resolve_scene(sc).resolve()),
-        sc.plant.kind,
-        sc.controller.kind,
-        sc.torque_layer.kind,
-        sc.rates.control_dt,
-        sc.rates.log_dt,
-        sc.duration,
-    )
-
-
-def log_samples(sc: Scenario) -> int:
-    """Samples of one robot's log: the duration over the log period, plus one."""
-    return math.floor(sc.duration / sc.rates.log_dt + 1e-9) + 1
-
-
-def _bytes_per_robot(n_samples: int, n_bodies: int) -> int:
-    return int(runlog.BatchLog.nbytes(1, n_samples, n_bodies))
-
-
-def n_bodies(sc: Scenario) -> int:
-    """Bodies whose 3D poses the log holds: the model's bodies on MuJoCo, none on the paper's."""
-    if sc.plant.kind != "mujoco":
-        return 0
-    from ..model import load_model
-
-    return int(load_model(resolve_scene(sc)).nbody) - 1  # all but the world body: an upper bound
+def _bytes_per_robot(sc: Scenario) -> int:
+    """Bytes of one robot's log: its samples (``ssmr_mj.batch.log_samples``) and, on MuJoCo, the
+    poses of all the model's bodies but the world body (an upper bound of those logged)."""
+    model = load_model(resolve_scene(sc))
+    dt = float(model.opt.timestep)
+    k_log = max(1, round(sc.rates.log_dt / dt))  # the batch refuses a log_dt of no whole steps
+    n_bodies = int(model.nbody) - 1 if sc.plant.kind == "mujoco" else 0
+    return int(runlog.BatchLog.nbytes(1, batch.log_samples(sc.duration, dt, k_log), n_bodies))
 
 
 def max_batch_for_memory(
@@ -63,7 +43,7 @@ def max_batch_for_memory(
     """
     if not scenarios:
         return 1
-    sc = max(scenarios, key=log_samples)
-    per = _bytes_per_robot(log_samples(sc), n_bodies(sc))
+    one_each = {batch_key(sc): sc for sc in scenarios}  # the robots of one key log alike
+    per = max(_bytes_per_robot(sc) for sc in one_each.values())
     mem = runlog.available_memory() if memory is None else int(memory)
     return max(1, int(fraction * mem) // max(per, 1))
