@@ -251,8 +251,8 @@ class ClosedLoop:
 
     def torque_step(self) -> None:
         """The torque layer, every physics step of a torque plant: held command -> side torques
-        of the moving robots (bound once in :meth:`reset`: one kernel call), counted when
-        saturated."""
+        of the moving robots, given to the plant, read by the friction estimate and counted when
+        saturated (four calls bound once in :meth:`reset`, one kernel each)."""
         self._layer_step()  # type: ignore[misc]
         self._drive()  # type: ignore[misc]
         self._estimate_step()
