@@ -70,7 +70,7 @@ from controllers.friction_estimate import FrictionEstimateParams, FrictionEstima
 from controllers.scaling import LIMITS, RateLimits, VelocityLimits, a_max_from_friction
 
 from .errors import InputError
-from .icr_boundary import PAPER_MU_LOW, IcrBoundary, icr_boundary_path, load_icr_boundary
+from .icr_boundary import PAPER_MU_LOW, IcrBoundary
 from .model import RobotIds, wheel_spin_inertia
 from .plant_base import Geometry
 
@@ -131,23 +131,26 @@ def resolve_limits(
     scene: Path,
     geometry: Geometry,
     mu_bounds: tuple[np.ndarray, np.ndarray],
-    model: mujoco.MjModel | None = None,
+    boundary: IcrBoundary | None,
+    gyro: bool,
 ) -> RobotLimits:
     """The one path from the model and the scenario's ``[limits]`` to the scaling's limits.
 
     Args:
         section: the scenario's ``LimitsSection``.
         plant_kind: ``"mujoco"``, ``"ideal"`` or ``"unicycle"``.
-        scene: the MJCF scene (its robot's ICR boundary table is looked up beside the robot).
+        scene: the MJCF scene (named in the messages).
         geometry: the robot read from the compiled model.
         mu_bounds: the lowest and highest friction (4,) each wheel will see [-] (the schedules'
             and patches' bounds, or the MJCF's mu).
-        model: the compiled scene, to check that the estimate's gyro exists (MuJoCo plant).
+        boundary: the robot's ICR boundary table (on the MuJoCo plant; ``icr_boundary_path``),
+            or None. The scene's table, gyro and geometry are read once for all the robots of a
+            batch (``ssmr_mj.batch.ResolvedScene``).
+        gyro: the model has the estimate's gyro ``GYRO_SENSOR``.
 
     Raises:
         InputError: a mode that cannot run here (one line: why, and what to use), or the
             friction bounds not finite and > 0.
-        ModelError: the robot's table is malformed (naming the file).
     """
     lo, hi = (np.broadcast_to(np.asarray(b, dtype=float), (4,)) for b in mu_bounds)
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo > 0)):
@@ -161,9 +164,6 @@ def resolve_limits(
     v = section.v_max if section.v_max is not None else g.r * w
     om = section.omega_max if section.omega_max is not None else g.r * w / g.c
     torque = plant_kind == "mujoco"
-    table = icr_boundary_path(scene) if torque else None
-    boundary = load_icr_boundary(table) if table is not None else None
-    gyro = model is None or mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, GYRO_SENSOR) >= 0
     mode = section.a_max_from  # a known mode, not beside a given a_max: LimitsSection checks
     if mode is None:
         mode = "estimate" if boundary is not None and gyro and section.a_max is None else "fixed"
@@ -265,6 +265,10 @@ class FrictionLimit:
     Attributes:
         estimator: the ``FrictionEstimatorBatch`` (torque plants; it runs in every mode, so a
             fixed run logs what the estimate would have said), or None.
+        follows: (N,) bool, the robots whose a_max follows friction.
+        rated: (N,) bool, the robots with rate limits.
+        rates0: (N, 2) their fixed (alpha_max [rad/s^2], accel_max [m/s^2]) (1 where none): the
+            rates in force start there and are scaled from them.
         mu_used: (N,) the friction the last tick's a_max was read at [-] (NaN: fixed).
         clamped: (N,) ticks whose friction lay below the table's lowest mu (module docstring).
     """
@@ -292,6 +296,7 @@ class FrictionLimit:
             ],
             dtype=np.int64,
         )
+        self.follows = self.mode != _FIXED  # the modes never change
         self.safety = np.array([r.safety for r in robots], dtype=float)
         self._loads = np.ascontiguousarray(geometry.static_loads, dtype=float)
         self._mass = float(geometry.m)
@@ -323,15 +328,10 @@ class FrictionLimit:
         slope = float(np.max(np.diff(self._tlim) / np.diff(self._tmu))) if self._tmu.size > 1 else 0
         self._a_rise = np.array([r.safety * slope * r.estimate.rise_rate for r in robots])
         self._a_prev = np.full(n, np.nan)
-        self._rated = np.array([r.rates is not None for r in robots])
-        self._rates0 = np.array(
+        self.rated = np.array([r.rates is not None for r in robots])
+        self.rates0 = np.array(
             [(r.rates.alpha_max, r.rates.accel_max) if r.rates else (1.0, 1.0) for r in robots]
         )
-
-    @property
-    def follows(self) -> np.ndarray:
-        """(N,) bool: the robots whose a_max follows friction."""
-        return self.mode != _FIXED
 
     @property
     def mu_hat(self) -> np.ndarray:
@@ -371,6 +371,7 @@ class FrictionLimit:
             mu_true: (N, 4) the friction in force [-] (None: the MJCF's, no schedules).
             active: (N,) bool.
             limits: the packed limits the scaling reads.
+            rates: (N, 2) the rate limits in force (``rates0`` x f for the rated robots).
             tick: the time since the last tick [s].
 
         Returns:
@@ -382,8 +383,8 @@ class FrictionLimit:
         mu = self._mu_model if mu_true is None else mu_true
         bad = _follow_batch(
             self.mode, self.mu_hat, mu, self.safety, self._loads, self._mass, self._tmu,
-            self._tlim, active, limits, self._v0, self.mu_used, self.clamped, self._rated,
-            self._rates0, rates, MU_REF, self._a_prev, self._a_rise, tick,
+            self._tlim, active, limits, self._v0, self.mu_used, self.clamped, self.rated,
+            self.rates0, rates, MU_REF, self._a_prev, self._a_rise, tick,
         )  # fmt: skip
         if bad == 0:
             return np.empty(0, dtype=np.intp)
