@@ -38,7 +38,7 @@ from .friction import Terrain, TerrainBatch
 from .icr_boundary import IcrBoundary, icr_boundary_path, load_icr_boundary
 from .ideal import IdealBatchPlant, UnicycleBatchPlant
 from .limits import GYRO_SENSOR, FrictionLimit, RobotLimits, resolve_limits
-from .model import RobotIds, load_model, read_geometry
+from .model import RobotIds, load_robot, read_geometry
 from .plant import MujocoBatchPlant
 from .plant_base import Geometry
 from .runlog import check_memory
@@ -131,13 +131,12 @@ class ResolvedScene:
         Raises:
             ModelError: the scene or its robot's ICR boundary table is malformed.
         """
-        model = load_model(path)
-        ids = RobotIds.resolve(model)
+        model, ids = load_robot(path)  # the ids its naming check resolved
         table = icr_boundary_path(path) if plant_kind == "mujoco" else None
         return cls(
             path=path,
             model=model,
-            geometry=read_geometry(model),
+            geometry=read_geometry(model, ids),
             plant_kind=plant_kind,
             ids=ids,
             mu_model=float(model.geom_friction[int(ids.wheel_geoms[0]), 0]),
