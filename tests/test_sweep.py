@@ -9,6 +9,7 @@ does): scaling on/off x two constant mu x 4 samples of a random start pose.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -28,6 +29,7 @@ from ssmr_mj.cli import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, main
 from ssmr_mj.errors import SsmrError
 from ssmr_mj.friction import Constant
 from ssmr_mj.sweep import expand, load_spec
+from ssmr_mj.sweep.execute import DaskExecutor
 from ssmr_mj.sweep.plan import run_seed
 from ssmr_mj.sweep.run import run_sweep
 from ssmr_mj.sweep.spec import SweepError
@@ -243,6 +245,10 @@ def test_local_and_a_dask_localcluster_with_a_lost_worker_give_identical_rows(lo
             time.sleep(0.02)
 
     try:
+        # a worker's address is not a scheduler's: refused with one line, not a hang
+        worker = next(iter(cluster.scheduler_info["workers"]))
+        with pytest.raises(SweepError, match="answers as a Dask Worker, not a scheduler"):
+            DaskExecutor(worker, connect_timeout=5.0)
         outcome = run_sweep(
             spec_path,
             out=tmp_path / "dask",
@@ -436,6 +442,46 @@ def test_an_unreachable_scheduler_exits_2_within_10_s_with_one_line(tmp_path):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "cannot reach the scheduler" in lines[0], res.stderr
     assert not (tmp_path / "o" / "parts").exists()
+
+
+@pytest.mark.parametrize("peer", ["silent", "not-dask"])
+def test_a_port_that_accepts_but_is_no_scheduler_is_refused_within_the_timeout(peer):
+    """Something listens, but it is not a Dask scheduler: a port that accepts and never answers
+    (distributed.Client waits minutes there), or a peer that answers in another protocol. The
+    refusal is one line, within the connect timeout, whatever the peer does."""
+    pytest.importorskip("distributed")
+    import socket
+    import threading
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(4)
+    held: list[socket.socket] = []
+
+    def serve() -> None:
+        with contextlib.suppress(OSError):
+            while True:
+                c, _ = srv.accept()
+                held.append(c)
+                if peer == "not-dask":
+                    c.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+                    c.close()
+
+    threading.Thread(target=serve, daemon=True).start()
+    address = f"tcp://127.0.0.1:{srv.getsockname()[1]}"
+    t0 = time.monotonic()
+    try:
+        with pytest.raises(SweepError) as err:
+            DaskExecutor(address, connect_timeout=1.5)
+    finally:
+        srv.close()
+        for c in held:
+            c.close()
+    elapsed = time.monotonic() - t0
+    msg = str(err.value)
+    assert msg.startswith(f"--dask {address}: ") and "\n" not in msg
+    assert "scheduler" in msg
+    assert elapsed < 1.5 + 5.0, elapsed
 
 
 def test_dask_without_distributed_is_one_clear_line(tmp_path, capsys, monkeypatch):

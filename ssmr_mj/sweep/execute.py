@@ -18,6 +18,7 @@ Executors yield ``(batch, records)`` as batches finish, in the order they finish
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import functools
 import logging
@@ -26,6 +27,7 @@ import os
 import re
 import socket
 from collections.abc import Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -333,6 +335,56 @@ def _probe(address: str, timeout: float) -> None:
         raise SweepError(f"--dask {address}: cannot reach the scheduler ({reason})") from None
 
 
+def _identify(address: str, timeout: float) -> None:
+    """Refuse an address that accepts connections but is not a Dask scheduler, within
+    ``timeout`` [s]: a port that never answers (another server, a firewall that holds the
+    connection), a peer that does not speak Dask's protocol, or a Dask worker or nanny.
+
+    ``distributed.Client(address, timeout=...)`` does not bound its handshake: against a port
+    that accepts and stays silent it waits for minutes. Here Dask's own comm asks the peer for its
+    ``identity`` under one deadline, in a thread of its own (so a caller's running event loop, a
+    notebook's say, is left alone).
+    """
+    if _host_port(address) is None:
+        return  # inproc://: a scheduler of this process, nothing to wait for
+    from distributed.comm import connect
+
+    async def ask() -> Any:
+        comm = await connect(address, timeout=timeout)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    def bounded() -> Any:
+        return asyncio.run(asyncio.wait_for(ask(), timeout))
+
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ssmr-dask-identify")
+    try:
+        reply = pool.submit(bounded).result(timeout + 5.0)
+    except TimeoutError:  # asyncio's and concurrent.futures' are this one (Python >= 3.11)
+        raise SweepError(
+            f"--dask {address}: something listens there but did not answer as a Dask scheduler "
+            f"within {timeout:g} s (is it a scheduler's address?)"
+        ) from None
+    except Exception as exc:  # a peer that speaks something else, or hangs up
+        # (what Dask makes of another protocol's bytes is noise: a MemoryError for a frame
+        # length read from an HTTP reply; the type is enough)
+        raise SweepError(
+            f"--dask {address}: the peer does not speak Dask's protocol "
+            f"({type(exc).__name__}); is it a scheduler's address?"
+        ) from None
+    finally:
+        pool.shutdown(wait=False)
+    kind = reply.get("type") if isinstance(reply, dict) else None
+    if kind != "Scheduler":
+        raise SweepError(
+            f"--dask {address}: it answers as a Dask {kind or 'peer of unknown type'}, not a "
+            "scheduler; give the scheduler's address (the one dask-scheduler prints)"
+        )
+
+
 class DaskExecutor:
     """One Dask task per batch, on a running scheduler or on a LocalCluster started here.
 
@@ -363,6 +415,7 @@ class DaskExecutor:
             self.client = distributed.Client(self.cluster, set_as_default=False)
         else:
             _probe(address, connect_timeout)  # a refused port fails at once, not after the timeout
+            _identify(address, connect_timeout)  # a silent port or not a scheduler: bounded
             try:
                 self.client = distributed.Client(
                     address, timeout=connect_timeout, set_as_default=False
