@@ -29,9 +29,8 @@ from ._checks import positive as _positive
 from ._jit import kernel
 from ._pymath import py_remainder
 from .errors import ControllerError
-from .laws import N_CMD, STATUS_OK
+from .laws import N_CMD, STATUS_NONFINITE_COMMAND, STATUS_OK, KinematicCommand, pose3
 from .references import RefArrays, RefSample
-from .transverse import STATUS_NONFINITE_COMMAND, KinematicCommand, pose3
 
 __all__ = ["STATUS_NONFINITE_COMMAND", "KanayamaBatch", "KanayamaController", "KanayamaParams"]
 

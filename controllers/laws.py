@@ -1,4 +1,5 @@
-"""The two batch protocols the loop drives, and the column layouts of their outputs.
+"""The protocols the loop drives, the column layouts of their outputs, and what every kinematic law
+returns for one robot (:class:`KinematicCommand`, the single-robot :class:`KinematicLaw`).
 
 A batch holds N robots; every per-robot array has the robot as its first axis (float64, C order).
 ``active`` (N,) bool: a batch skips inactive robots and leaves their state and outputs untouched.
@@ -7,7 +8,9 @@ is the one-line message the single-robot API raises for it; bad *arguments* (sha
 inputs) raise ``controllers.errors.ControllerError`` at the Python boundary.
 
 Kinematic laws (:class:`KinematicLawBatch`): ``TransverseBatch`` (``controllers.transverse``),
-``KanayamaBatch`` (``controllers.kanayama``). Their command array has the columns :data:`CMD`.
+``KanayamaBatch`` (``controllers.kanayama``). Their command array has the columns :data:`CMD`; a
+row of it, for one robot, is a :class:`KinematicCommand`, what the single-robot facades
+(:class:`KinematicLaw`) return; :func:`pose3` is their check of a pose.
 
 Torque layers (:class:`TorqueLayerBatch`): ``BacksteppingBatch`` (``controllers.backstepping``),
 ``WheelPIBatch`` (``controllers.wheel_pi``), and the stability study's ``VelocityPIBatch``
@@ -16,7 +19,8 @@ Torque layers (:class:`TorqueLayerBatch`): ``BacksteppingBatch`` (``controllers.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Sequence
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -24,17 +28,21 @@ import numpy as np
 from ._bind import bind_kernel
 from ._checks import batch_array, positive
 from .errors import ControllerError
-from .references import RefArrays
+from .references import RefArrays, RefSample
 
 __all__ = [
     "CMD",
     "DIAG",
     "N_CMD",
     "N_DIAG",
+    "STATUS_NONFINITE_COMMAND",
     "STATUS_OK",
+    "KinematicCommand",
+    "KinematicLaw",
     "KinematicLawBatch",
     "TorqueLayerBase",
     "TorqueLayerBatch",
+    "pose3",
 ]
 
 #: Columns of a kinematic law's command array (N, N_CMD), tau time, NaN where meaningless:
@@ -83,6 +91,148 @@ N_DIAG = 11
 
 #: The status every batch writes for a robot whose law succeeded.
 STATUS_OK = 0
+#: The status a kinematic law writes for a robot whose command is not finite (the single-robot
+#: ``compute`` returns it anyway; the runner stops the robot). A law's other codes are its own.
+STATUS_NONFINITE_COMMAND = 3
+
+
+# ------------------------------------------------------------------------------------------------
+# One robot's command, the single-robot protocol, the check of a pose
+# ------------------------------------------------------------------------------------------------
+
+
+class KinematicCommand:
+    """What a kinematic law returns for one pose and reference sample (read-only).
+
+    Attributes:
+        omega: commanded yaw rate omega [rad/s] (tau time; the runner scales it).
+        v_x: commanded forward speed v_x [m/s], body x (tau time).
+        Omega: oscillator frequency [rad/s] (0 for laws without an oscillator).
+        q_tilde: q~ = Theta^T(theta_r)(q - q_r), q~_1 wrapped (rad, m, m), reference frame, (3,).
+        z: auxiliary error z of (22) (rad, m, m), (3,); equals q_tilde for laws without x_d.
+        x_d: transverse function x_d (25) (rad, m, m), (3,); NaN where meaningless.
+        xi: oscillator state xi [-], (2,); NaN where meaningless.
+        z_s: filtered error z_s [m] of (45); NaN where meaningless.
+        z_s_dot: z_s' [m/s]; NaN where meaningless.
+        phi: (1phi11, 1phi22, 2phi12, 2phi22); NaN where meaningless.
+        cross: the coupling c (2,) such that, with eta = (omega, v_x) + e, the law's Lyapunov
+            function V gains c^T e in V'; for the transverse law c = (Sigma H)[:, :2]^T z.
+
+    It is one row of a batch's command array (columns ``controllers.laws.CMD``); the array
+    attributes are built on access (a fresh array each time).
+    """
+
+    __slots__ = ("_row",)
+
+    def __init__(self, row: Sequence[float]) -> None:
+        r = list(row)
+        if len(r) != N_CMD:
+            raise ControllerError(f"a command row has {N_CMD} values, got {len(r)}")
+        self._row = r
+
+    @classmethod
+    def from_row(cls, row: np.ndarray) -> KinematicCommand:
+        """The command of one row (N_CMD,) of a batch's command array."""
+        return cls(row.tolist())
+
+    def _get(self, name: str) -> np.ndarray:
+        c = CMD[name]
+        return np.array(self._row[c])  # type: ignore[index]
+
+    @property
+    def omega(self) -> float:
+        """Commanded yaw rate [rad/s] (tau time)."""
+        return self._row[0]
+
+    @property
+    def v_x(self) -> float:
+        """Commanded forward speed [m/s], body x (tau time)."""
+        return self._row[1]
+
+    @property
+    def Omega(self) -> float:
+        """Oscillator frequency [rad/s]."""
+        return self._row[2]
+
+    @property
+    def z_s(self) -> float:
+        """Filtered error z_s [m] of (45)."""
+        return self._row[14]
+
+    @property
+    def z_s_dot(self) -> float:
+        """z_s' [m/s]."""
+        return self._row[15]
+
+    @property
+    def phi(self) -> tuple[float, float, float, float]:
+        """(1phi11, 1phi22, 2phi12, 2phi22)."""
+        return tuple(self._row[16:20])  # type: ignore[return-value]
+
+    @property
+    def q_tilde(self) -> np.ndarray:
+        """q~ (rad, m, m), reference frame, (3,)."""
+        return self._get("q_tilde")
+
+    @property
+    def z(self) -> np.ndarray:
+        """z of (22) (rad, m, m), (3,)."""
+        return self._get("z")
+
+    @property
+    def x_d(self) -> np.ndarray:
+        """x_d of (25) (rad, m, m), (3,)."""
+        return self._get("x_d")
+
+    @property
+    def xi(self) -> np.ndarray:
+        """Oscillator state xi [-], (2,)."""
+        return self._get("xi")
+
+    @property
+    def cross(self) -> np.ndarray:
+        """Coupling (Sigma H)[:, :2]^T z, (2,): [rad, m] per [rad/s, m/s] of velocity error."""
+        return self._get("cross")
+
+    def __repr__(self) -> str:
+        return (
+            f"KinematicCommand(omega={self.omega!r}, v_x={self.v_x!r}, Omega={self.Omega!r}, "
+            f"z={tuple(self._row[6:9])!r}, z_s={self.z_s!r})"
+        )
+
+
+@runtime_checkable
+class KinematicLaw(Protocol):
+    """The single-robot interface: compute at the reference time, advance by d tau."""
+
+    def reset(self) -> None:
+        """Return to the initial internal state."""
+        ...
+
+    def compute(self, q: np.ndarray, ref: RefSample) -> KinematicCommand:
+        """The command for pose q (theta [rad], X [m], Y [m]) (world) and one reference sample."""
+        ...
+
+    def advance(self, dtau: float) -> None:
+        """Integrate the internal state over d tau [s] with the last computed command."""
+        ...
+
+
+def pose3(q: object, name: str = "q") -> tuple[float, float, float]:
+    """Three finite floats from a (3,) pose; ControllerError naming ``name`` otherwise."""
+    try:
+        a, b, c = q.tolist() if isinstance(q, np.ndarray) else q  # type: ignore[attr-defined]
+        ok = math.isfinite(a + b + c)
+    except (TypeError, ValueError):
+        raise ControllerError(f"{name} must be 3 numbers, got {q!r}") from None
+    if not ok:
+        raise ControllerError(f"{name} must be finite, got {q!r}")
+    return a, b, c
+
+
+# ------------------------------------------------------------------------------------------------
+# The batch protocols
+# ------------------------------------------------------------------------------------------------
 
 
 @runtime_checkable

@@ -16,9 +16,8 @@ from ssmr_mj.controllers.kanayama import (
     KanayamaController,
     KanayamaParams,
 )
-from ssmr_mj.controllers.laws import N_CMD, KinematicLawBatch
+from ssmr_mj.controllers.laws import N_CMD, KinematicLaw, KinematicLawBatch
 from ssmr_mj.controllers.references import Circle, FigureEight, ReferenceBatch
-from ssmr_mj.controllers.transverse import KinematicLaw
 
 
 def lyapunov(q, ref, p):
