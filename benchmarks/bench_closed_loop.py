@@ -292,7 +292,7 @@ _LAYERS = (
                                           "controllers/wheel_pi.py", "controllers/velocity_pi.py",
                                           "controllers/laws.py", "controllers/_bind.py")),
     ("kinematic law, reference, scaling, limits", (
-        "controllers/transverse.py", "controllers/kanayama.py", "controllers/references.py",
+        "controllers/transverse/", "controllers/kanayama.py", "controllers/references.py",
         "controllers/scaling.py", "controllers/friction_estimate.py", "ssmr_mj/limits.py",
         "ssmr_mj/command.py")),
     ("input checks (controllers/_checks.py, numpy any/all)", (
