@@ -137,6 +137,17 @@ class TransverseBatch:
         self._last = last_records(self.last)
         self.reset()
 
+    def __getstate__(self) -> dict:
+        # the record views are not copied: a copy (pickle, deepcopy) makes its own of its arrays
+        d = self.__dict__.copy()
+        del d["_state"], d["_last"]
+        return d
+
+    def __setstate__(self, d: dict) -> None:
+        self.__dict__.update(d)
+        self._state = state_records(self.state)
+        self._last = last_records(self.last)
+
     def reset(self) -> None:
         """xi = xi0, z_s = zs0, z_s' = 0 for every robot; forget the last commands."""
         self.state[:] = self._init
