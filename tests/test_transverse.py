@@ -39,6 +39,7 @@ from ssmr_mj.controllers.transverse import (
     TransverseBatch,
     TransverseController,
     TransverseParams,
+    check_phi,
     check_tuning,
     det_h_on_circle,
 )
@@ -835,6 +836,49 @@ def test_every_status_code_gives_the_single_robot_message():
     assert law.state[1] < 0.0
     with pytest.raises(ControllerError, match=r"^tuning \(32\): 1phi22 = -\S+ must be > 0"):
         law.compute(np.zeros(3), ref)
+
+
+class _Above(AdaptiveTuning):
+    """(47)-(48) on the checked z_s range; above 200 m the Phi ``ev``."""
+
+    def __init__(self, ev):
+        super().__init__()
+        object.__setattr__(self, "ev", ev)
+
+    def evaluate(self, z_s):
+        return self.ev if z_s > 200.0 else super().evaluate(z_s)
+
+
+def test_the_law_and_check_phi_refuse_the_same_phi():
+    """(32)-(33) are one function for the law's every call and for check_phi: a Phi whose only
+    fault is an infinite entry (1phi21 = inf passes every comparison) stops the robot with
+    STATUS_PHI and check_phi's message, not with a non-finite command; and around the norm bound
+    |(1phi11, 1phi12)| <= pi/2 the law refuses exactly the Phi that check_phi refuses."""
+    ok = ConstantTuning().evaluate(1.0)
+    inf = ok._replace(phi1=(ok.phi1[0], 0.0, math.inf, ok.phi1[3]))
+    near = [ok._replace(phi1=(p11, 0.0, 0.0, 0.2)) for p11 in (
+        math.pi / 2.0, math.nextafter(math.pi / 2.0, 4.0), 1.5707963267948970, 1.5707963267948983,
+        1.58)]  # fmt: skip
+    evs = [inf, *near]
+    n = len(evs)
+    batch = TransverseBatch([TransverseParams()] * n, [_Above(ev) for ev in evs])
+    for i in range(n):
+        batch.set_state_row(i, (1.0, 0.0), 300.0, 0.0)
+    out, status = np.zeros((n, N_CMD)), np.zeros(n, dtype=np.int32)
+    ref = RefArrays.of([FixedPoint().sample(0.0)] * n)
+    batch.compute(np.zeros((n, 3)), ref, np.ones(n, bool), out, status)
+    assert status[0] == STATUS_PHI
+    assert batch.describe(STATUS_PHI, 0).startswith("tuning: Phi or dPhi/dz_s not finite")
+    refused = []
+    for ev in near:
+        try:
+            check_phi(ev, 300.0)
+            refused.append(False)
+        except ControllerError as exc:
+            assert str(exc).startswith("tuning (32): |(1phi11, 1phi12)|")
+            refused.append(True)
+    assert refused[0] is False and refused[-1] is True
+    assert (status[1:] == STATUS_PHI).tolist() == refused
 
 
 def test_batch_arguments_are_checked_at_the_boundary():
