@@ -75,6 +75,8 @@ class TransverseBatch:
     Attributes:
         n: number of robots.
         prm: (n,) the robots' parameters, records of ``kernels.PRM`` (read by the kernel).
+        phix: (n,) Phi of the tunings evaluated in Python before each call (records of
+            ``kernels.PHI``; the other robots' are not read).
         state: (n, 4) xi1, xi2 [-], z_s [m], z_s' [m/s] (the kernels read it as records of
             ``kernels.STATE``).
         last: (n, 3) the last command held by :meth:`advance`: Omega [rad/s], the filter's
