@@ -436,14 +436,14 @@ def test_planning_reports_progress_and_ends_at_the_total(tmp_path: Path) -> None
 
 #: sha256 (first 16 hex digits) of the built-in sweeps' run ids, one per line in run order, and
 #: of their scenarios' TOML, as planned before planning was sped up (issue 16): the ids are a
-#: contract (sweeps/README.md) and a resumed sweep finds its runs by them. Re-pinned once when the
-#: scenario schema grew (the `custom` sections, `coulomb_at_reference`): a run's id hashes its
-#: resolved TOML, so new keys with their defaults give new ids (CHANGELOG).
+#: contract (sweeps/README.md) and a resumed sweep finds its runs by them. Re-pinned when the
+#: scenario schema grew (the `custom` sections, `coulomb_at_reference`, `heading_hysteresis`):
+#: a run's id hashes its resolved TOML, so new keys with their defaults give new ids (CHANGELOG).
 BUILTIN_PLANS = {
-    "gains": (36, "d97a9fffac98649d", "04e1aa127599333f"),
-    "icr-constant-mu": (16, "68ff864a95ed31c8", "5f5c715862e6d9f8"),
-    "icr-random-mu": (16, "1ad9c2004b326ce0", "1827a0c662d40d93"),
-    "robustness": (256, "a17e4d56de6d621b", "a8918397132e0adb"),
+    "gains": (36, "2b79cf2422cc4e3d", "743cef9a0bfc6977"),
+    "icr-constant-mu": (16, "f5791ec5ceae7192", "c1df2c0c03593eea"),
+    "icr-random-mu": (16, "27ff0bb8a85c00c8", "41a7ffe30d424873"),
+    "robustness": (256, "2553ea4bfba2b924", "8e8743ac81412762"),
 }
 
 

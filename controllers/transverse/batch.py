@@ -79,8 +79,9 @@ class TransverseBatch:
             ``kernels.PHI``; the other robots' are not read).
         state: (n, 4) xi1, xi2 [-], z_s [m], z_s' [m/s] (the kernels read it as records of
             ``kernels.STATE``).
-        last: (n, 3) the last command held by :meth:`advance`: Omega [rad/s], the filter's
-            input [m], whether there is one (records of ``kernels.LAST`` for the kernels).
+        last: (n, 4) the last command held by :meth:`advance`: Omega [rad/s], the filter's
+            input [m], whether there is one, its heading error q~_1 [rad] (the branch the next
+            command keeps; records of ``kernels.LAST`` for the kernels).
         info: (n, 4) the values of a robot's last failure (for :meth:`describe`).
     """
 
@@ -124,6 +125,7 @@ class TransverseBatch:
             row["inv_T"] = 1.0 / p.T
             row["rho"], row["eps_s"], row["eps2"] = p.rho, p.eps_s, p.eps * p.eps
             row["kind"] = kind
+            row["heading_hysteresis"] = p.heading_hysteresis
             if kind == TUNING_ADAPTIVE:
                 row["c11a"], row["c11b"], row["c22"] = t.c11a, t.c11b, t.c22  # type: ignore[attr-defined]
             elif kind == TUNING_CONSTANT:

@@ -4,7 +4,7 @@ A robot's numbers are records, named fields, not columns with index constants: i
 (:data:`PRM`), the Phi of a tuning evaluated in Python (:data:`PHI`), its oscillator and filter
 state (:data:`STATE`) and its last command (:data:`LAST`) are numpy structured dtypes, an array
 of them one record per robot (numba reads a field at a fixed offset, as it reads a column). The
-state and the last command are float arrays (n, 4) and (n, 3) for their users; the kernels read
+state and the last command are float arrays (n, 4) and (n, 4) for their users; the kernels read
 them through a record view of the same memory (:func:`state_records`, :func:`last_records`).
 The helper kernels return named tuples (:class:`AdaptivePhi`, :class:`HTerms`).
 
@@ -41,8 +41,9 @@ TUNING_ADAPTIVE, TUNING_CONSTANT, TUNING_GIVEN = 0, 1, 2
 
 #: A robot's parameters (``TransverseBatch.prm``, one record per robot): the gain K [1/s] (3x3),
 #: 1/T [1/s] of the filter (45), rho [m/s], eps_s [m^2/s], eps^2 [m^2], the tuning kind
-#: (TUNING_*), the gains of (47) c11a [1/m], c11b [1/m^2], c22 [-] (adaptive kind), and the
-#: constant Phi1 [-], Phi2 [1/m] row-major (constant kind).
+#: (TUNING_*), the gains of (47) c11a [1/m], c11b [1/m^2], c22 [-] (adaptive kind), the
+#: constant Phi1 [-], Phi2 [1/m] row-major (constant kind), and the hysteresis of the heading
+#: error's wrap [rad] (:func:`heading_branch`; 0: the plain wrap).
 PRM = np.dtype(
     [
         ("K", np.float64, (3, 3)),
@@ -56,6 +57,7 @@ PRM = np.dtype(
         ("c22", np.float64),
         ("phi1", np.float64, (4,)),
         ("phi2", np.float64, (4,)),
+        ("heading_hysteresis", np.float64),
     ],
     align=True,
 )
@@ -76,9 +78,15 @@ STATE = np.dtype(
     align=True,
 )
 #: A robot's last command, held by ``advance``: Omega [rad/s], the filter's input
-#: sqrt(z_2^2 + z_3^2 + eps^2) [m], and whether there is one (1.0) or not (0.0).
+#: sqrt(z_2^2 + z_3^2 + eps^2) [m], whether there is one (1.0) or not (0.0), and its heading
+#: error q~_1 [rad] (the branch the next command keeps, :func:`heading_branch`).
 LAST = np.dtype(
-    [("Omega", np.float64), ("filter_input", np.float64), ("has_command", np.float64)],
+    [
+        ("Omega", np.float64),
+        ("filter_input", np.float64),
+        ("has_command", np.float64),
+        ("e1", np.float64),
+    ],
     align=True,
 )
 
@@ -96,7 +104,7 @@ def state_records(state: np.ndarray) -> np.ndarray:
 
 
 def last_records(last: np.ndarray) -> np.ndarray:
-    """The (n,) :data:`LAST` view of a float last-command array (n, 3)."""
+    """The (n,) :data:`LAST` view of a float last-command array (n, 4)."""
     return _records(last, LAST)
 
 
@@ -203,6 +211,32 @@ def det_h_circle(phi: np.ndarray, n: int) -> np.ndarray:
 
 
 @kernel
+def heading_branch(e1, prev, h):  # type: ignore[no-untyped-def]
+    """The heading error q~_1 [rad] on the branch of the last command: the wrapped e1 in
+    (-pi, pi], or e1 -+ 2 pi where that is within pi of prev [rad] (the last command's q~_1) and
+    stays within pi + h of 0; h [rad] > 0 is the hysteresis of the wrap.
+
+    A wrap at exactly +-pi is a switching surface of the law: a robot facing away from its
+    reference turns left on one side of it and right on the other, and a torque layer that
+    tracks the yaw rate tightly can hold it there, wagging in place (docs/derivation.md,
+    "The heading error's wrap"). With the branch kept, q~_1 stays continuous across +-pi until
+    |q~_1| = pi + h, where it jumps by 2 pi to pi - h from the surface (a hysteresis of the
+    wrap, as Mayhew and Teel's hybrid feedback on the circle). Where no branch is kept the
+    answer is e1 itself, bit for bit: a run whose heading error never crosses +-pi is the run
+    of the plain wrap.
+    """
+    if e1 - prev > math.pi:
+        alt = e1 - _TWO_PI
+        if alt >= -(math.pi + h):
+            return alt
+    elif prev - e1 > math.pi:
+        alt = e1 + _TWO_PI
+        if alt <= math.pi + h:
+            return alt
+    return e1
+
+
+@kernel
 def compute_one(i, q, rq, rdq, state, prm, phix, out, last, info):  # type: ignore[no-untyped-def]
     """The corrected (34) for robot i: writes out[i] (columns ``controllers.laws.CMD``), last[i]
     and, on a failure, info[i]; returns the status (STATUS_OK, STATUS_PHI, STATUS_H_SINGULAR,
@@ -243,10 +277,13 @@ def compute_one(i, q, rq, rdq, state, prm, phix, out, last, info):  # type: igno
             info[i, 0] = zs
             return STATUS_PHI
 
-    # q~ (corrected (18)), q~_1 wrapped
+    # q~ (corrected (18)), q~_1 wrapped, on the last command's branch (hysteresis of the wrap)
     e1 = py_remainder(th - thr, _TWO_PI)  # (-pi, pi] up to the sign at exactly +-pi
     if e1 == -math.pi:
         e1 = math.pi
+    held = last[i]
+    if p.heading_hysteresis > 0.0 and held.has_command == 1.0:
+        e1 = heading_branch(e1, held.e1, p.heading_hysteresis)
     cr, sr = math.cos(thr), math.sin(thr)
     dx, dy = X - Xr, Y - Yr
     e2 = cr * dx + sr * dy
@@ -320,10 +357,10 @@ def compute_one(i, q, rq, rdq, state, prm, phix, out, last, info):  # type: igno
     o[12], o[13], o[14], o[15] = x1, x2, zs, zsd
     o[16], o[17], o[18], o[19] = p11, p22, q12, q22
     o[20], o[21] = z1 - g2 * z2 - g3 * z3, c1 * z2 + s1 * z3
-    held = last[i]
     held.Omega = Om
     held.filter_input = math.sqrt(z2 * z2 + z3 * z3 + p.eps2)
     held.has_command = 1.0
+    held.e1 = e1
     if not math.isfinite(omega + v_x + Om):
         info[i, 0], info[i, 1], info[i, 2] = omega, v_x, Om
         return STATUS_NONFINITE_COMMAND

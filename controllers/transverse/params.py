@@ -42,6 +42,14 @@ class TransverseParams:
         c11b: tuning (47) [1/m^2] (> 0).
         c22: tuning (47) [-] (> 0).
         xi0: oscillator initial state xi(0) [-], |xi0| = 1.
+        heading_hysteresis: hysteresis of the heading error's wrap at +-pi [rad], in [0, pi):
+            q~_1 keeps the branch of the last command until |q~_1| = pi + heading_hysteresis
+            (``kernels.heading_branch``). 0 is the plain wrap to (-pi, pi], a switching surface
+            where a robot facing away from its reference can wag in place. The default pi/2
+            bounds |x_d1| (by (32)), so a jump of the wrap never raises |z|: the bounds of
+            Sec. 6 of docs/derivation.md hold across it. Not in the paper (its analysis takes
+            q~_1 in R); a run whose heading error never crosses +-pi is the same, bit for bit,
+            whatever the value.
     """
 
     K: tuple[float, ...] = (1.0, 1.0, 1.0)
@@ -54,6 +62,7 @@ class TransverseParams:
     c11b: float = 6.0
     c22: float = 1.0
     xi0: tuple[float, float] = (-1.0, 0.0)
+    heading_hysteresis: float = 0.5 * math.pi
 
     def __post_init__(self) -> None:
         k = gain_matrix(self.K)
@@ -71,6 +80,10 @@ class TransverseParams:
         for name in ("eps_s", "T", "zs0", "eps", "c11a", "c11b", "c22"):
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
         object.__setattr__(self, "rho", _nonnegative("rho", self.rho))
+        h = _nonnegative("heading_hysteresis", self.heading_hysteresis)
+        if not h < math.pi:
+            raise ControllerError(f"heading_hysteresis must be < pi [rad], got {h!r}")
+        object.__setattr__(self, "heading_hysteresis", h)
         xi = np.asarray(self.xi0, dtype=float)
         if xi.shape != (2,) or not np.all(np.isfinite(xi)):
             raise ControllerError(f"xi0 must be 2 finite numbers, got {self.xi0!r}")
