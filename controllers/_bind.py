@@ -18,11 +18,17 @@ from ._jit import numba
 __all__ = ["bind_kernel"]
 
 
-def bind_kernel(fn: Callable[..., object], *args: object) -> Callable[[], object]:
+def bind_kernel(
+    fn: Callable[..., object], *args: object, given: tuple[object, ...] = ()
+) -> Callable[..., object]:
     """``fn(*args)`` as a call without arguments, through the entry point compiled for the types
-    of ``args`` (plain ``functools.partial`` when JIT is disabled). Nothing is run."""
+    of ``args`` (plain ``functools.partial`` when JIT is disabled). Nothing is run.
+
+    With ``given`` (example values), the call takes that many more arguments after ``args``, of
+    the example values' types (an int64 counter, a bool array of the bound arrays' length): the
+    caller passes values of exactly those types, as it would bind them."""
     compile_sig = getattr(fn, "compile", None)
     if compile_sig is None:  # NUMBA_DISABLE_JIT=1: a plain Python function
         return functools.partial(fn, *args)
-    sig = tuple(numba.typeof(a) for a in args)
+    sig = tuple(numba.typeof(a) for a in (*args, *given))
     return functools.partial(compile_sig(sig), *args)

@@ -47,7 +47,7 @@ from . import command
 from .adapters import LoopViews
 from .command import DIVERGENCE, shape_commands
 from .limits import A_MAX_COL
-from .runlog import BatchLog, fill_sample
+from .runlog import BatchLog, SampleInputs, SampleLog, fill_sample
 
 
 @dataclass
@@ -141,13 +141,6 @@ def reason(code: int, q: np.ndarray, eta: np.ndarray, ref_q: np.ndarray, t: floa
     return f"unstable: position error {err_pos:.1f} m at t = {t:.3f} s"
 
 
-#: The log signals the loop itself fills at a sample (in ``fill_sample``'s order).
-_FILLED = (
-    "t", "tau", "s", "q_r", "err", "eta_cmd", "Omega", "q_tilde", "z", "xi", "phi", "z_s", "mu",
-    "mu_hat", "mu_limit", "a_max", "torque", "saturated",
-)  # fmt: skip
-
-
 class ClosedLoop:
     """N robots' closed loop: reference -> kinematic law -> scaling -> torque layer -> plant.
 
@@ -192,7 +185,7 @@ class ClosedLoop:
         self._count_saturated: Callable[[], object] = _nothing
         self._known_failed = 0
         self._row = 0  # the next row of the running robots (they share their sample count)
-        self._fill: tuple[Any, ...] = ()  # fill_sample's arguments after (which, row, k)
+        self._fill: Callable[..., object] = _nothing  # fill_sample, its records bound (reset)
         self.views: LoopViews | None = None  # what a user's component reads (reset)
         # a reference or torque layer of the user's may stop robots (``failures``)
         self._ref_failures = hasattr(parts.reference, "failures")
@@ -215,13 +208,18 @@ class ClosedLoop:
         self.done = False
         p.friction.reset()
         self._attach()
-        fr, a = p.friction, self.log.signals
-        self._fill = (
-            self.dt, st.tau, st.s, self._ref.q, p.plant.q, st.eta_d, st.cmd, self._mu,
-            p.terrain is not None, fr.mu_hat, fr.mu_used, p.scaled, p.limits, A_MAX_COL,
-            self._torque, self._tau_side, self._moving, st.last_sample, st.sat_steps,
-            self.log.count, *(a[name] for name in _FILLED),
+        fr = p.friction
+        inputs = SampleInputs(
+            dt=self.dt, tau=st.tau, s=st.s, ref_q=self._ref.q, q=p.plant.q, eta_d=st.eta_d,
+            cmd=st.cmd, mu_now=self._mu, has_mu=p.terrain is not None, mu_hat=fr.mu_hat,
+            mu_used=fr.mu_used, scaled=p.scaled, limits=p.limits, a_col=A_MAX_COL,
+            torque_plant=self._torque, tau_side=self._tau_side, moving=self._moving,
+            last_sample=st.last_sample, sat_steps=st.sat_steps, count=self.log.count,
         )  # fmt: skip
+        # called as (which, row, k): which is st.active or self._stopping, (N,) bool
+        self._fill = bind_kernel(
+            fill_sample, inputs, SampleLog.of(self.log.signals), given=(st.active, self.k, self.k)
+        )
         if p.layer is not None:
             p.layer.reset()
             ws = p.plant.wheel_speed if p.layer.needs_wheel_speed else None
@@ -378,7 +376,7 @@ class ClosedLoop:
             return
         if not measured:
             self.p.plant.measure(self.log.signals, self._row, which)
-        fill_sample(which, self._row, k, *self._fill)
+        self._fill(which, self._row, k)
 
     # ------------------------------------------------------------------ one control tick
     def step(self) -> bool:

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Literal, Protocol, runtime_checkable
+from typing import Literal, NamedTuple, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
@@ -107,20 +107,50 @@ class Measurement:
     mu: np.ndarray = field(default_factory=lambda: np.zeros(4))
 
 
+class MeasuredLog(NamedTuple):
+    """The log arrays a plant's ``measure`` writes, every plant kind: ``out[name]`` of these
+    names, each float64 (N, S, ...) with the sample second (units and frames as
+    ``ssmr_mj.runlog.SIGNALS``); the measurement kernels take them as this record.
+
+    Attributes:
+        q: (N, S, 3) pose (theta [rad], X [m], Y [m]), world frame.
+        eta: (N, S, 3) velocity (omega [rad/s], v_x [m/s], v_y [m/s]) at the COM, body frame.
+        p_ix: (N, S) ICR x-coordinate -v_y / omega [m], body frame (NaN where |omega| ~ 0).
+        wheel_speed: (N, S, 4) wheel spin rates [rad/s], paper order.
+        wheel_slip: (N, S, 4) longitudinal slip r w_i - v_xi [m/s].
+        wheel_vy: (N, S, 4) lateral contact velocity v_y + omega x_i [m/s], body frame.
+        wheel_normal: (N, S, 4) normal force N_i [N].
+        mu: (N, S, 4) friction coefficient in force [-].
+        wheel_xy: (N, S, 4, 2) wheel contact points (X, Y) [m], world frame.
+    """
+
+    q: np.ndarray
+    eta: np.ndarray
+    p_ix: np.ndarray
+    wheel_speed: np.ndarray
+    wheel_slip: np.ndarray
+    wheel_vy: np.ndarray
+    wheel_normal: np.ndarray
+    mu: np.ndarray
+    wheel_xy: np.ndarray
+
+
+class BodyLog(NamedTuple):
+    """What torque plants write besides :class:`MeasuredLog`: the bodies' poses for the 3D view.
+
+    Attributes:
+        body_pos: (N, S, n_bodies, 3) body positions [m], world frame.
+        body_quat: (N, S, n_bodies, 4) body orientations (w, x, y, z), world frame.
+    """
+
+    body_pos: np.ndarray
+    body_quat: np.ndarray
+
+
 #: The per-sample signals ``BatchPlant.measure`` writes (the log's names), every plant kind.
-MEASURED: tuple[str, ...] = (
-    "q",
-    "eta",
-    "p_ix",
-    "wheel_speed",
-    "wheel_slip",
-    "wheel_vy",
-    "wheel_normal",
-    "mu",
-    "wheel_xy",
-)
+MEASURED: tuple[str, ...] = MeasuredLog._fields
 #: What torque plants write besides ``MEASURED``: the bodies' poses for the 3D view.
-MEASURED_BODIES: tuple[str, ...] = ("body_pos", "body_quat")
+MEASURED_BODIES: tuple[str, ...] = BodyLog._fields
 
 
 @kernel
@@ -242,6 +272,23 @@ def out_ok(a, n, row, tail):
     return a.shape[0] == n and 0 <= row < a.shape[1] and a.shape[2:] == tail
 
 
+@kernel
+def measured_ok(out, n, row):
+    """Whether every array of ``out`` (a :class:`MeasuredLog`) is (n, S, ...) with its signal's
+    trailing shape and 0 <= row < S: the measurement kernels' bounds check, before they write."""
+    return (
+        out_ok(out.q, n, row, (3,))
+        and out_ok(out.eta, n, row, (3,))
+        and out_ok(out.p_ix, n, row, ())
+        and out_ok(out.wheel_speed, n, row, (4,))
+        and out_ok(out.wheel_slip, n, row, (4,))
+        and out_ok(out.wheel_vy, n, row, (4,))
+        and out_ok(out.wheel_normal, n, row, (4,))
+        and out_ok(out.mu, n, row, (4,))
+        and out_ok(out.wheel_xy, n, row, (4, 2))
+    )
+
+
 @runtime_checkable
 class Plant(Protocol):
     """The interface the runner drives. ``input_kind`` says which command a plant takes."""
@@ -333,14 +380,18 @@ class BatchPlant(Protocol):
 _F64 = np.dtype(np.float64)
 
 
-def log_arrays(out: Mapping[str, np.ndarray], names: tuple[str, ...]) -> list[np.ndarray] | None:
-    """``[out[name] for name in names]`` if each is a float64 ndarray, else None (then
-    ``check_out`` says what is wrong); the shapes are the measurement kernel's own check."""
-    arrays = [out.get(name) for name in names]
+_Log = TypeVar("_Log", MeasuredLog, BodyLog)
+
+
+def log_record(out: Mapping[str, np.ndarray], record: type[_Log]) -> _Log | None:
+    """The ``record`` (:class:`MeasuredLog` or :class:`BodyLog`) of ``out``'s arrays of its field
+    names, if each is a float64 ndarray, else None (then ``check_out`` says what is wrong); the
+    shapes are the measurement kernel's own check."""
+    arrays = [out.get(name) for name in record._fields]
     for a in arrays:
         if type(a) is not np.ndarray or a.dtype is not _F64:
             return None
-    return arrays
+    return record(*arrays)
 
 
 def check_out(out: Mapping[str, np.ndarray], row: int, n: int, n_bodies: int | None = None) -> int:

@@ -19,7 +19,7 @@ import zipfile
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -255,48 +255,128 @@ def _error_row(q, q_r, i, out):  # type: ignore[no-untyped-def]
     out[2] = q[i, 2] - q_r[i, 2]
 
 
+class SampleInputs(NamedTuple):
+    """What :func:`fill_sample` reads at a sample (and the counters it moves on): the loop's
+    arrays, bound once per run (``ssmr_mj.loop.ClosedLoop.reset``). Every array has the robot
+    first (N robots).
+
+    Attributes:
+        dt: physics time step [s].
+        tau: (N,) scaled time [s] (reference clock).
+        s: (N,) scaling factor of the held command [-].
+        ref_q: (N, 3) reference pose (theta_r [rad], X_r [m], Y_r [m]), world frame.
+        q: (N, 3) measured pose (theta [rad], X [m], Y [m]), world frame.
+        eta_d: (N, 2) held command (omega_d [rad/s], v_xd [m/s]), body frame, after scaling.
+        cmd: (N, N_CMD) the law's last output, ``controllers.laws.CMD`` columns.
+        mu_now: (N, 4) friction coefficient in force at each wheel [-], paper order.
+        has_mu: whether ``mu_now`` is logged (a terrain is set).
+        mu_hat: (N,) online friction estimate [-] (NaN where none runs).
+        mu_used: (N,) friction the limits were read at [-] (NaN when they are fixed).
+        scaled: (N,) bool, whether the robot's command is scaled.
+        limits: (N, n_limits) the scaling's limits (``ssmr_mj.limits``), a_max [m/s^2] in
+            column ``a_col``.
+        a_col: the column of a_max in ``limits``.
+        torque_plant: whether the plant takes side torques (else no torques are logged).
+        tau_side: (N, 2) side torques (tau_L, tau_R) [N m] applied since t_k.
+        moving: (N,) bool, the robot got torques in the last physics step.
+        last_sample: (N,) int64, the physics step of each robot's last sample (-1: none);
+            set to this sample's step.
+        sat_steps: (N,) int64, saturated torque steps since the last sample; reset to 0.
+        count: (N,) int64, samples logged per robot; counted up.
+    """
+
+    dt: float
+    tau: np.ndarray
+    s: np.ndarray
+    ref_q: np.ndarray
+    q: np.ndarray
+    eta_d: np.ndarray
+    cmd: np.ndarray
+    mu_now: np.ndarray
+    has_mu: bool
+    mu_hat: np.ndarray
+    mu_used: np.ndarray
+    scaled: np.ndarray
+    limits: np.ndarray
+    a_col: int
+    torque_plant: bool
+    tau_side: np.ndarray
+    moving: np.ndarray
+    last_sample: np.ndarray
+    sat_steps: np.ndarray
+    count: np.ndarray
+
+
+class SampleLog(NamedTuple):
+    """The log arrays :func:`fill_sample` writes: ``BatchLog.signals`` of these names (each
+    (N, n_max, *shape); shapes, units and frames as ``SIGNALS``). The plant writes the others
+    (its measurement, ``ssmr_mj.plant_base.MeasuredLog``)."""
+
+    t: np.ndarray
+    tau: np.ndarray
+    s: np.ndarray
+    q_r: np.ndarray
+    err: np.ndarray
+    eta_cmd: np.ndarray
+    Omega: np.ndarray
+    q_tilde: np.ndarray
+    z: np.ndarray
+    xi: np.ndarray
+    phi: np.ndarray
+    z_s: np.ndarray
+    mu: np.ndarray
+    mu_hat: np.ndarray
+    mu_limit: np.ndarray
+    a_max: np.ndarray
+    torque: np.ndarray
+    saturated: np.ndarray
+
+    @classmethod
+    def of(cls, signals: dict[str, np.ndarray]) -> SampleLog:
+        """The record of a batch log's ``signals`` (views, not copies)."""
+        return cls(*(signals[name] for name in cls._fields))
+
+
 @kernel
-def fill_sample(
-    which, row, k, dt, tau, s, ref_q, q, eta_d, cmd, mu_now, has_mu, mu_hat, mu_used, scaled,
-    limits, a_col, torque_plant, tau_side, moving, last_sample, sat_steps, count,
-    o_t, o_tau, o_s, o_q_r, o_err, o_eta_cmd, o_Omega, o_q_tilde, o_z, o_xi, o_phi, o_z_s, o_mu,
-    o_mu_hat, o_mu_limit, o_a_max, o_torque, o_saturated,
-):  # type: ignore[no-untyped-def]  # fmt: skip
-    """Sample ``row`` of the robots in ``which`` (N,) at physics step k: the loop's signals (the
-    tick's command and law outputs ``cmd`` in ``controllers.laws.CMD`` columns, the clock, the
-    reference, the error, the friction in force ``mu_now`` where ``has_mu``, the estimate and the
-    limit, the torques and the fraction of saturated torque steps since the last sample); then
-    the robot's sample is counted (``count``). The plant writes its own measurement (q, eta,
+def fill_sample(inp, out, which, row, k):  # type: ignore[no-untyped-def]
+    """Sample ``row`` of the robots in ``which`` (N,) bool at physics step k: the loop's signals
+    (``out``, a :class:`SampleLog`) from its arrays (``inp``, a :class:`SampleInputs`): the
+    tick's command and law outputs (``cmd`` in ``controllers.laws.CMD`` columns), the clock, the
+    reference, the error, the friction in force where ``has_mu``, the estimate and the limit,
+    the torques and the fraction of saturated torque steps since the last sample; then the
+    robot's sample is counted (``count``). The plant writes its own measurement (q, eta,
     wheels, loads) into the same row."""
+    cmd = inp.cmd
     for i in range(which.shape[0]):
         if not which[i]:
             continue
-        o_t[i, row] = k * dt
-        o_tau[i, row] = tau[i]
-        o_s[i, row] = s[i]
+        out.t[i, row] = k * inp.dt
+        out.tau[i, row] = inp.tau[i]
+        out.s[i, row] = inp.s[i]
         for j in range(3):
-            o_q_r[i, row, j] = ref_q[i, j]
-            o_q_tilde[i, row, j] = cmd[i, _QT + j]
-            o_z[i, row, j] = cmd[i, _Z + j]
-        _error_row(q, ref_q, i, o_err[i, row])
-        o_eta_cmd[i, row, 0], o_eta_cmd[i, row, 1] = eta_d[i, 0], eta_d[i, 1]
-        o_Omega[i, row] = cmd[i, _OMEGA_BIG]
-        o_xi[i, row, 0], o_xi[i, row, 1] = cmd[i, _XI], cmd[i, _XI + 1]
-        o_z_s[i, row] = cmd[i, _ZS]
+            out.q_r[i, row, j] = inp.ref_q[i, j]
+            out.q_tilde[i, row, j] = cmd[i, _QT + j]
+            out.z[i, row, j] = cmd[i, _Z + j]
+        _error_row(inp.q, inp.ref_q, i, out.err[i, row])
+        out.eta_cmd[i, row, 0], out.eta_cmd[i, row, 1] = inp.eta_d[i, 0], inp.eta_d[i, 1]
+        out.Omega[i, row] = cmd[i, _OMEGA_BIG]
+        out.xi[i, row, 0], out.xi[i, row, 1] = cmd[i, _XI], cmd[i, _XI + 1]
+        out.z_s[i, row] = cmd[i, _ZS]
         for j in range(4):
-            o_phi[i, row, j] = cmd[i, _PHI + j]
-            if has_mu:
-                o_mu[i, row, j] = mu_now[i, j]
-        o_mu_hat[i, row] = mu_hat[i]
-        o_mu_limit[i, row] = mu_used[i]
-        o_a_max[i, row] = limits[i, a_col] if scaled[i] else math.nan
-        if torque_plant:
-            o_torque[i, row, 0], o_torque[i, row, 1] = tau_side[i, 0], tau_side[i, 1]
+            out.phi[i, row, j] = cmd[i, _PHI + j]
+            if inp.has_mu:
+                out.mu[i, row, j] = inp.mu_now[i, j]
+        out.mu_hat[i, row] = inp.mu_hat[i]
+        out.mu_limit[i, row] = inp.mu_used[i]
+        out.a_max[i, row] = inp.limits[i, inp.a_col] if inp.scaled[i] else math.nan
+        if inp.torque_plant:
+            out.torque[i, row, 0] = inp.tau_side[i, 0]
+            out.torque[i, row, 1] = inp.tau_side[i, 1]
             # torque steps since the last sample: one per physics step the robot moved, the step
             # of that sample included (the torque layer runs before the sample), this one's only
             # when it moved
-            steps = k - last_sample[i] - 1 + (1 if moving[i] else 0)
-            o_saturated[i, row] = sat_steps[i] / steps if steps > 0 else math.nan
-            sat_steps[i] = 0
-        last_sample[i] = k
-        count[i] += 1
+            steps = k - inp.last_sample[i] - 1 + (1 if inp.moving[i] else 0)
+            out.saturated[i, row] = inp.sat_steps[i] / steps if steps > 0 else math.nan
+            inp.sat_steps[i] = 0
+        inp.last_sample[i] = k
+        inp.count[i] += 1

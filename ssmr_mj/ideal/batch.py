@@ -14,14 +14,14 @@ from .. import model as _model
 from ..errors import InputError
 from ..friction.terrain import wheel_points_batch
 from ..plant_base import (
-    MEASURED,
     Geometry,
+    MeasuredLog,
     active_mask,
     check_out,
     collect_failures,
     float_rows,
     friction_rows,
-    log_arrays,
+    log_record,
     rows,
 )
 from .kernels import (
@@ -274,24 +274,17 @@ class _VelocityBatch:
         ``wheel_normal`` the static loads gamma_i m g / 2; ``mu``; ``wheel_xy`` the contact points
         (world). Shapes as ``MujocoBatchPlant.measure``; no ``body_pos``/``body_quat``.
         """
-        arrays = log_arrays(out, MEASURED)
+        arrays = log_record(out, MeasuredLog)
         if type(active) is not np.ndarray:
             active = active_mask(active, self.n)
         # the kernel skips the failed robots (status != 0): their last good sample is logged
         if not (
-            arrays
+            arrays is not None
             and _measure(
-                self._par,
-                self.q,
-                self.eta,
-                self.wheel_speed,
-                self.mu,
-                active,
-                self.status,
-                int(row),
-                *arrays,
+                self._par, self.q, self.eta, self.wheel_speed, self.mu, active, self.status,
+                int(row), arrays,
             )
-        ):
+        ):  # fmt: skip
             active_mask(active, self.n)
             check_out(out, row, self.n)  # raises the error
 

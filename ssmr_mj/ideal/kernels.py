@@ -12,7 +12,7 @@ from ssmr_mj.controllers._jit import kernel
 from ..friction.terrain import wheel_point
 from ..plant_base import (
     icr_x,
-    out_ok,
+    measured_ok,
     rolling_speeds,
 )
 
@@ -268,42 +268,14 @@ def _command(cmd, active, par, eta, wheel_speed):
 
 
 @kernel
-def _measure(
-    par,
-    q,
-    eta,
-    wheel_speed,
-    mu,
-    active,
-    status,
-    row,
-    o_q,
-    o_eta,
-    o_pix,
-    o_ws,
-    o_slip,
-    o_vy,
-    o_nf,
-    o_mu,
-    o_xy,
-):
+def _measure(par, q, eta, wheel_speed, mu, active, status, row, out):
     """Sample ``row`` of every active robot that has not failed (status 0; see
-    ``IdealBatchPlant.measure``); False, writing nothing, unless every log array is (N, S, ...)
-    with row < S and active is (N,)."""
+    ``IdealBatchPlant.measure``) into ``out`` (``ssmr_mj.plant_base.MeasuredLog``), from the
+    plant's parameter row ``par``, pose q (N, 3) world, velocity eta (N, 3) body, wheel speeds
+    (N, 4) [rad/s] and friction mu (N, 4); False, writing nothing, unless every log array is
+    (N, S, ...) with row < S and active is (N,)."""
     n = q.shape[0]
-    ok = (
-        active.shape[0] == n
-        and out_ok(o_q, n, row, (3,))
-        and out_ok(o_eta, n, row, (3,))
-        and out_ok(o_pix, n, row, ())
-        and out_ok(o_ws, n, row, (4,))
-        and out_ok(o_slip, n, row, (4,))
-        and out_ok(o_vy, n, row, (4,))
-        and out_ok(o_nf, n, row, (4,))
-        and out_ok(o_mu, n, row, (4,))
-        and out_ok(o_xy, n, row, (4, 2))
-    )
-    if not ok:
+    if not (active.shape[0] == n and measured_ok(out, n, row)):
         return False
     wheel_x = par[_P_WX : _P_WX + 4]
     wheel_y = par[_P_WY : _P_WY + 4]
@@ -313,14 +285,14 @@ def _measure(
             continue
         omega, v_y = eta[i, 0], eta[i, 2]
         for j in range(3):
-            o_q[i, row, j] = q[i, j]
-            o_eta[i, row, j] = eta[i, j]
-        o_pix[i, row] = icr_x(omega, v_y)
+            out.q[i, row, j] = q[i, j]
+            out.eta[i, row, j] = eta[i, j]
+        out.p_ix[i, row] = icr_x(omega, v_y)
         for k in range(4):
-            o_ws[i, row, k] = wheel_speed[i, k]
-            o_slip[i, row, k] = 0.0
-            o_vy[i, row, k] = v_y + omega * wheel_x[k]
-            o_nf[i, row, k] = loads[k]
-            o_mu[i, row, k] = mu[i, k]
-        wheel_point(q[i, 0], q[i, 1], q[i, 2], wheel_x, wheel_y, o_xy[i, row])
+            out.wheel_speed[i, row, k] = wheel_speed[i, k]
+            out.wheel_slip[i, row, k] = 0.0
+            out.wheel_vy[i, row, k] = v_y + omega * wheel_x[k]
+            out.wheel_normal[i, row, k] = loads[k]
+            out.mu[i, row, k] = mu[i, k]
+        wheel_point(q[i, 0], q[i, 1], q[i, 2], wheel_x, wheel_y, out.wheel_xy[i, row])
     return True

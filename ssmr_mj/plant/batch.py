@@ -16,15 +16,15 @@ from ssmr_mj.controllers._checks import batch_array
 from ..errors import InputError, SimulationError
 from ..model import RobotIds, load_robot, read_geometry
 from ..plant_base import (
-    MEASURED,
-    MEASURED_BODIES,
+    BodyLog,
     Geometry,
+    MeasuredLog,
     active_mask,
     check_out,
     collect_failures,
     float_rows,
     friction_rows,
-    log_arrays,
+    log_record,
     rows,
 )
 from .kernels import (
@@ -34,6 +34,7 @@ from .kernels import (
     BAD_TORQUE,
     MJ_ERROR,
     NONFINITE,
+    MeasureSource,
     _after_reset,
     _after_step,
     _buffers,
@@ -131,7 +132,13 @@ class MujocoBatchPlant:
         self.reasons: list[str | None] = [None] * n_
         self._errors: dict[int, str] = {}
         self._all = np.ones(n_, dtype=bool)
-        self._out_names = (*MEASURED, *MEASURED_BODIES)
+        # what the measurement kernel reads: fixed arrays, updated in place
+        self._source = MeasureSource(
+            q=self.q, eta=self.eta, wheel_speed=self.wheel_speed, status=self.status,
+            sensordata=self._sensordata, friction=self._friction, xpos=self._xpos,
+            xquat=self._xquat, lay=self._lay, bodies=self._bodies, wheel_x=self._wheel_x,
+            wheel_y=self._wheel_y, r=float(g.r),
+        )  # fmt: skip
         self._active_key = b""
         self._active = self._all.copy()
         self._stepped = self._all.copy()
@@ -338,30 +345,15 @@ class MujocoBatchPlant:
         ``body_pos`` (N, S, n_bodies, 3) world [m] and ``body_quat`` (N, S, n_bodies, 4) (w, x, y,
         z), bodies as ``body_names``. Every array float64 and C-contiguous.
         """
-        arrays = log_arrays(out, self._out_names)
+        arrays = log_record(out, MeasuredLog)
+        bodies = log_record(out, BodyLog)
         if type(active) is not np.ndarray:
             active = active_mask(active, self.n)
         # the kernel skips the failed robots (status != 0): their last good sample is logged
         if not (
-            arrays
-            and _measure(
-                self.q,
-                self.eta,
-                self.wheel_speed,
-                self._sensordata,
-                self._friction,
-                self._xpos,
-                self._xquat,
-                active,
-                self.status,
-                self._lay,
-                self._bodies,
-                self._wheel_x,
-                self._wheel_y,
-                self.geometry.r,
-                int(row),
-                *arrays,
-            )
+            arrays is not None
+            and bodies is not None
+            and _measure(self._source, active, int(row), arrays, bodies)
         ):
             active_mask(active, self.n)
             check_out(out, row, self.n, len(self.body_names))  # raises the error

@@ -4,6 +4,7 @@ speeds, torque split and measurement of every robot of a batch, on ``mujoco.batc
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import mujoco
 import mujoco.batch
@@ -14,6 +15,7 @@ from ssmr_mj.controllers._jit import kernel
 from ..model import WHEEL_SENSOR
 from ..plant_base import (
     icr_x,
+    measured_ok,
     out_ok,
     rolling_speeds,
 )
@@ -275,78 +277,83 @@ def _contact_xy(xpos, lay, out):
         _wheel_xy(xpos, lay, i, out[i])
 
 
+class MeasureSource(NamedTuple):
+    """What the MuJoCo plant's measurement reads (its own arrays, fixed for its life; bound in
+    ``MujocoBatchPlant.__init__``). N robots, the robot first.
+
+    Attributes:
+        q: (N, 3) pose (theta [rad], X [m], Y [m]), world frame.
+        eta: (N, 3) velocity (omega [rad/s], v_x [m/s], v_y [m/s]) at the COM, body frame.
+        wheel_speed: (N, 4) wheel spin rates [rad/s], paper order.
+        status: (N,) int32 failure code of the last step (0: none).
+        sensordata: (N, nsensordata) ``mujoco.batch``'s sensor readings; the contact sensors'
+            world net force [N] at the addresses of ``lay``.
+        friction: (N, ngeom, 3) geom friction (sliding, torsional, rolling) [-].
+        xpos: (N, nbody, 3) body positions [m], world frame.
+        xquat: (N, nbody, 4) body orientations (w, x, y, z), world frame.
+        lay: the integer layout of ``_layout`` (state offsets, wheel and sensor addresses).
+        bodies: (n_bodies,) int64 ids of the bodies whose poses are logged.
+        wheel_x: (4,) wheel contact x_i [m], body frame, paper order.
+        wheel_y: (4,) wheel contact y_i [m], body frame.
+        r: wheel radius [m].
+    """
+
+    q: np.ndarray
+    eta: np.ndarray
+    wheel_speed: np.ndarray
+    status: np.ndarray
+    sensordata: np.ndarray
+    friction: np.ndarray
+    xpos: np.ndarray
+    xquat: np.ndarray
+    lay: np.ndarray
+    bodies: np.ndarray
+    wheel_x: np.ndarray
+    wheel_y: np.ndarray
+    r: float
+
+
 @kernel
-def _measure(
-    q,
-    eta,
-    wheel_speed,
-    sensordata,
-    friction,
-    xpos,
-    xquat,
-    active,
-    status,
-    lay,
-    bodies,
-    wheel_x,
-    wheel_y,
-    r,
-    row,
-    o_q,
-    o_eta,
-    o_pix,
-    o_ws,
-    o_slip,
-    o_vy,
-    o_normal,
-    o_mu,
-    o_xy,
-    o_bpos,
-    o_bquat,
-):
+def _measure(src, active, row, out, body):
     """Sample ``row`` of every active robot that has not failed (status 0; a failed robot's
-    MuJoCo data may have been reset): see ``MujocoBatchPlant.measure`` for the signals.
+    MuJoCo data may have been reset): the plant's arrays ``src`` (a :class:`MeasureSource`)
+    into the log arrays ``out`` (``ssmr_mj.plant_base.MeasuredLog``) and ``body``
+    (``BodyLog``); see ``MujocoBatchPlant.measure`` for the signals.
 
     Returns False, writing nothing, unless every log array is (N, S, ...) with row < S and
     active is (N,).
     """
+    q, eta, lay, bodies = src.q, src.eta, src.lay, src.bodies
     n, nb = q.shape[0], bodies.shape[0]
     ok = (
         active.shape[0] == n
-        and out_ok(o_q, n, row, (3,))
-        and out_ok(o_eta, n, row, (3,))
-        and out_ok(o_pix, n, row, ())
-        and out_ok(o_ws, n, row, (4,))
-        and out_ok(o_slip, n, row, (4,))
-        and out_ok(o_vy, n, row, (4,))
-        and out_ok(o_normal, n, row, (4,))
-        and out_ok(o_mu, n, row, (4,))
-        and out_ok(o_xy, n, row, (4, 2))
-        and out_ok(o_bpos, n, row, (nb, 3))
-        and out_ok(o_bquat, n, row, (nb, 4))
+        and measured_ok(out, n, row)
+        and out_ok(body.body_pos, n, row, (nb, 3))
+        and out_ok(body.body_quat, n, row, (nb, 4))
     )
     if not ok:
         return False
+    r, wheel_x, wheel_y, xpos, xquat = src.r, src.wheel_x, src.wheel_y, src.xpos, src.xquat
     for i in range(n):
-        if not active[i] or status[i] != 0:
+        if not active[i] or src.status[i] != 0:
             continue
         omega, vx, vy = eta[i, 0], eta[i, 1], eta[i, 2]
         for j in range(3):
-            o_q[i, row, j] = q[i, j]
-            o_eta[i, row, j] = eta[i, j]
-        o_pix[i, row] = icr_x(omega, vy)
+            out.q[i, row, j] = q[i, j]
+            out.eta[i, row, j] = eta[i, j]
+        out.p_ix[i, row] = icr_x(omega, vy)
         for k in range(4):
-            spin = wheel_speed[i, k]
-            o_ws[i, row, k] = spin
-            o_slip[i, row, k] = r * spin - (vx - omega * wheel_y[k])
-            o_vy[i, row, k] = vy + omega * wheel_x[k]
-            o_normal[i, row, k] = -sensordata[i, lay[_L_SENSOR + k] + 2]
-            o_mu[i, row, k] = friction[i, lay[_L_WGEOM + k], 0]
-        _wheel_xy(xpos, lay, i, o_xy[i, row])
-        for j in range(bodies.shape[0]):
+            spin = src.wheel_speed[i, k]
+            out.wheel_speed[i, row, k] = spin
+            out.wheel_slip[i, row, k] = r * spin - (vx - omega * wheel_y[k])
+            out.wheel_vy[i, row, k] = vy + omega * wheel_x[k]
+            out.wheel_normal[i, row, k] = -src.sensordata[i, lay[_L_SENSOR + k] + 2]
+            out.mu[i, row, k] = src.friction[i, lay[_L_WGEOM + k], 0]
+        _wheel_xy(xpos, lay, i, out.wheel_xy[i, row])
+        for j in range(nb):
             b = bodies[j]
             for c in range(3):
-                o_bpos[i, row, j, c] = xpos[i, b, c]
+                body.body_pos[i, row, j, c] = xpos[i, b, c]
             for c in range(4):
-                o_bquat[i, row, j, c] = xquat[i, b, c]
+                body.body_quat[i, row, j, c] = xquat[i, b, c]
     return True
