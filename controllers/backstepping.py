@@ -63,7 +63,7 @@ from ._jit import kernel
 from ._pymath import py_max, py_min
 from .errors import ControllerError
 from .laws import N_DIAG, TorqueLayerBase
-from .reduced_dynamics import static_loads
+from .reduced_dynamics import coulomb_terms, static_loads
 
 __all__ = [
     "REDUCED_MODEL_GAINS",
@@ -280,26 +280,6 @@ N_WS = N_STATE + N_PRM + N_DIAG
 
 
 @kernel
-def _coulomb(omega, v_x, v_y, mu, p):  # type: ignore[no-untyped-def]
-    """The nominal Coulomb model with mu on every wheel: (M_r [N m], F_rx [N], Y [N m]), body
-    frame, Y = dM_r/dmu the friction regressor (see the module docstring)."""
-    ve = p[_V_EPS]
-    f = p[_F_ROLL]
-    m_r = 0.0
-    f_rx = 0.0
-    y = 0.0
-    for k in range(4):
-        xk, yk, nk = p[_X + k], p[_Y + k], p[_N + k]
-        f_x = -f * nk * math.tanh((v_x - omega * yk) / ve)
-        ty = math.tanh((v_y + omega * xk) / ve)
-        f_y = -mu * nk * ty
-        m_r += xk * f_y - yk * f_x
-        f_rx += f_x
-        y += xk * (-1.0 * nk * ty)
-    return m_r, f_rx, y
-
-
-@kernel
 def _q_nominal(omega, v_x, v_y, mu, p, omega_c, v_xc):  # type: ignore[no-untyped-def]
     """The law's nominal model: (M_r [N m], F_rx + m v_y omega [N], Y = dM_r/dmu [N m]), body
     frame, with mu [-] on every wheel. The Coriolis term m v_y omega takes the measured
@@ -309,7 +289,11 @@ def _q_nominal(omega, v_x, v_y, mu, p, omega_c, v_xc):  # type: ignore[no-untype
     Coulomb model (``_NOMINAL`` = 0)."""
     coriolis = p[_MASS] * v_y * omega
     if p[_NOMINAL] != 0.0:
-        m_r, f_rx, y = _coulomb(omega_c, v_xc, v_y, mu, p)
+        f = p[_F_ROLL]
+        m_r, f_rx, _, y = coulomb_terms(
+            omega_c, v_xc, v_y, p[_X : _X + 4], p[_Y : _Y + 4], p[_N : _N + 4],
+            (mu, mu, mu, mu), (f, f, f, f), p[_V_EPS],
+        )  # fmt: skip
         return m_r, f_rx + coriolis, y
     return 0.0, coriolis, 0.0
 

@@ -11,7 +11,8 @@ and the whole closed loop (reference clock, oscillator, filter) runs on the scal
 d tau / dt = s. Because every rate of the closed loop is multiplied by the same s, the closed-loop
 path as a function of tau is the unscaled one: the motion is slowed down, not distorted.
 
-One formulation: ``_scale_one`` and ``_rate_one`` are compiled per-robot functions;
+One formulation: :func:`scale_one` and :func:`rate_one` are the compiled per-robot kernels (a
+caller's own kernel, ``ssmr_mj.command``, calls them per robot);
 :func:`scale_factors` and :func:`rate_limited_factors` loop them over N robots (limits packed in
 (N, 6) and (N, 2) arrays, columns :data:`LIMITS` and :data:`RATES`), :func:`scale_factor` and
 :func:`rate_limited_factor` call them for one robot.
@@ -43,8 +44,10 @@ __all__ = [
     "pack_rates",
     "rate_limited_factor",
     "rate_limited_factors",
+    "rate_one",
     "scale_factor",
     "scale_factors",
+    "scale_one",
 ]
 
 #: Columns of packed velocity limits (N, 6) (the fields of VelocityLimits). a_max may be rewritten
@@ -128,8 +131,10 @@ def a_max_from_friction(
 
 
 @kernel
-def _scale_one(omega, v_x, v_max, omega_max, wheel_speed_max, a_max, c, r):  # type: ignore[no-untyped-def]
-    """The largest s in (0, 1] with s (omega, v_x) inside the limits (see scale_factor)."""
+def scale_one(omega, v_x, v_max, omega_max, wheel_speed_max, a_max, c, r):  # type: ignore[no-untyped-def]
+    """The largest s in (0, 1] with s (omega, v_x) inside the limits: :func:`scale_factor` as a
+    compiled kernel of one robot, for other kernels (nothing checked: omega [rad/s] and v_x [m/s],
+    body frame, finite; the limits as the columns :data:`LIMITS`, in their units)."""
     s = 1.0
     av = abs(v_x)
     aw = abs(omega)
@@ -149,7 +154,7 @@ def _scale_one(omega, v_x, v_max, omega_max, wheel_speed_max, a_max, c, r):  # t
 
 @kernel
 def _scale_batch(omega, v_x, limits, active, out):  # type: ignore[no-untyped-def]
-    """_scale_one for every active robot; returns the first active robot with a non-finite
+    """scale_one for every active robot; returns the first active robot with a non-finite
     command (nothing written then), -1 if none."""
     n = omega.shape[0]
     for i in range(n):
@@ -158,7 +163,7 @@ def _scale_batch(omega, v_x, limits, active, out):  # type: ignore[no-untyped-de
     for i in range(n):
         if active[i]:
             lim = limits[i]
-            out[i] = _scale_one(omega[i], v_x[i], lim[0], lim[1], lim[2], lim[3], lim[4], lim[5])
+            out[i] = scale_one(omega[i], v_x[i], lim[0], lim[1], lim[2], lim[3], lim[4], lim[5])
     return -1
 
 
@@ -191,7 +196,7 @@ def scale_factor(omega: float, v_x: float, limits: VelocityLimits) -> float:
     if not math.isfinite(omega + v_x):
         raise ControllerError(f"scale_factor: omega = {omega!r}, v_x = {v_x!r} must be finite")
     lim = limits
-    return _scale_one(
+    return scale_one(
         float(omega), float(v_x), lim.v_max, lim.omega_max, lim.wheel_speed_max, lim.a_max,
         lim.c, lim.r,
     )  # fmt: skip
@@ -253,8 +258,12 @@ def _worst(x, omega, v_x, p0, p1, h0, h1):  # type: ignore[no-untyped-def]
 
 
 @kernel
-def _rate_one(s, omega, v_x, p0, p1, alpha_max, accel_max, dt, d0, d1, has_du):  # type: ignore[no-untyped-def]
-    """(s', met) of rate_limited_factor for one robot (arguments checked by the caller)."""
+def rate_one(s, omega, v_x, p0, p1, alpha_max, accel_max, dt, d0, d1, has_du):  # type: ignore[no-untyped-def]
+    """(s', met) of :func:`rate_limited_factor` as a compiled kernel of one robot, for other
+    kernels (nothing checked: the caller's): s in (0, 1]; the raw command (omega [rad/s], v_x
+    [m/s]) and the previous held one (p0, p1), body frame; the limits alpha_max [rad/s^2] and
+    accel_max [m/s^2] (:data:`RATES`); the tick dt [s]; d(omega, v_x)/d tau (d0, d1) when
+    ``has_du``."""
     if has_du:  # s^2 |du/dtau| <= limit per channel
         if abs(d0) * s * s > alpha_max:
             s = math.sqrt(alpha_max / abs(d0))
@@ -313,7 +322,7 @@ def _rate_one(s, omega, v_x, p0, p1, alpha_max, accel_max, dt, d0, d1, has_du): 
 
 @kernel
 def _rate_batch(s, omega, v_x, prev, rates, dt, du, has_du, active, out_s, out_met):  # type: ignore[no-untyped-def]
-    """_rate_one for every active robot; returns (-1, 0), or (robot, 1) for s outside (0, 1],
+    """rate_one for every active robot; returns (-1, 0), or (robot, 1) for s outside (0, 1],
     (robot, 2) for a non-finite du_dtau (nothing written then)."""
     n = s.shape[0]
     for i in range(n):
@@ -324,7 +333,7 @@ def _rate_batch(s, omega, v_x, prev, rates, dt, du, has_du, active, out_s, out_m
                 return i, 2
     for i in range(n):
         if active[i]:
-            r = _rate_one(
+            r = rate_one(
                 s[i], omega[i], v_x[i], prev[i, 0], prev[i, 1], rates[i, 0], rates[i, 1], dt,
                 du[i, 0], du[i, 1], has_du[i],
             )  # fmt: skip
@@ -386,7 +395,7 @@ def rate_limited_factor(
         if not (math.isfinite(d0) and math.isfinite(d1)):
             raise ControllerError(f"rate_limited_factor: du_dtau = {du_dtau!r} not finite")
     p0, p1 = prev
-    s2, met = _rate_one(
+    s2, met = rate_one(
         float(s), float(omega), float(v_x), float(p0), float(p1), rates.alpha_max,
         rates.accel_max, dt, float(d0), float(d1), du_dtau is not None,
     )  # fmt: skip

@@ -40,7 +40,7 @@ from .friction import Terrain, TerrainBatch
 from .icr_boundary import IcrBoundary, icr_boundary_path, load_icr_boundary
 from .kinds import CUSTOM, LAWS, PLANTS, REFERENCES, TORQUE_LAYERS
 from .limits import GYRO_SENSOR, FrictionLimit, RobotLimits, resolve_limits
-from .model import RobotIds, load_robot, read_geometry
+from .model import RobotIds, load_robot, model_mu, read_geometry
 from .plant_base import Geometry
 from .runlog import check_memory
 from .scenario import Scenario, resolve_calibration, resolve_components, resolve_scene
@@ -140,7 +140,7 @@ class ResolvedScene:
             geometry=read_geometry(model, ids),
             plant_kind=plant_kind,
             ids=ids,
-            mu_model=float(model.geom_friction[int(ids.wheel_geoms[0]), 0]),
+            mu_model=model_mu(model, ids),
             boundary=load_icr_boundary(table) if table is not None else None,
             gyro=mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, GYRO_SENSOR) >= 0,
         )

@@ -25,7 +25,7 @@ import math
 from ssmr_mj.controllers._jit import kernel
 from ssmr_mj.controllers._pymath import py_max, py_min
 from ssmr_mj.controllers.laws import CMD
-from ssmr_mj.controllers.scaling import _rate_one, _scale_one
+from ssmr_mj.controllers.scaling import rate_one, scale_one
 
 __all__ = [
     "DIVERGENCE",
@@ -94,13 +94,13 @@ def shape_commands(
         s = 1.0
         if scaled[i]:
             lim = limits[i]
-            s = _scale_one(w, v, lim[0], lim[1], lim[2], lim[3], lim[4], lim[5])
+            s = scale_one(w, v, lim[0], lim[1], lim[2], lim[3], lim[4], lim[5])
         p0, p1 = eta_d[i, 0], eta_d[i, 1]
         held = False
         if rated[i]:
             du0 = (w - raw_prev[i, 0]) / dtau_prev[i]
             du1 = (v - raw_prev[i, 1]) / dtau_prev[i]
-            s, met = _rate_one(
+            s, met = rate_one(
                 s, w, v, p0, p1, rates[i, 0], rates[i, 1], ctrl_dt, du0, du1, has_prev[i]
             )
             if not met:

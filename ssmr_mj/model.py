@@ -358,6 +358,18 @@ def read_geometry(model: mujoco.MjModel, ids: RobotIds | None = None) -> Geometr
     )
 
 
+def model_mu(model: mujoco.MjModel, ids: RobotIds | None = None) -> float:
+    """The MJCF's wheel friction coefficient mu [-]: the sliding friction of wheel 1's geom (the
+    runner's mu where no schedule gives one, and the terrain's default).
+
+    Args:
+        model: the compiled robot.
+        ids: its resolved names (default: resolved here).
+    """
+    ids = RobotIds.resolve(model) if ids is None else ids
+    return float(model.geom_friction[int(ids.wheel_geoms[0]), 0])
+
+
 def load_geometry(scene: str | Path | None = None) -> Geometry:
     """``read_geometry(load_model(scene))``: the robot's parameters from a scene file."""
     return read_geometry(*load_robot(scene))

@@ -117,10 +117,9 @@ DERIVED: dict[str, str] = {
 @functools.lru_cache(maxsize=8)
 def _model_mu(scene: str) -> float:
     """The MJCF's wheel friction coefficient [-] (the runner's mu when no schedule is given)."""
-    from ..model import RobotIds, load_model
+    from ..model import load_model, model_mu
 
-    model = load_model(scene)
-    return float(model.geom_friction[int(RobotIds.resolve(model).wheel_geoms[0]), 0])
+    return model_mu(load_model(scene))
 
 
 def mu_low(sc: Scenario) -> float:
