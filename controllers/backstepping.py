@@ -263,20 +263,55 @@ def _force_to_torques(u0, u1, r, c):  # type: ignore[no-untyped-def]
     return 0.5 * (total - diff), 0.5 * (total + diff)
 
 
-#: Columns of a robot's packed parameters (BacksteppingBatch.prm): gains, then the geometry.
-_K0, _K1, _W, _MU_NOM, _F_ROLL, _V_EPS, _KR0, _KR1, _EPS0, _EPS1 = range(10)
-_G0, _G1, _DMAX0, _DMAX1, _GAMMA_MU, _MU_MIN, _MU_MAX, _FREEZE, _NOMINAL = range(10, 19)
-_MASS, _INERTIA, _C, _R, _TSM = range(19, 24)
-_X, _Y, _N = 24, 28, 32  # contact x, y [m] and static loads [N] of the wheels, paper order
-_AT_REF = 36  # 1: the Coulomb model at the filtered command, 0: at the measured (omega, v_x)
-N_PRM = 37
-#: Columns of a robot's state: the filter output and its rate, d_hat, mu_hat, started.
-_S_REF, _S_REF_DOT, _S_DHAT, _S_MU, _S_STARTED = 0, 2, 4, 6, 7
-N_STATE = 8
-#: A robot's row of the batch's one work array: state, parameters, diagnostics (one kernel
-#: argument instead of three: each array argument costs ~75 ns of call overhead).
+_F8 = np.float64
+#: A robot's row of the batch's one work array, named: its state, its parameters (gains, then
+#: the geometry) and the last step's diagnostics, every field float64 (one kernel argument
+#: instead of three: each array argument costs ~75 ns of call overhead). The kernel reads the
+#: (n,) record view of the (n, N_WS) float array; ``state``, ``prm`` and ``diag`` are its float
+#: views. Units as :class:`BacksteppingParams`; vectors in the body frame, channels (omega, v_x).
+ROW = np.dtype(
+    [
+        # state
+        ("ref", _F8, (2,)),  # the command filter's output (omega [rad/s], v_x [m/s])
+        ("ref_dot", _F8, (2,)),  # its rate [rad/s^2, m/s^2]
+        ("d_hat", _F8, (2,)),  # adaptive offset (M [N m], F [N])
+        ("mu_hat", _F8),  # friction estimate [-]
+        ("started", _F8),  # 0: the filter starts at the next measured (omega, v_x)
+        # parameters: gains
+        ("k", _F8, (2,)),  # (k_omega, k_v) [1/s]
+        ("w", _F8),  # filter bandwidth [rad/s]
+        ("mu_nom", _F8),  # nominal friction coefficient [-]
+        ("f_roll", _F8),  # nominal rolling-resistance coefficient [-]
+        ("v_eps", _F8),  # regularisation speed of the Coulomb sign [m/s]
+        ("k_r", _F8, (2,)),  # robust gains (k_r_omega [N m], k_r_v [N])
+        ("eps", _F8, (2,)),  # their tanh widths (eps_omega [rad/s], eps_v [m/s])
+        ("gamma", _F8, (2,)),  # adaptation gains of d_hat (gamma_omega, gamma_v)
+        ("d_max", _F8, (2,)),  # bounds of d_hat (d_max_omega [N m], d_max_v [N])
+        ("gamma_mu", _F8),  # adaptation gain of mu_hat
+        ("mu_min", _F8),  # bounds of mu_hat [-]
+        ("mu_max", _F8),
+        ("freeze", _F8),  # 1: anti-windup, no adaptation on a saturated step
+        ("nominal", _F8),  # 1: the nominal Coulomb model is on
+        # parameters: the geometry
+        ("mass", _F8),  # m [kg]
+        ("inertia", _F8),  # I [kg m^2]
+        ("c", _F8),  # half track [m]
+        ("r", _F8),  # wheel radius [m]
+        ("tau_side_max", _F8),  # one side's torque limit [N m]
+        ("x", _F8, (4,)),  # wheel contact x_i [m], paper order
+        ("y", _F8, (4,)),  # wheel contact y_i [m]
+        ("normal", _F8, (4,)),  # static loads N_i [N]
+        ("at_ref", _F8),  # 1: the Coulomb model at the filtered command, 0: at the measured eta
+        # the last step's diagnostics, columns controllers.laws.DIAG
+        ("diag", _F8, (N_DIAG,)),
+    ]
+)
+#: The float columns of the state, the parameters and the diagnostics in a row of ``ROW``.
+N_STATE = ROW.fields["k"][1] // 8
+N_PRM = ROW.fields["diag"][1] // 8 - N_STATE
 _WS_P, _WS_D = N_STATE, N_STATE + N_PRM
 N_WS = N_STATE + N_PRM + N_DIAG
+assert ROW.itemsize == 8 * N_WS
 
 
 @kernel
@@ -286,71 +321,71 @@ def _q_nominal(omega, v_x, v_y, mu, p, omega_c, v_xc):  # type: ignore[no-untype
     (omega [rad/s], v_y [m/s]); the Coulomb terms are evaluated at (omega_c [rad/s], v_xc [m/s])
     and the measured v_y (the law passes the filtered command or the measured (omega, v_x), see
     ``coulomb_at_reference``); zeros but the Coriolis term when the layer runs without the
-    Coulomb model (``_NOMINAL`` = 0)."""
-    coriolis = p[_MASS] * v_y * omega
-    if p[_NOMINAL] != 0.0:
-        f = p[_F_ROLL]
+    Coulomb model (``nominal`` = 0). ``p``: the robot's row (a record of ``ROW``)."""
+    coriolis = p.mass * v_y * omega
+    if p.nominal != 0.0:
+        f = p.f_roll
         m_r, f_rx, _, y = coulomb_terms(
-            omega_c, v_xc, v_y, p[_X : _X + 4], p[_Y : _Y + 4], p[_N : _N + 4],
-            (mu, mu, mu, mu), (f, f, f, f), p[_V_EPS],
-        )  # fmt: skip
+            omega_c, v_xc, v_y, p.x, p.y, p.normal, (mu, mu, mu, mu), (f, f, f, f), p.v_eps
+        )
         return m_r, f_rx + coriolis, y
     return 0.0, coriolis, 0.0
 
 
 @kernel
-def _step_one(i, eta, cmd, cross, dt, tau, saturated, ws):  # type: ignore[no-untyped-def]
-    """One physics step of robot i's layer: writes tau[i], saturated[i] and its row of ws (state,
-    diagnostics)."""
-    row = ws[i]
-    st = row[:_WS_P]
-    p = row[_WS_P:_WS_D]
+def _step_one(i, eta, cmd, cross, dt, tau, saturated, rows):  # type: ignore[no-untyped-def]
+    """One physics step of robot i's layer: writes tau[i], saturated[i] and its row of ``rows``
+    (records of ``ROW``: state, diagnostics)."""
+    p = rows[i]
+    ref, ref_dot, d_hat = p.ref, p.ref_dot, p.d_hat
     omega, v_x, v_y = eta[i, 0], eta[i, 1], eta[i, 2]
     od, vd = cmd[i, 0], cmd[i, 1]
-    if st[_S_STARTED] == 0.0:  # the filter starts at the first measured (omega, v_x)
-        st[_S_REF], st[_S_REF + 1] = omega, v_x
-        st[_S_REF_DOT], st[_S_REF_DOT + 1] = 0.0, 0.0
-        st[_S_STARTED] = 1.0
+    if p.started == 0.0:  # the filter starts at the first measured (omega, v_x)
+        ref[0], ref[1] = omega, v_x
+        ref_dot[0], ref_dot[1] = 0.0, 0.0
+        p.started = 1.0
     # filter: reference and its derivative now, then advance under the held command by the exact
     # transition of x'' = w^2 (u - x) - 2 w x'
-    r0, r1 = st[_S_REF], st[_S_REF + 1]
-    rd0, rd1 = st[_S_REF_DOT], st[_S_REF_DOT + 1]
-    w = p[_W]
+    r0, r1 = ref[0], ref[1]
+    rd0, rd1 = ref_dot[0], ref_dot[1]
+    w = p.w
     ex = math.exp(-w * dt)
     fa, fb, fc = 1.0 + w * dt, -(w * w) * dt, 1.0 - w * dt
     dx0, dx1 = r0 - od, r1 - vd
     n0 = od + ex * (fa * dx0 + dt * rd0)
     n1 = vd + ex * (fa * dx1 + dt * rd1)
-    st[_S_REF], st[_S_REF + 1] = n0, n1
-    st[_S_REF_DOT] = ex * (fb * dx0 + fc * rd0)
-    st[_S_REF_DOT + 1] = ex * (fb * dx1 + fc * rd1)
+    ref[0], ref[1] = n0, n1
+    ref_dot[0] = ex * (fb * dx0 + fc * rd0)
+    ref_dot[1] = ex * (fb * dx1 + fc * rd1)
     # feed-forward: the filter's exact mean derivative over the coming step (its secant under
     # the held command) = ref_dot + O(dt); it makes the sampled error recursion exact:
     # M (e_k+1 - e_k) / dt = -M K e_k - k_r tanh(e_k / eps) - d_hat - cross + (Q_mean - Q_nom)
     ff0, ff1 = (n0 - r0) / dt, (n1 - r1) / dt
     e0, e1 = omega - r0, v_x - r1
-    m = p[_MASS]
-    mu = st[_S_MU]
-    if p[_AT_REF] != 0.0:  # desired compensation: no feedback of omega through the Coulomb sign
+    m = p.mass
+    mu = p.mu_hat
+    if p.at_ref != 0.0:  # desired compensation: no feedback of omega through the Coulomb sign
         q0, q1, y_reg = _q_nominal(omega, v_x, v_y, mu, p, r0, r1)
     else:
         q0, q1, y_reg = _q_nominal(omega, v_x, v_y, mu, p, omega, v_x)
-    t0, t1 = math.tanh(e0 / p[_EPS0]), math.tanh(e1 / p[_EPS1])
-    dh0, dh1 = st[_S_DHAT], st[_S_DHAT + 1]
-    u0 = p[_INERTIA] * (ff0 - p[_K0] * e0) - q0 - dh0 - cross[i, 0] - p[_KR0] * t0
-    u1 = m * (ff1 - p[_K1] * e1) - q1 - dh1 - cross[i, 1] - p[_KR1] * t1
-    tl_req, tr_req = _force_to_torques(u0, u1, p[_R], p[_C])
-    tl, tr, sat = _saturate(tl_req, tr_req, p[_TSM])
-    if not (sat and p[_FREEZE] != 0.0):
-        m0, m1 = p[_DMAX0], p[_DMAX1]
-        st[_S_DHAT] = py_min(py_max(dh0 + dt * p[_G0] * e0, -m0), m0)
-        st[_S_DHAT + 1] = py_min(py_max(dh1 + dt * p[_G1] * e1, -m1), m1)
-        if p[_GAMMA_MU] > 0.0:
-            mu_new = mu + dt * p[_GAMMA_MU] * y_reg * e0
-            st[_S_MU] = py_min(py_max(mu_new, p[_MU_MIN]), p[_MU_MAX])
+    k, k_r, eps = p.k, p.k_r, p.eps
+    t0, t1 = math.tanh(e0 / eps[0]), math.tanh(e1 / eps[1])
+    dh0, dh1 = d_hat[0], d_hat[1]
+    u0 = p.inertia * (ff0 - k[0] * e0) - q0 - dh0 - cross[i, 0] - k_r[0] * t0
+    u1 = m * (ff1 - k[1] * e1) - q1 - dh1 - cross[i, 1] - k_r[1] * t1
+    tl_req, tr_req = _force_to_torques(u0, u1, p.r, p.c)
+    tl, tr, sat = _saturate(tl_req, tr_req, p.tau_side_max)
+    if not (sat and p.freeze != 0.0):
+        d_max, gamma = p.d_max, p.gamma
+        m0, m1 = d_max[0], d_max[1]
+        d_hat[0] = py_min(py_max(dh0 + dt * gamma[0] * e0, -m0), m0)
+        d_hat[1] = py_min(py_max(dh1 + dt * gamma[1] * e1, -m1), m1)
+        if p.gamma_mu > 0.0:
+            mu_new = mu + dt * p.gamma_mu * y_reg * e0
+            p.mu_hat = py_min(py_max(mu_new, p.mu_min), p.mu_max)
     tau[i, 0], tau[i, 1] = tl, tr
     saturated[i] = sat
-    d = row[_WS_D:]
+    d = p.diag
     d[0], d[1] = tl_req, tr_req
     d[2], d[3], d[4], d[5] = r0, r1, rd0, rd1
     d[6], d[7], d[8], d[9] = e0, e1, dh0, dh1
@@ -358,18 +393,18 @@ def _step_one(i, eta, cmd, cross, dt, tau, saturated, ws):  # type: ignore[no-un
 
 
 @kernel
-def _step_batch(eta, cmd, cross, dt, active, tau, saturated, ws):  # type: ignore[no-untyped-def]
-    """_step_one for every active robot."""
+def _step_batch(eta, cmd, cross, dt, active, tau, saturated, rows):  # type: ignore[no-untyped-def]
+    """_step_one for every active robot (``rows``: the (n,) records of ``ROW``)."""
     for i in range(eta.shape[0]):
         if active[i]:
-            _step_one(i, eta, cmd, cross, dt, tau, saturated, ws)
+            _step_one(i, eta, cmd, cross, dt, tau, saturated, rows)
 
 
 @kernel
-def _nominal_batch(eta, mu, ws, out):  # type: ignore[no-untyped-def]
+def _nominal_batch(eta, mu, rows, out):  # type: ignore[no-untyped-def]
     """Q_nom = (M_r, F_rx + m v_y omega) and Y at eta (N, 3) with mu (N,): out (N, 3)."""
     for i in range(eta.shape[0]):
-        p = ws[i, _WS_P:_WS_D]
+        p = rows[i]
         w, vx, vy = eta[i, 0], eta[i, 1], eta[i, 2]
         out[i, 0], out[i, 1], out[i, 2] = _q_nominal(w, vx, vy, mu[i], p, w, vx)
 
@@ -420,10 +455,12 @@ class BacksteppingBatch(TorqueLayerBase):
         n: number of robots.
         needs_wheel_speed: False (the layer reads eta).
         diag: (n, N_DIAG) the last step's diagnostics, columns ``controllers.laws.DIAG``.
-        prm: (n, N_PRM) packed gains and geometry (read by the kernel).
-        state: (n, 8) filter output (omega, v_x) and its rate, d_hat (M [N m], F [N]), mu_hat,
-            started (0: the filter starts at the next measured (omega, v_x)).
-        (state, prm and diag are views of one (n, N_WS) work array, the kernel's argument.)
+        prm: (n, N_PRM) gains and geometry (the parameter fields of ``ROW``).
+        state: (n, N_STATE) filter output (omega, v_x) and its rate, d_hat (M [N m], F [N]),
+            mu_hat, started (0: the filter starts at the next measured (omega, v_x)): the state
+            fields of ``ROW``.
+        (state, prm and diag are float views of one (n, N_WS) work array; the kernel reads it
+        as n records of ``ROW``, by field name.)
 
     The command filter of a robot starts at its first measured (omega, v_x), so the first error
     is zero; :meth:`reset` restarts it.
@@ -468,17 +505,20 @@ class BacksteppingBatch(TorqueLayerBase):
             ys = np.array([self.c, self.c, -self.c, -self.c])
             ns = static_loads(a_, b_, self.m, g_)
         self._work_array(_WS_P, _WS_D - _WS_P)
+        self._rows = rows = self._ws.view(ROW).reshape(self.n)  # the same memory, named
         for i, p in enumerate(params):
-            row = self.prm[i]
-            row[: _NOMINAL + 1] = (
-                p.k_omega, p.k_v, p.filter_bandwidth, p.mu_nom, p.f_roll_nom, p.v_eps,
-                p.k_r_omega, p.k_r_v, p.eps_omega, p.eps_v, p.gamma_omega, p.gamma_v,
-                p.d_max_omega, p.d_max_v, p.gamma_mu, p.mu_min, p.mu_max, float(p.anti_windup),
-                float(nominal[i]),
-            )  # fmt: skip
-            row[_MASS : _TSM + 1] = (self.m, self.I, self.c, self.r, self.tau_side_max)
-            row[_X : _X + 4], row[_Y : _Y + 4], row[_N : _N + 4] = xs, ys, ns
-            row[_AT_REF] = float(p.coulomb_at_reference)
+            row = rows[i]
+            row["k"] = p.k_omega, p.k_v
+            row["w"], row["mu_nom"], row["f_roll"] = p.filter_bandwidth, p.mu_nom, p.f_roll_nom
+            row["v_eps"] = p.v_eps
+            row["k_r"], row["eps"] = (p.k_r_omega, p.k_r_v), (p.eps_omega, p.eps_v)
+            row["gamma"], row["d_max"] = (p.gamma_omega, p.gamma_v), (p.d_max_omega, p.d_max_v)
+            row["gamma_mu"], row["mu_min"], row["mu_max"] = p.gamma_mu, p.mu_min, p.mu_max
+            row["freeze"], row["nominal"] = float(p.anti_windup), float(nominal[i])
+            row["mass"], row["inertia"], row["c"], row["r"] = self.m, self.I, self.c, self.r
+            row["tau_side_max"] = self.tau_side_max
+            row["x"], row["y"], row["normal"] = xs, ys, ns
+            row["at_ref"] = float(p.coulomb_at_reference)
         self.reset()
 
     @classmethod
@@ -501,38 +541,38 @@ class BacksteppingBatch(TorqueLayerBase):
             eta_ref: (n, 2) filter start (omega [rad/s], v_x [m/s]), body frame, with zero
                 derivative; None starts each filter at its robot's next measured (omega, v_x).
         """
-        st = self.state
-        st[:] = 0.0
-        st[:, _S_MU] = self.prm[:, _MU_NOM]
+        rows = self._rows
+        self.state[:] = 0.0
+        rows["mu_hat"] = rows["mu_nom"]
         if eta_ref is not None:
             e = np.asarray(eta_ref, dtype=float)
             if e.shape != (self.n, 2) or not np.all(np.isfinite(e)):
                 raise ControllerError(
                     f"eta_ref must be {self.n} finite (omega, v_x) rows, got shape {e.shape}"
                 )
-            st[:, _S_REF : _S_REF + 2] = e
-            st[:, _S_STARTED] = 1.0
+            rows["ref"] = e
+            rows["started"] = 1.0
 
     @property
     def mu_hat(self) -> np.ndarray:
         """(n,) friction estimate [-] (a read-only view of the state)."""
-        return _readonly(self.state[:, _S_MU])
+        return _readonly(self._rows["mu_hat"])
 
     @property
     def d_hat(self) -> np.ndarray:
         """(n, 2) adaptive offset (M [N m], F [N]), body frame (a read-only view)."""
-        return _readonly(self.state[:, _S_DHAT : _S_DHAT + 2])
+        return _readonly(self._rows["d_hat"])
 
     @property
     def eta_ref(self) -> np.ndarray:
         """(n, 2) the command filter's output (omega [rad/s], v_x [m/s]): the velocity the next
         step tracks (a read-only view)."""
-        return _readonly(self.state[:, _S_REF : _S_REF + 2])
+        return _readonly(self._rows["ref"])
 
     @property
     def eta_ref_dot(self) -> np.ndarray:
         """(n, 2) its time derivative [rad/s^2, m/s^2] (a read-only view)."""
-        return _readonly(self.state[:, _S_REF_DOT : _S_REF_DOT + 2])
+        return _readonly(self._rows["ref_dot"])
 
     # -- the law -------------------------------------------------------------------------------
 
@@ -540,7 +580,7 @@ class BacksteppingBatch(TorqueLayerBase):
 
     def _kernel_args(self, eta, wheel_speed, cmd, cross, dt, active, tau, saturated):  # type: ignore[no-untyped-def]
         """The batch kernel's arguments (see ``controllers.laws.TorqueLayerBase``)."""
-        return (eta, cmd, cross, dt, active, tau, saturated, self._ws)
+        return (eta, cmd, cross, dt, active, tau, saturated, self._rows)
 
     # -- the model ------------------------------------------------------------------------------
 
@@ -549,10 +589,10 @@ class BacksteppingBatch(TorqueLayerBase):
         Y = dM_r/dmu [N m] at eta (n, 3) (body frame), with mu (n,) on every wheel (default each
         robot's mu_nom; the law uses mu_hat). The law's own formula."""
         eta = batch_array("eta", np.ascontiguousarray(eta, dtype=float), (self.n, 3))
-        mu_v = self.prm[:, _MU_NOM] if mu is None else mu
+        mu_v = self._rows["mu_nom"] if mu is None else mu
         mu_v = batch_array("mu", np.ascontiguousarray(mu_v, dtype=float), (self.n,))
         out = np.empty((self.n, 3))
-        _nominal_batch(eta, mu_v, self._ws, out)
+        _nominal_batch(eta, mu_v, self._rows, out)
         return out
 
     def ultimate_bound(self, delta: np.ndarray) -> np.ndarray:
@@ -564,9 +604,11 @@ class BacksteppingBatch(TorqueLayerBase):
         M = (self.I, self.m)
         out = np.empty((self.n, 2))
         for i in range(self.n):
-            p = self.prm[i]
-            for ch, (k, kr, eps) in enumerate(((_K0, _KR0, _EPS0), (_K1, _KR1, _EPS1))):
-                out[i, ch] = _ultimate_bound(M[ch], p[k], p[kr], p[eps], float(d[i, ch]))
+            p = self._rows[i]
+            for ch in range(2):
+                out[i, ch] = _ultimate_bound(
+                    M[ch], p["k"][ch], p["k_r"][ch], p["eps"][ch], float(d[i, ch])
+                )
         return out
 
 
@@ -659,12 +701,12 @@ class BacksteppingTorque:
 
     @d_hat.setter
     def d_hat(self, value: np.ndarray) -> None:
-        self.batch.state[0, _S_DHAT : _S_DHAT + 2] = _vector("d_hat", value, 2)
+        self.batch._rows["d_hat"][0] = _vector("d_hat", value, 2)
 
     @property
     def mu_hat(self) -> float:
         """The friction estimate [-]."""
-        return float(self.batch.state[0, _S_MU])
+        return float(self.batch._rows["mu_hat"][0])
 
     @property
     def eta_ref(self) -> np.ndarray:
@@ -729,7 +771,7 @@ class BacksteppingTorque:
         dt = _positive("dt", dt)
         b.cross[0] = 0.0 if cross is None else _vector("cross", cross, 2)
         bt = self.batch
-        _step_batch(b.eta, b.cmd, b.cross, dt, b.active, b.tau, b.saturated, bt._ws)
+        _step_batch(b.eta, b.cmd, b.cross, dt, b.active, b.tau, b.saturated, bt._rows)
         return TorqueOutput.from_row(b.tau[0], b.saturated[0], bt.diag[0])
 
     def torques_unchecked(
@@ -757,7 +799,7 @@ class BacksteppingTorque:
         c[0], c[1] = omega_d, v_xd
         x[0], x[1] = cross_omega, cross_v
         bt = self.batch
-        _step_batch(b.eta, b.cmd, b.cross, dt, b.active, b.tau, b.saturated, bt._ws)
+        _step_batch(b.eta, b.cmd, b.cross, dt, b.active, b.tau, b.saturated, bt._rows)
         tl, tr = b.tau[0].tolist()
         return tl, tr, bool(b.saturated[0])
 
