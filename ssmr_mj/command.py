@@ -21,6 +21,9 @@ order the loop has always used, so a robot's bits do not depend on the batch.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
+
+import numpy as np
 
 from ssmr_mj.controllers._jit import kernel
 from ssmr_mj.controllers._pymath import py_max, py_min
@@ -35,6 +38,8 @@ __all__ = [
     "UNSTABLE_OMEGA",
     "UNSTABLE_POSITION",
     "UNSTABLE_SPEED",
+    "CommandLimits",
+    "CommandState",
     "shape_commands",
 ]
 
@@ -67,55 +72,104 @@ def _unstable(q, eta, ref_q, i):  # type: ignore[no-untyped-def]
     return 0
 
 
-@kernel
-def shape_commands(
-    cmd, status, active, scaled, limits, rated, rates, follows, ctrl_dt, control_dt,
-    q, eta, ref_q, s_out, eta_d, cross, raw_prev, dtau_prev, has_prev, misses, dtau, code,
-):  # type: ignore[no-untyped-def]  # fmt: skip
-    """The tick of every active robot (module docstring); writes its s_out, eta_d, cross,
-    raw_prev, dtau_prev, has_prev, misses, dtau and code (N,) int64; others untouched.
+class CommandLimits(NamedTuple):
+    """What the command shaping reads of the robots' limits (the batch's arrays, N robots, the
+    robot first; ``limits`` and ``rates`` are rewritten in place by limits that follow friction).
 
-    cmd (N, N_CMD) the law's output and status (N,) its codes; scaled, rated, follows (N,) bool;
-    limits (N, 6) (``controllers.scaling.LIMITS``), rates (N, 2) (alpha_max [rad/s^2],
-    accel_max [m/s^2]); ctrl_dt the tick's length in physics steps [s], control_dt the
-    scenario's [s]; q, eta (N, 3) the plant's state and ref_q (N, 3) the reference (world).
+    Attributes:
+        scaled: (N,) bool, the robot's command is scaled (velocity limits).
+        limits: (N, 6) velocity limits, columns ``controllers.scaling.LIMITS``.
+        rated: (N,) bool, the robot has rate limits.
+        rates: (N, 2) rate limits (alpha_max [rad/s^2], accel_max [m/s^2]).
+        follows: (N,) bool, the robot's limits follow friction (a missed rate limit holds the
+            command, see the module docstring).
+        ctrl_dt: the tick's length in physics steps [s].
+        control_dt: the scenario's control period [s].
+    """
+
+    scaled: np.ndarray
+    limits: np.ndarray
+    rated: np.ndarray
+    rates: np.ndarray
+    follows: np.ndarray
+    ctrl_dt: float
+    control_dt: float
+
+
+class CommandState(NamedTuple):
+    """What the command shaping writes per active robot (the loop's arrays, N robots).
+
+    Attributes:
+        s: (N,) scaling factor of the held command [-].
+        eta_d: (N, 2) held command (omega_d [rad/s], v_xd [m/s]), body frame; read as the
+            previous held command.
+        cross: (N, 2) the law's coupling for the torque layer [N m, N].
+        raw_prev: (N, 2) the last unscaled command (omega [rad/s], v_x [m/s]) (rate limit).
+        dtau_prev: (N,) d tau of the last tick [s].
+        has_prev: (N,) bool, a previous tick exists (rate limit).
+        misses: (N,) int64, ticks whose rate limit could not be met.
+        dtau: (N,) the law's step d tau = s control_dt [s].
+        code: (N,) int64, this tick's code (0: held; ``LAW``, ``NONFINITE``, ``UNSTABLE_*``).
+    """
+
+    s: np.ndarray
+    eta_d: np.ndarray
+    cross: np.ndarray
+    raw_prev: np.ndarray
+    dtau_prev: np.ndarray
+    has_prev: np.ndarray
+    misses: np.ndarray
+    dtau: np.ndarray
+    code: np.ndarray
+
+
+@kernel
+def shape_commands(lim, out, cmd, status, active, q, eta, ref_q):  # type: ignore[no-untyped-def]
+    """The tick of every active robot (module docstring): writes its fields of ``out`` (a
+    :class:`CommandState`); the others' are untouched.
+
+    ``lim``: a :class:`CommandLimits`; cmd (N, N_CMD) the law's output
+    (``controllers.laws.CMD``) and status (N,) its codes; active (N,) bool; q (N, 3) the pose
+    (world), eta (N, 3) the velocity (body frame) and ref_q (N, 3) the reference pose (world).
     """
     for i in range(cmd.shape[0]):
         if not active[i]:
             continue
-        code[i] = 0
+        out.code[i] = 0
         if status[i] != 0:
-            code[i] = LAW
+            out.code[i] = LAW
             continue
         w, v = cmd[i, 0], cmd[i, 1]
         if not (math.isfinite(w) and math.isfinite(v)):
-            code[i] = NONFINITE
+            out.code[i] = NONFINITE
             continue
         s = 1.0
-        if scaled[i]:
-            lim = limits[i]
-            s = scale_one(w, v, lim[0], lim[1], lim[2], lim[3], lim[4], lim[5])
-        p0, p1 = eta_d[i, 0], eta_d[i, 1]
+        if lim.scaled[i]:
+            vl = lim.limits[i]
+            s = scale_one(w, v, vl[0], vl[1], vl[2], vl[3], vl[4], vl[5])
+        p0, p1 = out.eta_d[i, 0], out.eta_d[i, 1]
         held = False
-        if rated[i]:
+        rates, ctrl_dt = lim.rates, lim.ctrl_dt
+        if lim.rated[i]:
+            raw_prev, dtau_prev = out.raw_prev, out.dtau_prev
             du0 = (w - raw_prev[i, 0]) / dtau_prev[i]
             du1 = (v - raw_prev[i, 1]) / dtau_prev[i]
             s, met = rate_one(
-                s, w, v, p0, p1, rates[i, 0], rates[i, 1], ctrl_dt, du0, du1, has_prev[i]
+                s, w, v, p0, p1, rates[i, 0], rates[i, 1], ctrl_dt, du0, du1, out.has_prev[i]
             )
             if not met:
-                misses[i] += 1
-                held = follows[i]
+                out.misses[i] += 1
+                held = lim.follows[i]
             raw_prev[i, 0], raw_prev[i, 1] = w, v
             dtau_prev[i] = s * ctrl_dt
-            has_prev[i] = True
-        s_out[i] = s
+            out.has_prev[i] = True
+        out.s[i] = s
         e0, e1 = s * w, s * v
         if held:  # towards the new command by at most the rate limits
             h0, h1 = rates[i, 0] * ctrl_dt, rates[i, 1] * ctrl_dt
             e0 = p0 + py_min(py_max(e0 - p0, -h0), h0)
             e1 = p1 + py_min(py_max(e1 - p1, -h1), h1)
-        eta_d[i, 0], eta_d[i, 1] = e0, e1
-        cross[i, 0], cross[i, 1] = cmd[i, _CROSS0], cmd[i, _CROSS0 + 1]
-        dtau[i] = s * control_dt
-        code[i] = _unstable(q, eta, ref_q, i)
+        out.eta_d[i, 0], out.eta_d[i, 1] = e0, e1
+        out.cross[i, 0], out.cross[i, 1] = cmd[i, _CROSS0], cmd[i, _CROSS0 + 1]
+        out.dtau[i] = s * lim.control_dt
+        out.code[i] = _unstable(q, eta, ref_q, i)

@@ -60,11 +60,12 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 
 import mujoco
 import numpy as np
 
+from ssmr_mj.controllers._bind import bind_kernel
 from ssmr_mj.controllers._jit import kernel
 from ssmr_mj.controllers.friction_estimate import FrictionEstimateParams, FrictionEstimatorBatch
 from ssmr_mj.controllers.scaling import LIMITS, RateLimits, VelocityLimits, a_max_from_friction
@@ -204,13 +205,64 @@ def resolve_limits(
     return RobotLimits(vel, rates, mode, a, float(safety), section.friction_estimate, boundary)
 
 
+class FollowTable(NamedTuple):
+    """What the limits that follow friction read of each robot (fixed for a batch's life; N
+    robots, the robot first).
+
+    Attributes:
+        mode: (N,) int64, how a_max is read (fixed, estimate, oracle on the table, oracle (13)).
+        safety: (N,) the factor on a_max [-].
+        loads: (4,) static loads N_i [N], paper order.
+        mass: the robot's mass m [kg].
+        tmu: (K,) the ICR boundary table's friction column [-], increasing.
+        tlim: (K,) its a_max column [m/s^2].
+        v0: (N,) the fixed v_max [m/s], scaled by f = min(1, mu_used / mu_ref).
+        rated: (N,) bool, the robot has rate limits.
+        rates0: (N, 2) the fixed rate limits (alpha_max [rad/s^2], accel_max [m/s^2]).
+        mu_ref: the friction at and above which f = 1 [-] (``MU_REF``).
+        a_rise: (N,) the fastest rise of a_max to a higher step of the table [m/s^3].
+    """
+
+    mode: np.ndarray
+    safety: np.ndarray
+    loads: np.ndarray
+    mass: float
+    tmu: np.ndarray
+    tlim: np.ndarray
+    v0: np.ndarray
+    rated: np.ndarray
+    rates0: np.ndarray
+    mu_ref: float
+    a_rise: np.ndarray
+
+
+class FollowState(NamedTuple):
+    """What the limits that follow friction read and keep per robot between ticks (N robots).
+
+    Attributes:
+        mu_hat: (N,) the friction estimate [-] (read; NaN where none runs).
+        mu_used: (N,) the friction the last a_max was read at [-] (written).
+        clamped: (N,) int64 ticks whose friction lay below the table's lowest mu (counted).
+        a_prev: (N,) the last a_max on the table [m/s^2] (NaN: none yet).
+    """
+
+    mu_hat: np.ndarray
+    mu_used: np.ndarray
+    clamped: np.ndarray
+    a_prev: np.ndarray
+
+
 @kernel
-def _follow_batch(mode, mu_hat, mu_true, safety, loads, mass, tmu, tlim, active, limits, v0,
-                  mu_used, clamped, rated, rates0, rates, mu_ref, a_prev, a_rise, tick):  # type: ignore[no-untyped-def]  # fmt: skip
-    """Per active robot that follows friction: mu_used; on the table, a_max = safety *
-    a_max(mu_used), v_max = v0 * f and (rated robots) rates = rates0 * f, f = min(1, mu_used /
-    mu_ref); on a paper plant a_max = safety * (13) at its mu_i. Returns the number of active
-    estimate robots whose mu_hat is not finite (left untouched)."""
+def _follow_batch(tab, st, mu_true, active, limits, rates, tick):  # type: ignore[no-untyped-def]
+    """Per active robot that follows friction (``tab``: a :class:`FollowTable`, ``st``: a
+    :class:`FollowState`): mu_used, from mu_hat or the lowest of the four in force
+    ``mu_true`` (N, 4); on the table, a_max = safety * a_max(mu_used), v_max = v0 * f and
+    (rated robots) rates = rates0 * f, f = min(1, mu_used / mu_ref); on a paper plant a_max =
+    safety * (13) at its mu_i; into ``limits`` (N, 6) and ``rates`` (N, 2); ``tick`` [s] the
+    time since the last tick. Returns the number of active estimate robots whose mu_hat is not
+    finite (left untouched)."""
+    mode, mu_hat, mu_used, safety = tab.mode, st.mu_hat, st.mu_used, tab.safety
+    tmu, tlim, a_prev = tab.tmu, tab.tlim, st.a_prev
     bad = 0
     for i in range(mode.shape[0]):
         md = mode[i]
@@ -229,16 +281,16 @@ def _follow_batch(mode, mu_hat, mu_true, safety, loads, mass, tmu, tlim, active,
         if md == _ORACLE_BOUND:  # (13): sum(mu_k N_k) / m at the wheels' own mu
             s = 0.0
             for k in range(4):
-                s += mu_true[i, k] * loads[k]
-            limits[i, _A_COL] = safety[i] * s / mass
+                s += mu_true[i, k] * tab.loads[k]
+            limits[i, _A_COL] = safety[i] * s / tab.mass
             continue
-        f = min(1.0, mu / mu_ref)
-        limits[i, _V_COL] = v0[i] * f
-        if rated[i]:
-            rates[i, 0] = rates0[i, 0] * f
-            rates[i, 1] = rates0[i, 1] * f
+        f = min(1.0, mu / tab.mu_ref)
+        limits[i, _V_COL] = tab.v0[i] * f
+        if tab.rated[i]:
+            rates[i, 0] = tab.rates0[i, 0] * f
+            rates[i, 1] = tab.rates0[i, 1] * f
         if mu < tmu[0]:
-            clamped[i] += 1
+            st.clamped[i] += 1
             mu = tmu[0]
         j = 0
         while j + 1 < tmu.shape[0] and tmu[j + 1] <= mu:
@@ -246,7 +298,7 @@ def _follow_batch(mode, mu_hat, mu_true, safety, loads, mass, tmu, tlim, active,
         a = safety[i] * tlim[j]
         prev = a_prev[i]
         if prev == prev and a > prev:  # a higher step of the table is taken gradually
-            a = min(a, prev + a_rise[i] * tick)
+            a = min(a, prev + tab.a_rise[i] * tick)
         a_prev[i] = a
         limits[i, _A_COL] = a
     return bad
@@ -332,6 +384,15 @@ class FrictionLimit:
         self.rates0 = np.array(
             [(r.rates.alpha_max, r.rates.accel_max) if r.rates else (1.0, 1.0) for r in robots]
         )
+        self._table = FollowTable(
+            mode=self.mode, safety=self.safety, loads=self._loads, mass=self._mass,
+            tmu=self._tmu, tlim=self._tlim, v0=self._v0, rated=self.rated, rates0=self.rates0,
+            mu_ref=MU_REF, a_rise=self._a_rise,
+        )  # fmt: skip
+        self._state = FollowState(self.mu_hat, self.mu_used, self.clamped, self._a_prev)
+        # _follow_batch bound to the arrays of the last tick (an array keeps its type for life)
+        self._follow: Callable[..., int] | None = None
+        self._follow_on: tuple[np.ndarray, ...] = (self._nan,) * 4
 
     @property
     def mu_hat(self) -> np.ndarray:
@@ -381,11 +442,14 @@ class FrictionLimit:
         if self.estimator is not None:
             self.estimator.update(tick, active)
         mu = self._mu_model if mu_true is None else mu_true
-        bad = _follow_batch(
-            self.mode, self.mu_hat, mu, self.safety, self._loads, self._mass, self._tmu,
-            self._tlim, active, limits, self._v0, self.mu_used, self.clamped, self.rated,
-            self.rates0, rates, MU_REF, self._a_prev, self._a_rise, tick,
-        )  # fmt: skip
+        on = (mu, active, limits, rates)
+        old = self._follow_on
+        if self._follow is None or any(a is not b for a, b in zip(on, old, strict=True)):
+            self._follow = bind_kernel(  # type: ignore[assignment]
+                _follow_batch, self._table, self._state, *on, given=(float(tick),)
+            )
+            self._follow_on = on
+        bad = self._follow(float(tick))  # type: ignore[misc]
         if bad == 0:
             return np.empty(0, dtype=np.intp)
         return np.flatnonzero(active & (self.mode == _ESTIMATE) & ~np.isfinite(self.mu_hat))

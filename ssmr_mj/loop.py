@@ -45,7 +45,7 @@ from ssmr_mj.controllers.references import RefArrays
 
 from . import command
 from .adapters import LoopViews
-from .command import DIVERGENCE, shape_commands
+from .command import DIVERGENCE, CommandLimits, CommandState, shape_commands
 from .limits import A_MAX_COL
 from .runlog import BatchLog, SampleInputs, SampleLog, fill_sample
 
@@ -186,6 +186,8 @@ class ClosedLoop:
         self._known_failed = 0
         self._row = 0  # the next row of the running robots (they share their sample count)
         self._fill: Callable[..., object] = _nothing  # fill_sample, its records bound (reset)
+        self._shape: Callable[..., object] = _nothing  # shape_commands, bound (_bind_shape)
+        self._shaped_ref_q: np.ndarray | None = None  # the reference pose it was bound for
         self.views: LoopViews | None = None  # what a user's component reads (reset)
         # a reference or torque layer of the user's may stop robots (``failures``)
         self._ref_failures = hasattr(parts.reference, "failures")
@@ -220,6 +222,7 @@ class ClosedLoop:
         self._fill = bind_kernel(
             fill_sample, inputs, SampleLog.of(self.log.signals), given=(st.active, self.k, self.k)
         )
+        self._bind_shape(self._ref.q)
         if p.layer is not None:
             p.layer.reset()
             ws = p.plant.wheel_speed if p.layer.needs_wheel_speed else None
@@ -233,6 +236,23 @@ class ClosedLoop:
             self._estimate_step = est if est is not None else _nothing
             self._count_saturated = bind_kernel(_count_saturated, st.sat_steps, self._sat)
         self._bind_observers()
+
+    def _bind_shape(self, ref_q: np.ndarray) -> None:
+        """Bind ``ssmr_mj.command.shape_commands`` to this run's arrays (its records, the law's
+        output, the plant's state), called with the reference pose ref_q (N, 3) of the type of
+        the one given here."""
+        p, st = self.p, self.state
+        lim = CommandLimits(
+            scaled=p.scaled, limits=p.limits, rated=p.rated, rates=p.rates,
+            follows=p.friction.follows, ctrl_dt=self.ctrl_dt, control_dt=p.control_dt,
+        )  # fmt: skip
+        out = CommandState(
+            s=st.s, eta_d=st.eta_d, cross=st.cross, raw_prev=st.raw_prev, dtau_prev=st.dtau_prev,
+            has_prev=st.has_prev, misses=st.rate_misses, dtau=self._dtau, code=self._code,
+        )  # fmt: skip
+        args = (lim, out, st.cmd, self._status, st.active, p.plant.q, p.plant.eta)
+        self._shape = bind_kernel(shape_commands, *args, given=(ref_q,))
+        self._shaped_ref_q = ref_q
 
     def add_observer(self, observer: LoopObserver) -> None:
         """Add an observer (:class:`LoopObserver`); it takes effect at the next :meth:`reset`."""
@@ -321,11 +341,9 @@ class ClosedLoop:
         status[:] = 0
         p.law.compute(q, ref, act, st.cmd, status)
         code = self._code
-        shape_commands(
-            st.cmd, status, act, p.scaled, p.limits, p.rated, p.rates, p.friction.follows,
-            self.ctrl_dt, p.control_dt, q, eta, ref.q, st.s, st.eta_d, st.cross, st.raw_prev,
-            st.dtau_prev, st.has_prev, st.rate_misses, self._dtau, code,
-        )  # fmt: skip
+        if ref.q is not self._shaped_ref_q:  # a reference that gave new arrays: bind those
+            self._bind_shape(ref.q)
+        self._shape(ref.q)
         stopping = self._stopping
         stopping[:] = False
         self._unstable = []
