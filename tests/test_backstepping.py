@@ -18,6 +18,7 @@ import pytest
 
 from ssmr_mj.controllers.backstepping import (
     REDUCED_MODEL_GAINS,
+    ROW,
     BacksteppingBatch,
     BacksteppingParams,
     BacksteppingTorque,
@@ -203,7 +204,8 @@ def test_nominal_moment_inside_wheelbase_is_the_derived_closed_form():
 
 
 def test_nominal_model_is_the_plants_coulomb_model_at_uniform_friction():
-    """The layer's Q_nom (its own kernel) against the reduced plant's coulomb_wrench (numpy)."""
+    """The layer's Q_nom (the Coriolis term added, one mu passed as four) against the reduced
+    plant's Q (the same kernel, coulomb_terms, at four equal mu_i)."""
     rng = np.random.default_rng(8)
     for mu, f in ((0.7, 0.0), (0.5, 0.03)):
         layer = make_layer(reduced(mu_nom=mu, f_roll_nom=f))
@@ -213,6 +215,29 @@ def test_nominal_model_is_the_plants_coulomb_model_at_uniform_friction():
             np.testing.assert_allclose(
                 layer.nominal_resistance(eta), plant.generalized_resistance(eta), atol=1e-12
             )
+
+
+def test_the_named_row_is_the_packed_columns():
+    """The kernel's record (ROW) and the float views state, prm, diag are one memory: each gain
+    and the geometry land in their named fields, and a step's diagnostics in DIAG's columns."""
+    p = reduced(k_omega=3.0, k_v=4.0, k_r_omega=0.5, k_r_v=2.0, mu_nom=0.6)
+    batch = make_batch([p, reduced(k_v=7.0)])
+    rows = batch._rows
+    assert rows.dtype == ROW and rows.shape == (2,)
+    assert ROW.itemsize == 8 * (batch.state.shape[1] + batch.prm.shape[1] + N_DIAG)
+    assert tuple(rows["k"][0]) == (3.0, 4.0) and tuple(rows["k_r"][0]) == (0.5, 2.0)
+    assert rows["k"][1, 1] == 7.0 and rows["mass"][1] == GEO["m"] and rows["inertia"][0] == GEO["I"]
+    assert tuple(rows["x"][0]) == (GEO["a"], -GEO["b"], -GEO["b"], GEO["a"])
+    assert rows["normal"][0].sum() == pytest.approx(GEO["m"] * GEO["g"])
+    assert rows["mu_hat"][0] == 0.6 == batch.mu_hat[0]  # reset starts the estimate at mu_nom
+    eta, cmd = np.array([[0.2, 0.5, 0.01]] * 2), np.array([[0.3, 0.4]] * 2)
+    tau, sat = np.zeros((2, 2)), np.zeros(2, dtype=bool)
+    batch.step(eta, None, cmd, np.zeros((2, 2)), DT, np.ones(2, dtype=bool), tau, sat)
+    assert np.array_equal(rows["diag"], batch.diag)
+    assert np.array_equal(rows["ref"], batch.eta_ref)  # the filter, advanced by the step
+    # the step tracked the filter's start, the first measured (omega, v_x): zero error
+    assert np.array_equal(batch.diag[:, DIAG["eta_ref"]], eta[:, :2])
+    assert np.array_equal(batch.diag[:, DIAG["error"]], np.zeros((2, 2)))
 
 
 def test_coulomb_moment_is_the_cross_product_of_the_contact_forces():

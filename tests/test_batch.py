@@ -226,3 +226,16 @@ def test_gains_differ_per_robot_in_a_batch() -> None:
     a, b = run_batch([fe, stiff])
     assert not np.array_equal(a.log["eta_cmd"], b.log["eta_cmd"])
     _same(run(stiff), b)
+
+
+def test_every_logged_signal_has_its_writer():
+    """Each signal of ``SIGNALS`` is a field of the loop's record (``SampleLog``) or the plants'
+    (``MeasuredLog``): one left out would stay NaN in every log. Only mu has both: the plant
+    logs the friction its model holds, the loop the terrain's mu_i(t) over it where one is set."""
+    from ssmr_mj.plant_base import BodyLog, MeasuredLog
+    from ssmr_mj.runlog import SIGNALS, SampleLog
+
+    loop, plant = set(SampleLog._fields), set(MeasuredLog._fields)
+    assert loop | plant == set(SIGNALS)
+    assert loop & plant == {"mu"}
+    assert not set(BodyLog._fields) & set(SIGNALS)
