@@ -19,12 +19,14 @@ Wheel order everywhere is the paper's: 0 = 1 front-left, 1 = 2 rear-left, 2 = 3 
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Literal, NamedTuple, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
+from ssmr_mj.controllers._bind import bind_kernel
 from ssmr_mj.controllers._jit import kernel
 from ssmr_mj.controllers.reduced_dynamics import static_loads
 
@@ -392,6 +394,46 @@ def log_record(out: Mapping[str, np.ndarray], record: type[_Log]) -> _Log | None
         if type(a) is not np.ndarray or a.dtype is not _F64:
             return None
     return record(*arrays)
+
+
+class BoundMeasure:
+    """A plant's measurement kernel, bound to the log arrays of its last call.
+
+    The kernel is called as ``kernel(*own, *logs, active, row)``: ``own`` the plant's arrays
+    (fixed for its life), ``logs`` the records (``records``: :class:`MeasuredLog`, and
+    :class:`BodyLog` on torque plants) of the log's arrays of their names. numba's dispatcher
+    would type every field of every record at each call (about 0.25 us a field); bound to the
+    entry point compiled for the arrays' types (``controllers._bind.bind_kernel``), a call costs
+    their unboxing only. It is bound afresh (the arrays checked by :func:`log_record`) whenever
+    a log array or ``active`` is another object than the last call's: the types an object had
+    stay right (its dtype and number of dimensions are not changed in place; its shape is the
+    kernel's own check at every call). It holds the last call's arrays until others are given.
+    """
+
+    def __init__(
+        self, kernel: Callable[..., bool], own: tuple[object, ...], records: tuple[type, ...]
+    ) -> None:
+        self._kernel = kernel
+        self._own = own
+        self._records = records
+        self._get = operator.itemgetter(*(name for r in records for name in r._fields))
+        self._seen: tuple[object, ...] = ()
+        self._call: Callable[[int], bool] | None = None
+
+    def __call__(self, out: Mapping[str, np.ndarray], active: np.ndarray, row: int) -> bool:
+        """The kernel on ``out``'s arrays, ``active`` (N,) bool and ``row``; False (nothing
+        written) where an array is missing, not float64, or not of the kernel's shapes."""
+        try:
+            seen = (*self._get(out), active)
+        except (KeyError, TypeError):
+            return False
+        if self._call is None or not all(map(operator.is_, seen, self._seen)):
+            logs = [log_record(out, r) for r in self._records]
+            if any(log is None for log in logs):
+                return False
+            self._call = bind_kernel(self._kernel, *self._own, *logs, active, given=(row,))
+            self._seen = seen
+        return self._call(row)
 
 
 def check_out(out: Mapping[str, np.ndarray], row: int, n: int, n_bodies: int | None = None) -> int:

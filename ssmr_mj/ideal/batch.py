@@ -14,6 +14,7 @@ from .. import model as _model
 from ..errors import InputError
 from ..friction.terrain import wheel_points_batch
 from ..plant_base import (
+    BoundMeasure,
     Geometry,
     MeasuredLog,
     active_mask,
@@ -21,7 +22,6 @@ from ..plant_base import (
     collect_failures,
     float_rows,
     friction_rows,
-    log_record,
     rows,
 )
 from .kernels import (
@@ -160,6 +160,8 @@ class _VelocityBatch:
         self.lateral_force = np.zeros((n_, 4))
         self.steps = np.zeros(n_, dtype=np.int64)
         self.status = np.zeros(n_, dtype=np.int32)
+        own = (self._par, self.q, self.eta, self.wheel_speed, self.mu, self.status)
+        self._measure = BoundMeasure(_measure, own, (MeasuredLog,))
         self.failed = np.zeros(n_, dtype=bool)
         self.n_failed = 0
         self.reasons: list[str | None] = [None] * n_
@@ -274,17 +276,10 @@ class _VelocityBatch:
         ``wheel_normal`` the static loads gamma_i m g / 2; ``mu``; ``wheel_xy`` the contact points
         (world). Shapes as ``MujocoBatchPlant.measure``; no ``body_pos``/``body_quat``.
         """
-        arrays = log_record(out, MeasuredLog)
         if type(active) is not np.ndarray:
             active = active_mask(active, self.n)
         # the kernel skips the failed robots (status != 0): their last good sample is logged
-        if not (
-            arrays is not None
-            and _measure(
-                self._par, self.q, self.eta, self.wheel_speed, self.mu, active, self.status,
-                int(row), arrays,
-            )
-        ):  # fmt: skip
+        if not self._measure(out, active, int(row)):
             active_mask(active, self.n)
             check_out(out, row, self.n)  # raises the error
 

@@ -268,7 +268,7 @@ def _command(cmd, active, par, eta, wheel_speed):
 
 
 @kernel
-def _measure(par, q, eta, wheel_speed, mu, active, status, row, out):
+def _measure(par, q, eta, wheel_speed, mu, status, out, active, row):
     """Sample ``row`` of every active robot that has not failed (status 0; see
     ``IdealBatchPlant.measure``) into ``out`` (``ssmr_mj.plant_base.MeasuredLog``), from the
     plant's parameter row ``par``, pose q (N, 3) world, velocity eta (N, 3) body, wheel speeds

@@ -17,6 +17,7 @@ from ..errors import InputError, SimulationError
 from ..model import RobotIds, load_robot, read_geometry
 from ..plant_base import (
     BodyLog,
+    BoundMeasure,
     Geometry,
     MeasuredLog,
     active_mask,
@@ -24,7 +25,6 @@ from ..plant_base import (
     collect_failures,
     float_rows,
     friction_rows,
-    log_record,
     rows,
 )
 from .kernels import (
@@ -139,6 +139,7 @@ class MujocoBatchPlant:
             xquat=self._xquat, lay=self._lay, bodies=self._bodies, wheel_x=self._wheel_x,
             wheel_y=self._wheel_y, r=float(g.r),
         )  # fmt: skip
+        self._measure = BoundMeasure(_measure, (self._source,), (MeasuredLog, BodyLog))
         self._active_key = b""
         self._active = self._all.copy()
         self._stepped = self._all.copy()
@@ -345,16 +346,10 @@ class MujocoBatchPlant:
         ``body_pos`` (N, S, n_bodies, 3) world [m] and ``body_quat`` (N, S, n_bodies, 4) (w, x, y,
         z), bodies as ``body_names``. Every array float64 and C-contiguous.
         """
-        arrays = log_record(out, MeasuredLog)
-        bodies = log_record(out, BodyLog)
         if type(active) is not np.ndarray:
             active = active_mask(active, self.n)
         # the kernel skips the failed robots (status != 0): their last good sample is logged
-        if not (
-            arrays is not None
-            and bodies is not None
-            and _measure(self._source, active, int(row), arrays, bodies)
-        ):
+        if not self._measure(out, active, int(row)):
             active_mask(active, self.n)
             check_out(out, row, self.n, len(self.body_names))  # raises the error
 

@@ -314,7 +314,7 @@ class MeasureSource(NamedTuple):
 
 
 @kernel
-def _measure(src, active, row, out, body):
+def _measure(src, out, body, active, row):
     """Sample ``row`` of every active robot that has not failed (status 0; a failed robot's
     MuJoCo data may have been reset): the plant's arrays ``src`` (a :class:`MeasureSource`)
     into the log arrays ``out`` (``ssmr_mj.plant_base.MeasuredLog``) and ``body``
