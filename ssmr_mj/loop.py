@@ -45,9 +45,9 @@ from ssmr_mj.controllers.references import RefArrays
 
 from . import command
 from .adapters import LoopViews
-from .command import DIVERGENCE, shape_commands
+from .command import DIVERGENCE, CommandLimits, CommandState, shape_commands
 from .limits import A_MAX_COL
-from .runlog import BatchLog, fill_sample
+from .runlog import BatchLog, SampleInputs, SampleLog, fill_sample
 
 
 @dataclass
@@ -141,13 +141,6 @@ def reason(code: int, q: np.ndarray, eta: np.ndarray, ref_q: np.ndarray, t: floa
     return f"unstable: position error {err_pos:.1f} m at t = {t:.3f} s"
 
 
-#: The log signals the loop itself fills at a sample (in ``fill_sample``'s order).
-_FILLED = (
-    "t", "tau", "s", "q_r", "err", "eta_cmd", "Omega", "q_tilde", "z", "xi", "phi", "z_s", "mu",
-    "mu_hat", "mu_limit", "a_max", "torque", "saturated",
-)  # fmt: skip
-
-
 class ClosedLoop:
     """N robots' closed loop: reference -> kinematic law -> scaling -> torque layer -> plant.
 
@@ -192,7 +185,9 @@ class ClosedLoop:
         self._count_saturated: Callable[[], object] = _nothing
         self._known_failed = 0
         self._row = 0  # the next row of the running robots (they share their sample count)
-        self._fill: tuple[Any, ...] = ()  # fill_sample's arguments after (which, row, k)
+        self._fill: Callable[..., object] = _nothing  # fill_sample, its records bound (reset)
+        self._shape: Callable[..., object] = _nothing  # shape_commands, bound (_bind_shape)
+        self._shaped_ref_q: np.ndarray | None = None  # the reference pose it was bound for
         self.views: LoopViews | None = None  # what a user's component reads (reset)
         # a reference or torque layer of the user's may stop robots (``failures``)
         self._ref_failures = hasattr(parts.reference, "failures")
@@ -215,13 +210,19 @@ class ClosedLoop:
         self.done = False
         p.friction.reset()
         self._attach()
-        fr, a = p.friction, self.log.signals
-        self._fill = (
-            self.dt, st.tau, st.s, self._ref.q, p.plant.q, st.eta_d, st.cmd, self._mu,
-            p.terrain is not None, fr.mu_hat, fr.mu_used, p.scaled, p.limits, A_MAX_COL,
-            self._torque, self._tau_side, self._moving, st.last_sample, st.sat_steps,
-            self.log.count, *(a[name] for name in _FILLED),
+        fr = p.friction
+        inputs = SampleInputs(
+            dt=self.dt, tau=st.tau, s=st.s, ref_q=self._ref.q, q=p.plant.q, eta_d=st.eta_d,
+            cmd=st.cmd, mu_now=self._mu, has_mu=p.terrain is not None, mu_hat=fr.mu_hat,
+            mu_used=fr.mu_used, scaled=p.scaled, limits=p.limits, a_col=A_MAX_COL,
+            torque_plant=self._torque, tau_side=self._tau_side, moving=self._moving,
+            last_sample=st.last_sample, sat_steps=st.sat_steps, count=self.log.count,
         )  # fmt: skip
+        # called as (which, row, k): which is st.active or self._stopping, (N,) bool
+        self._fill = bind_kernel(
+            fill_sample, inputs, SampleLog.of(self.log.signals), given=(st.active, self.k, self.k)
+        )
+        self._bind_shape(self._ref.q)
         if p.layer is not None:
             p.layer.reset()
             ws = p.plant.wheel_speed if p.layer.needs_wheel_speed else None
@@ -235,6 +236,23 @@ class ClosedLoop:
             self._estimate_step = est if est is not None else _nothing
             self._count_saturated = bind_kernel(_count_saturated, st.sat_steps, self._sat)
         self._bind_observers()
+
+    def _bind_shape(self, ref_q: np.ndarray) -> None:
+        """Bind ``ssmr_mj.command.shape_commands`` to this run's arrays (its records, the law's
+        output, the plant's state), called with the reference pose ref_q (N, 3) of the type of
+        the one given here."""
+        p, st = self.p, self.state
+        lim = CommandLimits(
+            scaled=p.scaled, limits=p.limits, rated=p.rated, rates=p.rates,
+            follows=p.friction.follows, ctrl_dt=self.ctrl_dt, control_dt=p.control_dt,
+        )  # fmt: skip
+        out = CommandState(
+            s=st.s, eta_d=st.eta_d, cross=st.cross, raw_prev=st.raw_prev, dtau_prev=st.dtau_prev,
+            has_prev=st.has_prev, misses=st.rate_misses, dtau=self._dtau, code=self._code,
+        )  # fmt: skip
+        args = (lim, out, st.cmd, self._status, st.active, p.plant.q, p.plant.eta)
+        self._shape = bind_kernel(shape_commands, *args, given=(ref_q,))
+        self._shaped_ref_q = ref_q
 
     def add_observer(self, observer: LoopObserver) -> None:
         """Add an observer (:class:`LoopObserver`); it takes effect at the next :meth:`reset`."""
@@ -323,11 +341,9 @@ class ClosedLoop:
         status[:] = 0
         p.law.compute(q, ref, act, st.cmd, status)
         code = self._code
-        shape_commands(
-            st.cmd, status, act, p.scaled, p.limits, p.rated, p.rates, p.friction.follows,
-            self.ctrl_dt, p.control_dt, q, eta, ref.q, st.s, st.eta_d, st.cross, st.raw_prev,
-            st.dtau_prev, st.has_prev, st.rate_misses, self._dtau, code,
-        )  # fmt: skip
+        if ref.q is not self._shaped_ref_q:  # a reference that gave new arrays: bind those
+            self._bind_shape(ref.q)
+        self._shape(ref.q)
         stopping = self._stopping
         stopping[:] = False
         self._unstable = []
@@ -378,7 +394,7 @@ class ClosedLoop:
             return
         if not measured:
             self.p.plant.measure(self.log.signals, self._row, which)
-        fill_sample(which, self._row, k, *self._fill)
+        self._fill(which, self._row, k)
 
     # ------------------------------------------------------------------ one control tick
     def step(self) -> bool:
