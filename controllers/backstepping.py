@@ -14,13 +14,12 @@ coming step, and e = eta* - eta_f:
 
 Q_hat is the Coulomb model of :mod:`controllers.reduced_dynamics` with one friction coefficient
 mu_hat on every wheel and the measured v_y: Q_hat = (mu_hat Y + M_roll, F_rx + m v_y omega),
-linear in mu with the regressor Y = dM_r/dmu, evaluated at the measured (omega, v_x) by default.
-With ``coulomb_at_reference`` (experimental, opt-in) its Coulomb terms are evaluated at the
-filtered command eta_f instead (at the measurement the compensation's sign feeds the yaw rate
-back and limit-cycles near omega = 0 on high friction, issue 19; at the command it does not, but
-one start pose of the robustness sweep converges worse, so it is not the default), the Coriolis
-term m v_y omega at the measurement either way. With the true Q = (mu Y + M_roll + d_1, ... + d_2),
-d constant, and V the kinematic Lyapunov function,
+linear in mu with the regressor Y = dM_r/dmu. Its Coulomb terms are evaluated at the filtered
+command eta_f (``coulomb_at_reference``, the default), the Coriolis term m v_y omega at the
+measurement: at the measured (omega, v_x) (``coulomb_at_reference = False``) the compensation's
+sign feeds the yaw rate back and the loop limit-cycles near omega = 0 on high friction
+(docs/torque_layer.md, "Chatter at low yaw rates"). With the true
+Q = (mu Y + M_roll + d_1, ... + d_2), d constant, and V the kinematic Lyapunov function,
 
     d/dt [V + 1/2 e^T M e + 1/2 d~^T Gamma^-1 d~ + (mu_hat - mu)^2 / (2 gamma_mu)]
         = -z^T K_z z (kinematic part) - e^T M K e - e^T k_r tanh(e / eps)
@@ -108,14 +107,13 @@ class BacksteppingParams:
             gamma_mu > 0).
         anti_windup: freeze d_hat while the torques saturate (False only for comparisons).
         coulomb_at_reference: evaluate the nominal Coulomb terms (and the regressor Y) at the
-            filtered command eta_ref instead of the measured (omega, v_x) (the measured v_y either
-            way). Experimental, opt-in (default False, the layer as before issue 19). On, the
-            compensation's sign does not feed the measured yaw rate back: at the measurement its
-            slope at omega = 0, mu_hat a m g a / v_eps (77 mu_hat N m s/rad on the MMS), exceeds
-            what the contact resists with (~40 N m s/rad on the MuJoCo model) and the loop
-            limit-cycles at low yaw rates for mu_hat > ~0.7. Not the default because one start
-            pose of the robustness sweep converges worse with it and the figure-eight's chatter
-            stays above the target (docs/torque_layer.md, "Chatter at low yaw rates").
+            filtered command eta_ref (True, the default) or at the measured (omega, v_x)
+            (False), the measured v_y either way. At the measurement the compensation's slope
+            at omega = 0, mu_hat a m g a / v_eps (77 mu_hat N m s/rad on the MMS), exceeds what
+            the contact resists with (~40 N m s/rad on the MuJoCo model), and the loop
+            limit-cycles at low yaw rates for mu_hat > ~0.7; at the command the measured omega
+            enters only through the damping terms (docs/torque_layer.md, "Chatter at low yaw
+            rates"). False is kept for comparisons.
     """
 
     k_omega: float = 40.0
@@ -136,7 +134,7 @@ class BacksteppingParams:
     mu_min: float = 0.1
     mu_max: float = 1.5
     anti_windup: bool = True
-    coulomb_at_reference: bool = False
+    coulomb_at_reference: bool = True
 
     def __post_init__(self) -> None:
         for name in ("k_omega", "k_v", "filter_bandwidth", "v_eps", "eps_omega", "eps_v"):

@@ -3,7 +3,11 @@ for one robot and for batches of robots with different gains.
 
 Robot numbers here are test data for the plain-numpy model (the testbed reads them from the MJCF).
 The layer was tuned on this model with k = 10 1/s and a 25 rad/s filter (``REDUCED_MODEL_GAINS``);
-the class defaults are the MuJoCo plant's gains, so these tests pass the reduced-model ones.
+the class defaults are the MuJoCo plant's gains, so these tests pass the reduced-model ones. The
+identities below are exact with the nominal model at the measured state
+(``coulomb_at_reference = false``), which ``reduced`` sets; the default evaluates its Coulomb
+terms at the filtered command, which adds e^T (Q(eta) - Q(eta_f)) <= 0 to the decrease
+(checked as an inequality, ``test_..._at_the_command_decreases_at_least_as_fast``).
 """
 
 from __future__ import annotations
@@ -38,8 +42,10 @@ NO_ADAPTATION = {"gamma_omega": 0.0, "gamma_v": 0.0, "gamma_mu": 0.0}
 
 
 def reduced(**kw) -> BacksteppingParams:
-    """The gains tuned on the reduced model, with changes."""
-    return dataclasses.replace(BacksteppingParams(), **{**REDUCED_MODEL_GAINS, **kw})
+    """The gains tuned on the reduced model, the nominal model at the measured state (where the
+    identities are exact), with changes."""
+    base = {**REDUCED_MODEL_GAINS, "coulomb_at_reference": False}
+    return dataclasses.replace(BacksteppingParams(), **{**base, **kw})
 
 
 def make_layer(params: BacksteppingParams, tau_side_max: float = 1000.0) -> BacksteppingTorque:
@@ -334,6 +340,39 @@ def test_error_energy_decreases_outside_boundary_layer_with_exact_nominal_model(
         big = outside & (np.abs(pred) > 1e-3 * np.max(np.abs(pred)))
         np.testing.assert_allclose(dw[big], pred[big], rtol=0.05)
         assert not np.any(log["sat"])
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_error_energy_with_the_model_at_the_command_decreases_at_least_as_fast(n):
+    """The default layer (Coulomb terms at the filtered command): dW/dt = -e^T M K e
+    - e^T k_r tanh(e / eps) + e^T (Q(eta) - Q(eta_f)), the last term <= 0 because Coulomb
+    friction is monotone; so W falls outside the boundary layer at least as fast as the
+    measured variant's identity says (to the 5 % of its discrete check), and strictly faster
+    somewhere in the batch (else the term would be vacuous here)."""
+    params = [reduced(**NO_ADAPTATION, **v, coulomb_at_reference=True) for v in VARIANTS[:n]]
+    plants = [make_plant(mu=(p.mu_nom,) * 4) for p in params]
+    commands = [
+        step_command,
+        shifted(step_command, 0.7, (0.2, -0.1)),
+        shifted(step_command, -1.0, (0.0, 0.8)),
+    ]
+    eta0 = [[1.2, -0.6, 0.0], [-0.8, 0.9, 0.0], [0.5, 1.5, 0.0]][:n]
+    logs = run(params, plants, commands[:n], 1.0, eta0=eta0, substeps=1, eta_ref=np.zeros((n, 2)))
+    faster: list[bool] = []
+    for p, log in zip(params, logs, strict=True):
+        kk, kr, eps = _channels(p)
+        e = log["e"]
+        w = 0.5 * np.sum(M2 * e * e, axis=1)
+        outside = np.any(np.abs(e) > eps, axis=1)[:-1]
+        assert outside.sum() > 50
+        dw = np.diff(w)
+        assert np.all(dw[outside] < 0.0)
+        wdot = -np.sum(M2 * kk * e * e, axis=1) - np.sum(e * kr * np.tanh(e / eps), axis=1)
+        pred = 0.5 * DT * (wdot[1:] + wdot[:-1])
+        big = outside & (np.abs(pred) > 1e-3 * np.max(np.abs(pred)))
+        assert np.all(dw[big] <= pred[big] + 0.05 * np.abs(pred[big]))
+        faster.append(bool(np.any(dw[big] < pred[big] - 0.05 * np.abs(pred[big]))))
+    assert any(faster), faster  # the extra term is not vacuous here (robot 0's step command)
 
 
 @pytest.mark.parametrize("n", [1, 3])

@@ -437,13 +437,14 @@ def test_planning_reports_progress_and_ends_at_the_total(tmp_path: Path) -> None
 #: sha256 (first 16 hex digits) of the built-in sweeps' run ids, one per line in run order, and
 #: of their scenarios' TOML, as planned before planning was sped up (issue 16): the ids are a
 #: contract (sweeps/README.md) and a resumed sweep finds its runs by them. Re-pinned when the
-#: scenario schema grew (the `custom` sections, `coulomb_at_reference`, `heading_hysteresis`):
-#: a run's id hashes its resolved TOML, so new keys with their defaults give new ids (CHANGELOG).
+#: scenario schema grew (the `custom` sections, `coulomb_at_reference`, `heading_hysteresis`) and
+#: when a default changed (`coulomb_at_reference = true`): a run's id hashes its resolved TOML,
+#: so new keys and new defaults give new ids (CHANGELOG).
 BUILTIN_PLANS = {
-    "gains": (36, "2b79cf2422cc4e3d", "743cef9a0bfc6977"),
-    "icr-constant-mu": (16, "f5791ec5ceae7192", "c1df2c0c03593eea"),
-    "icr-random-mu": (16, "27ff0bb8a85c00c8", "41a7ffe30d424873"),
-    "robustness": (256, "2553ea4bfba2b924", "8e8743ac81412762"),
+    "gains": (36, "5ee651314e1f3804", "3fbcba0162815095"),
+    "icr-constant-mu": (16, "a89c871e0b0e9203", "dd3e4b128e742186"),
+    "icr-random-mu": (16, "191825ce923c860b", "817e6e0fd4b82216"),
+    "robustness": (256, "a17366a6fa335c7d", "ecf52f67313ed778"),
 }
 
 

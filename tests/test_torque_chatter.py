@@ -4,8 +4,8 @@ The mechanism (docs/torque_layer.md, "Chatter at low yaw rates"): with the Coulo
 fed the measured yaw rate, the layer's yaw moment rises with omega at omega = 0 by
 mu_hat a m g a / v_eps, more than the loop's damping I k_omega + k_r / eps plus what the contact
 resists with, so the loop is negatively damped there and limit-cycles. At the filtered command
-(``coulomb_at_reference = true``, experimental and opt-in: the default is the measurement) the
-measured omega enters only through the damping terms.
+(``coulomb_at_reference = true``, the default) the measured omega enters only through the damping
+terms.
 """
 
 from __future__ import annotations
@@ -58,20 +58,21 @@ def test_the_layer_damps_the_measured_yaw_rate_only_at_the_reference(mu: float) 
     assert (coulomb - damping > 40.0) == (mu == 1.0)
 
 
-def test_the_fix_is_opt_in() -> None:
-    """The compensation at the reference is experimental (it regresses convergence from one start
-    pose of the robustness sweep, docs/torque_layer.md): off by default and in every built-in
-    scenario that runs the layer, so they stay bit-identical to the layer before issue 19."""
-    assert BacksteppingParams().coulomb_at_reference is False
-    for name in ("figure-eight", "varying-mu", "friction-patch", "split-mu"):
-        assert load_scenario(name).torque_layer.backstepping.coulomb_at_reference is False, name
+def test_the_fix_is_the_default() -> None:
+    """The compensation at the command is the layer's default and every built-in scenario's that
+    runs backstepping (none sets it); the measured variant is kept for comparisons. (It was
+    opt-in while one start pose converged worse with it: that was the heading error's wrap,
+    tests/test_heading_wrap.py.)"""
+    assert BacksteppingParams().coulomb_at_reference is True
+    for name in ("figure-eight", "varying-mu", "friction-patch", "split-mu", "checkerboard"):
+        assert load_scenario(name).torque_layer.backstepping.coulomb_at_reference is True, name
 
 
 def test_varying_mu_torque_chatter_below_the_target() -> None:
-    """varying-mu on MuJoCo (mu 1, 0.4, 0.7) with the opt-in ``coulomb_at_reference = true``,
-    and the default layer (``false``) as the negative control: the figure after the launch is
-    below the target, the limit cycle of the default layer is not, and the fix costs no
-    tracking, saturation or ICR."""
+    """varying-mu on MuJoCo (mu 1, 0.4, 0.7) with the default ``coulomb_at_reference = true``
+    (set explicitly), and the measured variant (``false``) as the negative control: the figure
+    after the launch is below the target, the measured variant's limit cycle is not, and the fix
+    costs no tracking, saturation or ICR."""
     base = with_overrides(load_scenario("varying-mu"), record=False)
 
     def layer(at_reference: bool) -> Scenario:
@@ -92,7 +93,7 @@ def test_varying_mu_torque_chatter_below_the_target() -> None:
         # the metric is this function over the whole run
         assert r.metrics["tau_chatter"] == pytest.approx(torque_chatter(t, tau)[0], rel=1e-12)
     assert figs[0] <= TARGET, f"varying-mu's torques chatter: {figs[0]:.4f} N m > {TARGET}"
-    assert figs[1] > 3 * TARGET, "the old layer's limit cycle is gone: the control is vacuous"
+    assert figs[1] > 3 * TARGET, "the measured variant's limit cycle is gone: a vacuous control"
     assert new_r.metrics["tau_chatter"] <= 0.05  # the launch's yaw reversal at mu 1
     m_new, m_old = new_r.metrics, old_r.metrics
     assert m_new["err_pos_rms_steady"] <= 1.05 * m_old["err_pos_rms_steady"]
