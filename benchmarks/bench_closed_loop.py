@@ -4,11 +4,14 @@ Run: ``python benchmarks/bench_closed_loop.py [--quick] [--scenario NAME] [--dur
 [--batch-duration S] [--sizes 64 256] [--seeds 64] [--seeds-duration S] [--profile]``.
 
 ``--quick`` (what ``ssmr-mj bench`` runs by default) measures the same three ratios in seconds
-instead of minutes, one round each: part 1 on the whole scenario (a shorter run would weigh its
-build more), part 2 at N = 64 only over 2 s, part 3 with 64 seeds of 5 s. Part 2 compares costs
-per robot-step, which move little with the duration; a short sequential run of part 3 pays its
-build more often, which favours the batch: the README's table is from the full run. Every target
-is marked ok or MISSED.
+instead of minutes: part 1 over 20 s of the scenario, best of 2 rounds; part 2 at N = 64 only
+over 2 s, one round, against the exact replay only; part 3 with 16 seeds of 3 s. Quick figures
+are noisier than the full run's (fewer rounds, shorter runs on a shared machine), and short runs
+weigh fixed costs more: parts 1 and 2 print the closed loop's fixed cost (building the plant, the
+metrics: a run of two ticks) beside their ratios, which it inflates by that share (judged as
+measured, never corrected: the replays' times are of their stepping alone); a short sequential
+run of part 3 pays its build more often, which favours the batch. The README's table is from the
+full run. Every target is marked ok or MISSED.
 
 All figures are measured in this one process, the ratios from runs made back to back; the
 scenario is the paper's (``figure-eight``, 60 s) with recording off. Two replays stand for "its
@@ -225,14 +228,20 @@ def single(sc: Scenario, repeat: int = REPEAT) -> None:
     _check([result])
     steps = int(result.metrics["steps"])
     inputs = plant_inputs([sc])
-    wall, rep, exact = best(
+    tiny = with_overrides(sc, duration=2 * sc.rates.control_dt)  # the run's fixed cost
+    wall, rep, exact, fixed = best(
         repeat,
         lambda: timed(run, sc)[0],
         lambda: replay(sc, result),
         lambda: exact_replay(sc, inputs),
+        lambda: timed(run, tiny)[0],
     )
-    print(f"1. one robot, {sc.name}, {steps} physics steps ({result.metrics['duration_s']:g} s)")
+    print(
+        f"1. one robot, {sc.name}, {steps} physics steps ({result.metrics['duration_s']:g} s, "
+        f"best of {repeat})"
+    )
     print(f"   closed loop (runner.run)        {wall:7.2f} s  {wall / steps * 1e6:6.1f} us/step")
+    print(f"   of which fixed (a 2-tick run)   {fixed:7.2f} s  ({100 * fixed / wall:.1f} % of it)")
     print(f"   sampled replay, mj_step         {rep:7.2f} s  {rep / steps * 1e6:6.1f} us/step")
     print(f"   exact replay, mj_step           {exact:7.2f} s  {exact / steps * 1e6:6.1f} us/step")
     verdict = target("closed loop / replay, N = 1 (exact)", wall / exact, "<=", 3.0)
@@ -242,27 +251,36 @@ def single(sc: Scenario, repeat: int = REPEAT) -> None:
     )
 
 
-def batches(sc: Scenario, sizes: list[int], repeat: int = REPEAT) -> None:
+def batches(sc: Scenario, sizes: list[int], repeat: int = REPEAT, sampled: bool = True) -> None:
+    """Part 2; without ``sampled`` only the exact replay (the judged ratio), one run fewer."""
     print(f"2. batches of {sc.name} seeds, {sc.duration:g} s each, all cores (best of {repeat})")
     for n in sizes:
         scs = seeds(sc, n)
-        results = run_batch(scs)
-        _check(results)
-        steps = int(results[0].metrics["steps"])
         inputs = plant_inputs(scs)
-        wall, raw, exact = best(
+        steps = inputs.torques.shape[0] - 1
+        results = run_batch(scs) if sampled else []
+        _check(results)
+        tiny = seeds(with_overrides(sc, duration=2 * sc.rates.control_dt), n)
+        wall, raw, exact, fixed = best(
             repeat,
             lambda scs=scs: timed(run_batch, scs)[0],
-            lambda n=n, r=results[0]: raw_batch(sc, r, n),
+            (lambda n=n, r=results[0]: raw_batch(sc, r, n)) if sampled else (lambda: float("nan")),
             lambda inputs=inputs: exact_replay(sc, inputs),
+            lambda tiny=tiny: timed(run_batch, tiny)[0],
         )
         per = wall / (n * steps) * 1e6
         per_raw, per_exact = raw / (n * steps) * 1e6, exact / (n * steps) * 1e6
         verdict = target(f"run_batch / raw Batch.step, N = {n} (exact)", per / per_exact, "<=", 1.5)
+        held = (
+            f"raw Batch.step {per_raw:5.2f} sampled, {per_exact:5.2f} exact; ratio "
+            f"{per / per_raw:.2f} sampled, {per / per_exact:.2f} exact"
+            if sampled
+            else f"raw Batch.step {per_exact:5.2f} exact; ratio {per / per_exact:.2f} exact"
+        )
+        print(f"   N = {n:4d}: run_batch {per:5.2f} us/robot-step; {held}  {verdict}, goal <= 1.2")
         print(
-            f"   N = {n:4d}: run_batch {per:5.2f} us/robot-step; raw Batch.step {per_raw:5.2f} "
-            f"sampled, {per_exact:5.2f} exact; ratio {per / per_raw:.2f} sampled, "
-            f"{per / per_exact:.2f} exact  {verdict}, goal <= 1.2"
+            f"            of run_batch's {wall:.2f} s, {fixed:.2f} s are fixed (a 2-tick batch: "
+            f"{100 * fixed / wall:.1f} %)"
         )
 
 
@@ -275,7 +293,8 @@ def sequential_vs_batch(sc: Scenario, n: int) -> None:
     per_seq = t_seq / n / int(singles[0].metrics["steps"]) * 1e6
     print(f"3. {n} seeds of {sc.name} ({sc.duration:g} s each)")
     print(f"   {n} sequential single runs {t_seq:7.1f} s, one batch {t_batch:7.1f} s")
-    verdict = target(f"{n} sequential runs / one batch", t_seq / t_batch, ">=", 4.0)
+    verdict = target(f"{n} sequential runs / one batch ({sc.duration:g} s)", t_seq / t_batch,
+                     ">=", 4.0)  # fmt: skip
     print(f"   ratio sequential / batch: {t_seq / t_batch:.2f}  {verdict}, goal >= 6")
     print(
         f"   (a single run costs {per_seq:.1f} us/step; on these 2 cores a raw Batch.step of many "
@@ -343,18 +362,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument(
         "--quick",
         action="store_true",
-        help="the ratios in seconds: N = 64 over 2 s, 64 x 5 s, 1 round",
+        help="the ratios in seconds, noisier: 20 s (best of 2), N = 64 over 2 s, 16 x 3 s",
     )
     ap.add_argument("--repeat", type=int, default=REPEAT, help="rounds; the best is kept (2)")
     ap.add_argument("--profile", action="store_true", help="profile part 1 by layer")
     args = ap.parse_args(argv)
     if args.quick:
-        args.batch_duration, args.sizes, args.repeat = 2.0, [64], 1
-        args.seeds_duration = args.seeds_duration or 5.0
+        args.duration = args.duration or 20.0
+        args.batch_duration, args.sizes, args.seeds = 2.0, [64], 16
+        args.seeds_duration = args.seeds_duration or 3.0
+        print(
+            "quick: shorter runs and fewer rounds than the full run (--full of ssmr-mj bench), so "
+            "these figures are noisier; the README's table is from the full run"
+        )
     try:
         base = with_overrides(load_scenario(args.scenario), record=False, duration=args.duration)
-        single(base, args.repeat)
-        batches(with_overrides(base, duration=args.batch_duration), args.sizes, args.repeat)
+        single(base, 2 if args.quick else args.repeat)
+        batches(with_overrides(base, duration=args.batch_duration), args.sizes,
+                1 if args.quick else args.repeat, sampled=not args.quick)  # fmt: skip
         part3 = with_overrides(base, duration=args.seeds_duration)
         sequential_vs_batch(part3, args.seeds)
         if args.profile:

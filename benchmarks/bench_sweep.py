@@ -1,9 +1,11 @@
 """Cost of the sweep's machinery: ``ssmr-mj sweep`` against the batch engine on the same scenarios.
 
 Run: ``python benchmarks/bench_sweep.py [--runs 64] [--duration 60] [--plant mujoco] [--quick]
-[--no-cli] [--no-dask]``. ``--quick`` is 16 runs x 5 s without the ``ssmr-mj run`` calls and Dask
-(seconds instead of half an hour; what ``ssmr-mj bench`` runs by default). The target is marked ok
-or MISSED.
+[--no-cli] [--no-dask] [--no-outputs]``. ``--quick`` is 16 runs x 3 s without the ``ssmr-mj run``
+calls, Dask and the sweep with outputs (seconds instead of half an hour; what ``ssmr-mj bench``
+runs by default): noisier than the full run, and its short runs weigh the sweep's fixed costs
+(planning, exporting, writing the results) more, which raises the overhead ratio. The target is
+marked ok or MISSED.
 
 The study: the paper scenario (``figure-eight``) with a random initial heading, N samples. Timed,
 in one process, one after the other (printed side by side, as ratios of this one measurement):
@@ -75,13 +77,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--quick",
         action="store_true",
-        help="16 runs x 5 s, without the ssmr-mj run calls and Dask (seconds)",
+        help="16 runs x 3 s, without the ssmr-mj run calls, Dask and outputs (seconds; noisier)",
     )
+    p.add_argument("--no-outputs", action="store_true", help="skip the sweep with its outputs")
     p.add_argument("--no-cli", action="store_true", help="skip the sequential ssmr-mj run calls")
     p.add_argument("--no-dask", action="store_true", help="skip the Dask LocalCluster")
     args = p.parse_args(argv)
     if args.quick:
-        args.runs, args.duration, args.no_cli, args.no_dask = 16, 5.0, True, True
+        args.runs, args.duration = 16, 3.0
+        args.no_cli = args.no_dask = args.no_outputs = True
+        print("quick: 16 short runs, so these figures are noisier than the full run's")
     shim = engine.run_batch is not getattr(engine.runner, "run_batch", None)
     print(
         f"sweep of {args.runs} {args.plant} runs x {args.duration:g} s "
@@ -125,9 +130,13 @@ def main(argv: list[str] | None = None) -> int:
             machinery = _timed(lambda: sweep_local(9))
         finally:
             engine.run_batch = real
-        rows.append(
-            ("sweep local, outputs", _timed(lambda: run_sweep(spec_path, out=tmp / "b", **quiet)))
-        )
+        if not args.no_outputs:
+            rows.append(
+                (
+                    "sweep local, outputs",
+                    _timed(lambda: run_sweep(spec_path, out=tmp / "b", **quiet)),
+                )
+            )
         if not args.no_dask:
             rows.append(
                 (
