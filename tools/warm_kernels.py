@@ -39,8 +39,8 @@ def main() -> int:
     n = len(list(folder.rglob("*.nbi"))) if folder is not None else 0
     where = ssmr_mj.__file__.rsplit("/", 2)[0]
     print(
-        f"warm_kernels: {n} kernels cached in {folder} for {where} "
-        f"({time.perf_counter() - t0:.0f} s)",
+        f"warm_kernels: {where} warmed in {time.perf_counter() - t0:.0f} s; {folder} holds "
+        f"{n} cached kernels (of every copy warmed there)",
         file=sys.stderr,
     )
     return 0
