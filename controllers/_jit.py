@@ -6,8 +6,8 @@ floats (``math``) and the N > 1 path on numpy arrays; but numpy's SIMD ``tanh`` 
 from libm's in the last bit for a fifth and a twentieth of their inputs on AVX-512 machines
 (measured on numpy 2.4), and a closed loop on contact physics amplifies one ulp into a different
 trajectory. A numba kernel is one compiled formulation: a robot's result is the same whether it
-runs alone or in any lane of a batch, and the per-call overhead on one robot is far below numpy's
-(~1 us against ~1 us per numpy operation).
+runs alone or in any lane of a batch, and its per-call overhead on one robot is below numpy's
+(``benchmarks/bench_law.py`` measures it).
 
 Settings, and why:
 

@@ -27,12 +27,15 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from ssmr_mj.controllers.laws import KinematicLawBatch, TorqueLayerBatch
+from ssmr_mj.controllers.references import ReferenceBatch
 from ssmr_mj.controllers.scaling import (
     RateLimits,
     VelocityLimits,
     pack_limits,
 )
 
+from .adapters import PythonReferenceBatch
 from .components import Context, custom_label
 from .custom import CustomReference
 from .errors import InputError
@@ -41,7 +44,7 @@ from .icr_boundary import IcrBoundary, icr_boundary_path, load_icr_boundary
 from .kinds import CUSTOM, LAWS, PLANTS, REFERENCES, TORQUE_LAYERS
 from .limits import GYRO_SENSOR, FrictionLimit, RobotLimits, resolve_limits
 from .model import RobotIds, load_robot, model_mu, read_geometry
-from .plant_base import Geometry
+from .plant_base import Geometry, TorqueBatchPlant, VelocityBatchPlant
 from .runlog import check_memory
 from .scenario import Scenario, resolve_calibration, resolve_components, resolve_scene
 
@@ -236,16 +239,21 @@ class BatchParts:
 
     ``limits`` (N, 6) is the scaling's packed limits (``controllers.scaling.LIMITS``); its a_max
     column is rewritten at every tick for the robots whose limit follows friction (``friction``).
+    The components are typed by their protocols: a plant of either input kind
+    (``plant.input_kind`` says which; ``layer`` is None on the velocity plants), the law's and
+    the layer's batch protocols (``controllers.laws``), the built-in reference batch or a user's
+    (``adapters.PythonReferenceBatch``). ``model`` is the compiled scene (every plant kind reads
+    its geometry from it).
     """
 
     scenarios: list[Scenario]
     parts: list[Parts]
-    model: Any
+    model: mujoco.MjModel
     geometry: Geometry
-    plant: Any
-    reference: Any
-    law: Any
-    layer: Any
+    plant: TorqueBatchPlant | VelocityBatchPlant
+    reference: ReferenceBatch | PythonReferenceBatch
+    law: KinematicLawBatch
+    layer: TorqueLayerBatch | None
     terrain: TerrainBatch | None
     friction: FrictionLimit
     q0: np.ndarray

@@ -477,8 +477,8 @@ def bench_dir(cwd: Path | None = None, package_root: Path | None = None) -> Path
 
 
 #: What ``ssmr-mj bench`` runs without ``--full``: the scripts of the headline ratios, each with
-#: its quick arguments (about a minute in all on the development machine's 2 cores: 55-68 s at
-#: load 3-3.5 on 2026-12-20; the quick figures are noisier than ``--full``'s).
+#: its quick arguments (about a minute in all; the README's Development section has the measured
+#: time; the quick figures are noisier than ``--full``'s).
 BENCH_QUICK: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("bench_closed_loop.py", ("--quick",)),
     ("bench_sweep.py", ("--quick",)),

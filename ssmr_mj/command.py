@@ -15,7 +15,7 @@ m/s] (tau time) becomes the command held until the next tick:
 5. the state is checked (``UNSTABLE_*``): a robot found unstable is logged once more, then stops.
 
 Every formula is the per-robot function of ``controllers.scaling`` (the one formulation), in the
-order the loop has always used, so a robot's bits do not depend on the batch.
+order written once here, so a robot's bits do not depend on the batch.
 """
 
 from __future__ import annotations

@@ -145,11 +145,16 @@ class ClosedLoop:
     """N robots' closed loop: reference -> kinematic law -> scaling -> torque layer -> plant.
 
     Args:
-        parts: the batch's components (``ssmr_mj.runner.BatchParts``).
+        parts: the batch's components (``ssmr_mj.batch.BatchParts``, built by ``build_batch``).
         log: the preallocated log to fill (``ssmr_mj.runlog.BatchLog``).
     """
 
-    def __init__(self, parts: Any, log: BatchLog, observers: Sequence[LoopObserver] = ()) -> None:
+    def __init__(
+        self,
+        parts: Any,  # ssmr_mj.batch.BatchParts (same layer: not imported)
+        log: BatchLog,
+        observers: Sequence[LoopObserver] = (),
+    ) -> None:
         self.p = parts
         self.log = log
         self.state: LoopState  # built by reset()

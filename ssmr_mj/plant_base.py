@@ -336,6 +336,7 @@ class BatchPlant(Protocol):
         input_kind: ``"torque"`` (``set_side_torques``) or ``"velocity"`` (``set_velocity``).
         geometry: the robot's parameters (one model for the batch).
         dt: physics step [s].
+        t: (N,) each robot's simulated time [s] (stops at a robot's failure).
         q: (N, 3) pose (theta [rad], X [m], Y [m]) now, world frame; theta continuous.
         eta: (N, 3) body velocity (omega [rad/s], v_x [m/s], v_y [m/s]) now, body frame, at the COM.
         wheel_speed: (N, 4) wheel spin rates [rad/s] now, paper order (kinematic rolling speeds on
@@ -349,6 +350,7 @@ class BatchPlant(Protocol):
     input_kind: Literal["torque", "velocity"]
     geometry: Geometry
     dt: float
+    t: np.ndarray
     q: np.ndarray
     eta: np.ndarray
     wheel_speed: np.ndarray
@@ -376,6 +378,37 @@ class BatchPlant(Protocol):
     def measure(self, out: Mapping[str, np.ndarray], row: int, active: np.ndarray) -> None:
         """Write sample ``row`` of the active, not failed robots into ``out[name][:, row, ...]``
         for the names of ``MEASURED`` (and ``MEASURED_BODIES`` on torque plants)."""
+        ...
+
+
+class TorqueBatchPlant(BatchPlant, Protocol):
+    """A :class:`BatchPlant` driven by side torques (``input_kind == "torque"``: the MuJoCo
+    plant), as the loop drives it: one bound call per physics step.
+
+    Attributes:
+        body_names: the robot's bodies (chassis first), the order of ``body_pos``/``body_quat``.
+    """
+
+    body_names: tuple[str, ...]
+
+    def set_side_torques(self, tau: np.ndarray, active: np.ndarray) -> None:
+        """(N, 2) side torques (tau_L, tau_R) [N m] of the active robots, from the next step on;
+        each finite and within the side limit, else ``InputError`` (nothing applied)."""
+        ...
+
+    def bind_side_torques(self, tau: np.ndarray, active: np.ndarray) -> Callable[[], None]:
+        """``set_side_torques`` bound to the caller's arrays (updated in place), checked once: the
+        callable applies whatever they hold; a robot whose torques are bad fails alone."""
+        ...
+
+
+class VelocityBatchPlant(BatchPlant, Protocol):
+    """A :class:`BatchPlant` driven by body velocities (``input_kind == "velocity"``: the paper's
+    Coulomb plant and the unicycle)."""
+
+    def set_velocity(self, cmd: np.ndarray, active: np.ndarray) -> None:
+        """Hold (omega [rad/s], v_x [m/s]) (N, 2), body frame, of the active robots from the next
+        step on; ``InputError`` for a non-finite command (nothing changed)."""
         ...
 
 

@@ -93,8 +93,9 @@ def _read(state, xmat, lay, i, yaw, q, eta, wheel_speed, t):
 @kernel
 def _unpack(f, w, n, nw):
     """The plant's per-robot arrays, views of its two flat buffers (fewer kernel arguments: each
-    costs ~0.1 us per call): q (n, 3), eta (n, 3), wheel_speed (n, 4), t (n,), yaw (n,) of f
-    (float64) and seen (n, nw), status (n,) of w (int32); the layout of ``_buffers``."""
+    one costs its unboxing at every call): q (n, 3), eta (n, 3), wheel_speed (n, 4), t (n,),
+    yaw (n,) of f (float64) and seen (n, nw), status (n,) of w (int32); the layout of
+    ``_buffers``."""
     q = f[0 : 3 * n].reshape((n, 3))
     eta = f[3 * n : 6 * n].reshape((n, 3))
     wheel_speed = f[6 * n : 10 * n].reshape((n, 4))

@@ -51,8 +51,8 @@ from .spec import SweepError, SweepSpec
 __all__ = ["MAX_PLAN_RUNS", "Run", "check_size", "expand", "run_seed", "sample_rng"]
 
 #: Most runs a sweep may have, even with ``--force``: each is a scenario validated as a file is
-#: and exported as TOML (about 1 ms each on the development machine, and a file in
-#: ``scenarios/``), so a larger sweep could not be planned in seconds; split it by ``seed``.
+#: and exported as TOML (a file in ``scenarios/``), so a larger sweep could not be planned in
+#: seconds; split it by ``seed``.
 MAX_PLAN_RUNS = 20_000
 
 #: The location every generated scenario is validated at (replaced in the messages).
