@@ -315,9 +315,14 @@ def _channels(p: BacksteppingParams) -> tuple[np.ndarray, np.ndarray, np.ndarray
     )
 
 
-@pytest.mark.parametrize("n", [1, 3])
-def test_error_energy_decreases_outside_boundary_layer_with_exact_nominal_model(n):
-    params = [reduced(**NO_ADAPTATION, **v) for v in VARIANTS[:n]]
+def _energy_steps(n: int, at_reference: bool) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Robots 0..n-1 without adaptation on their exact nominal model, started far from their
+    filters: per robot, the steps of W = 1/2 e^T M e outside the boundary layer's, the measured
+    variant's identity for them (dW/dt = -e^T M K e - e^T k_r tanh(e / eps), trapezoid along the
+    run) and which steps are large enough to compare. Checks W falls at every step outside."""
+    params = [
+        reduced(**NO_ADAPTATION, **v, coulomb_at_reference=at_reference) for v in VARIANTS[:n]
+    ]
     plants = [make_plant(mu=(p.mu_nom,) * 4) for p in params]  # nominal model exact
     commands = [
         step_command,
@@ -326,6 +331,7 @@ def test_error_energy_decreases_outside_boundary_layer_with_exact_nominal_model(
     ]
     eta0 = [[1.2, -0.6, 0.0], [-0.8, 0.9, 0.0], [0.5, 1.5, 0.0]][:n]  # far from the filters
     logs = run(params, plants, commands[:n], 1.0, eta0=eta0, substeps=1, eta_ref=np.zeros((n, 2)))
+    steps = []
     for p, log in zip(params, logs, strict=True):
         kk, kr, eps = _channels(p)
         e = log["e"]
@@ -334,12 +340,18 @@ def test_error_energy_decreases_outside_boundary_layer_with_exact_nominal_model(
         assert outside.sum() > 50
         dw = np.diff(w)
         assert np.all(dw[outside] < 0.0)
-        # derivation check: dW/dt = -e^T M K e - e^T k_r tanh(e / eps), trapezoid along the run
         wdot = -np.sum(M2 * kk * e * e, axis=1) - np.sum(e * kr * np.tanh(e / eps), axis=1)
         pred = 0.5 * DT * (wdot[1:] + wdot[:-1])
         big = outside & (np.abs(pred) > 1e-3 * np.max(np.abs(pred)))
-        np.testing.assert_allclose(dw[big], pred[big], rtol=0.05)
         assert not np.any(log["sat"])
+        steps.append((dw, pred, big))
+    return steps
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_error_energy_decreases_outside_boundary_layer_with_exact_nominal_model(n):
+    for dw, pred, big in _energy_steps(n, at_reference=False):
+        np.testing.assert_allclose(dw[big], pred[big], rtol=0.05)  # the derivation
 
 
 @pytest.mark.parametrize("n", [1, 3])
@@ -349,27 +361,8 @@ def test_error_energy_with_the_model_at_the_command_decreases_at_least_as_fast(n
     friction is monotone; so W falls outside the boundary layer at least as fast as the
     measured variant's identity says (to the 5 % of its discrete check), and strictly faster
     somewhere in the batch (else the term would be vacuous here)."""
-    params = [reduced(**NO_ADAPTATION, **v, coulomb_at_reference=True) for v in VARIANTS[:n]]
-    plants = [make_plant(mu=(p.mu_nom,) * 4) for p in params]
-    commands = [
-        step_command,
-        shifted(step_command, 0.7, (0.2, -0.1)),
-        shifted(step_command, -1.0, (0.0, 0.8)),
-    ]
-    eta0 = [[1.2, -0.6, 0.0], [-0.8, 0.9, 0.0], [0.5, 1.5, 0.0]][:n]
-    logs = run(params, plants, commands[:n], 1.0, eta0=eta0, substeps=1, eta_ref=np.zeros((n, 2)))
     faster: list[bool] = []
-    for p, log in zip(params, logs, strict=True):
-        kk, kr, eps = _channels(p)
-        e = log["e"]
-        w = 0.5 * np.sum(M2 * e * e, axis=1)
-        outside = np.any(np.abs(e) > eps, axis=1)[:-1]
-        assert outside.sum() > 50
-        dw = np.diff(w)
-        assert np.all(dw[outside] < 0.0)
-        wdot = -np.sum(M2 * kk * e * e, axis=1) - np.sum(e * kr * np.tanh(e / eps), axis=1)
-        pred = 0.5 * DT * (wdot[1:] + wdot[:-1])
-        big = outside & (np.abs(pred) > 1e-3 * np.max(np.abs(pred)))
+    for dw, pred, big in _energy_steps(n, at_reference=True):
         assert np.all(dw[big] <= pred[big] + 0.05 * np.abs(pred[big]))
         faster.append(bool(np.any(dw[big] < pred[big] - 0.05 * np.abs(pred[big]))))
     assert any(faster), faster  # the extra term is not vacuous here (robot 0's step command)
