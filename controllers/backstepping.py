@@ -51,7 +51,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import brentq
 
 from ._checks import batch_array, params_tuple
 from ._checks import nonnegative as _nonnegative
@@ -416,6 +415,8 @@ def _ultimate_bound(M: float, k: float, k_r: float, eps: float, delta: float) ->
 
     def f(e: float) -> float:
         return M * k * e + k_r * math.tanh(e / eps) - d
+
+    from scipy.optimize import brentq  # here: scipy.optimize costs ~1 s of every CLI start
 
     return float(brentq(f, 0.0, hi, xtol=1e-300, rtol=4.0 * np.finfo(float).eps))
 
