@@ -2,8 +2,9 @@
 
 Run: ``python studies/torque_chatter.py [--out DIR] [--update-docs]`` (about 13 min on 2 busy
 cores). Every experiment drives the backstepping layer (``controllers.backstepping``) with its
-Coulomb compensation at the measured (omega, v_x) (``coulomb_at_reference = False``, the
-default) and at the filtered command (``True``, experimental and opt-in), the scenarios' gains
+Coulomb compensation at the measured (omega, v_x) (``coulomb_at_reference = False``, the layer
+before issue 19) and at the filtered command (``True``, the default now), each set explicitly,
+the scenarios' gains
 (k = 40 1/s, 150 rad/s), and reports the chatter figure ``ssmr_mj.metrics.torque_chatter`` (worst
 1 s window of the mean |d tau| per 10 ms sample, the larger side) and the frequency of the
 torque difference tau_R - tau_L in that window.
