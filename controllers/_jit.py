@@ -77,9 +77,10 @@ __all__ = [
     "kernel_sources",
 ]
 
-#: How long compiling every kernel takes on 2 free cores (9-11 s measured on the development
-#: machine; several times longer on a loaded one).
-COMPILE_ESTIMATE = "10-20 s"
+#: How long compiling a MuJoCo run's kernels takes on 2 free cores (``compile_s`` 40 s for the
+#: first `ssmr-mj run figure-eight` after a fresh install on the development machine, 2026-12-20;
+#: longer on a loaded one).
+COMPILE_ESTIMATE = "40-60 s"
 
 #: Every kernel made by ``kernel`` in this process (the dispatchers), in definition order.
 KERNELS: list = []
