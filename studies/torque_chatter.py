@@ -27,8 +27,14 @@ torque difference tau_R - tau_L in that window.
    ``split-mu`` with both settings, and ``figure-eight-wheel-pi-uncalibrated`` (the wheel-speed
    PI as it was then): the chatter figure, where it is, err_pos_rms_steady, saturation, the p_Ix
    range, omega_track_rms.
+6. **What is left: the law's reversals** (``maneuvers``; alone with ``--part maneuvers``, about
+   4 min): every distinct window of ``figure-eight`` (the defaults) above 0.03 N m with the
+   reversals of the yaw rate and of v_x in it, the yaw-rate reversal pairs of the same scenario on
+   the ideal plant, and the closed loop with the command rate limits (``[limits] accel_max``,
+   ``alpha_max``) changed.
 
 Outputs in ``--out`` (default ``runs/torque_chatter``): ``torque_chatter.json`` (every number),
+``maneuvers.json`` and ``maneuvers.md`` (experiment 6),
 ``torque_chatter.md`` (the tables), ``torque_chatter.png`` (the moment curves, the layer alone,
 and varying-mu's torques before and after). ``--update-docs`` copies the figure to
 ``docs/torque_chatter.png`` (the tables in ``docs/torque_layer.md`` are written from the .md).
@@ -38,6 +44,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 import shutil
 import sys
@@ -55,7 +62,7 @@ from ssmr_mj.metrics import torque_chatter  # noqa: E402
 from ssmr_mj.model import load_model  # noqa: E402
 from ssmr_mj.plant.single import MujocoPlant  # noqa: E402
 from ssmr_mj.runner import run_batch  # noqa: E402
-from ssmr_mj.scenario import load_scenario  # noqa: E402
+from ssmr_mj.scenario import load_scenario, with_overrides  # noqa: E402
 
 #: The scenarios' gains of the layer (scenarios/*.toml).
 GAINS = {"k_omega": 40.0, "k_v": 40.0, "filter_bandwidth": 150.0}
@@ -183,8 +190,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "torque_chatter")
     ap.add_argument("--update-docs", action="store_true")
+    ap.add_argument("--part", choices=["all", "maneuvers"], default="all")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    man = maneuvers()
+    (args.out / "maneuvers.json").write_text(json.dumps(man, indent=1) + "\n")
+    (args.out / "maneuvers.md").write_text(maneuver_tables(man))
+    print(maneuver_tables(man))
+    if args.part == "maneuvers":
+        return 0
     t_start = time.perf_counter()
     res: dict[str, Any] = {}
     model = load_model()
@@ -271,6 +285,116 @@ def main(argv: list[str] | None = None) -> int:
         shutil.copy(png, ROOT / "docs" / "torque_chatter.png")
     print(tables(res))
     return 0
+
+
+#: (accel_max [m/s^2], alpha_max [rad/s^2]) of experiment 6; None = no limit. (1, 4) is the
+#: scenarios' default.
+RATE_LIMITS = [
+    (None, None), (2.0, 8.0), (1.0, 4.0), (1.0, 2.0), (1.0, 1.5), (1.0, 1.0), (1.0, 0.5),
+    (0.5, 2.0), (0.5, 1.0), (0.5, 0.5), (0.25, 1.0),
+]  # fmt: skip
+
+
+def reversals(x: np.ndarray) -> int:
+    """How many times the finite samples of x change sign (a zero in between counts once)."""
+    s = np.sign(x[np.isfinite(x)])
+    s = s[s != 0]
+    return int(np.count_nonzero(np.diff(s)))
+
+
+def peaks(log: dict[str, np.ndarray], bound: float, apart_s: float = 2.0) -> list[dict[str, Any]]:
+    """The distinct windows of a run above ``bound`` [N m]: the sliding figure of
+    ``torque_chatter`` (1 s windows), its largest values at least ``apart_s`` apart, each with the
+    reversals of the measured yaw rate and v_x (``eta`` [rad/s, m/s], body frame) inside it."""
+    t, tau = log["t"], log["torque"]
+    step = (t[-1] - t[0]) / (len(t) - 1)
+    w = round(1.0 / step)
+    c = np.concatenate([np.zeros((1, 2)), np.cumsum(np.abs(np.diff(tau, axis=0)), axis=0)])
+    fig = np.max(c[w:] - c[:-w], axis=1) / w
+    apart = round(apart_s / step)
+    out: list[int] = []
+    for k in np.argsort(-fig):
+        if fig[k] <= bound:
+            break
+        if all(abs(int(k) - j) > apart for j in out):
+            out.append(int(k))
+    rows = []
+    for k in sorted(out):
+        sl = slice(k, k + w + 1)
+        rows.append({
+            "t0": float(t[k]),
+            "figure": float(fig[k]),
+            "omega_reversals": reversals(log["eta"][sl, 0]),
+            "vx_reversals": reversals(log["eta"][sl, 1]),
+            "s_min": float(np.nanmin(log["s"][sl])),
+            "Omega_min": float(np.nanmin(log["Omega"][sl])),
+            "Omega_max": float(np.nanmax(log["Omega"][sl])),
+        })  # fmt: skip
+    return rows
+
+
+def maneuvers() -> dict[str, Any]:
+    """Experiment 6: where figure-eight's windows above 0.03 N m are and what the law does there;
+    the same scenario's yaw-rate reversals on the ideal plant; the rate limits varied."""
+    base = load_scenario("figure-eight")
+    scs = []
+    for acc, alpha in RATE_LIMITS:
+        lim = dataclasses.replace(base.limits, accel_max=acc, alpha_max=alpha)
+        scs.append(dataclasses.replace(base, limits=lim))
+    runs = run_batch(scs)
+    out: dict[str, Any] = {"rate_limits": []}
+    for (acc, alpha), r in zip(RATE_LIMITS, runs, strict=True):
+        m = r.metrics
+        out["rate_limits"].append({
+            "accel_max": acc,
+            "alpha_max": alpha,
+            "tau_chatter": m["tau_chatter"],
+            "at_s": m["tau_chatter_t"],
+            "err_pos_rms_steady": m["err_pos_rms_steady"],
+            "icr_violation_fraction": m["icr_violation_fraction"],
+            "saturation_fraction": m["saturation_fraction"],
+        })  # fmt: skip
+        if (acc, alpha) == (base.limits.accel_max, base.limits.alpha_max):
+            out["peaks"] = peaks(r.log, 0.03)
+    ideal = run_batch([with_overrides(base, plant="ideal")])
+    log = ideal[0].log
+    om = log["eta"][:, 0]
+    k = np.flatnonzero(np.diff(np.sign(om)) != 0)
+    t = log["t"]
+    pairs = [(float(t[a]), float(t[b])) for a, b in itertools.pairwise(k) if t[b] - t[a] < 1.0]
+    out["ideal_reversal_pairs"] = pairs
+    out["ideal_s_min"] = float(np.nanmin(log["s"]))
+    return out
+
+
+def maneuver_tables(man: dict[str, Any]) -> str:
+    """The markdown tables of experiment 6."""
+    out = ["### 6. What is left: the law's reversals (figure-eight, defaults)", ""]
+    out.append(
+        "| window [s] | figure [N m] | yaw-rate reversals | v_x reversals | min s | Omega [rad/s] |"
+    )
+    out.append("| --- | --- | --- | --- | --- | --- |")
+    for p in man.get("peaks", []):
+        out.append(
+            f"| {p['t0']:.2f}-{p['t0'] + 1:.2f} | {p['figure']:.3f} | {p['omega_reversals']} | "
+            f"{p['vx_reversals']} | {p['s_min']:.3f} | "
+            f"{p['Omega_min']:.1f} .. {p['Omega_max']:.1f} |"
+        )
+    pairs = ", ".join(f"{a:.1f}/{b:.1f}" for a, b in man["ideal_reversal_pairs"])
+    out += ["", f"On the ideal plant, yaw-rate reversals less than 1 s apart at {pairs} s.", ""]
+    out.append(
+        "| accel_max [m/s^2], alpha_max [rad/s^2] | tau_chatter [N m] (at) | "
+        "err_pos_rms_steady [m] | ICR left (fraction) | saturation |"
+    )
+    out.append("| --- | --- | --- | --- | --- |")
+    for r in man["rate_limits"]:
+        lim = ", ".join("none" if v is None else f"{v:g}" for v in (r["accel_max"], r["alpha_max"]))
+        out.append(
+            f"| {lim} | {r['tau_chatter']:.3f} ({r['at_s']:.1f} s) | "
+            f"{r['err_pos_rms_steady']:.4f} | {r['icr_violation_fraction']:.4f} | "
+            f"{r['saturation_fraction']:.4f} |"
+        )
+    return "\n".join(out) + "\n"
 
 
 def frozen(model: Any, geo: Any, closed_logs: dict) -> list[dict[str, Any]]:

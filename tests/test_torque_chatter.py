@@ -100,3 +100,40 @@ def test_varying_mu_torque_chatter_below_the_target() -> None:
     assert m_new["saturation_fraction"] <= m_old["saturation_fraction"]
     assert m_new["icr_violation_fraction"] == 0.0
     assert m_new["omega_track_rms"] < m_old["omega_track_rms"]
+
+
+def test_the_study_finds_each_window_above_the_target_with_its_reversals() -> None:
+    """studies/torque_chatter.py's experiment 6 lists the distinct windows above the target, with
+    the reversals of the yaw rate inside: on a made-up log with known flips, and agreeing with
+    ``torque_chatter`` on the worst one."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "studies" / "torque_chatter.py"
+    spec = importlib.util.spec_from_file_location("_torque_chatter_study", path)
+    study = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = study
+    spec.loader.exec_module(study)
+
+    t = np.round(np.arange(0, 1001) * 0.01, 10)  # 10 s at 10 ms
+    omega = np.full_like(t, 0.2)
+    omega[(t >= 3.0) & (t < 3.5)] = -0.2  # two reversals half a second apart,
+    omega[t >= 7.0] = -0.2  # one alone,
+    omega[(t >= 8.2) & (t < 8.5)] = 0.2  # and two more
+    amp = np.where(t < 6.0, 1.5, 1.0)  # each reversal flips the torque by 3 N m, from 6 s by 2
+    tau_l = -amp * np.sign(omega)
+    log = {
+        "t": t,
+        "torque": np.stack([tau_l, -tau_l], axis=1),
+        "eta": np.stack([omega, np.full_like(t, 0.3), np.zeros_like(t)], axis=1),
+        "s": np.ones_like(t),
+        "Omega": np.ones_like(t),
+    }
+    rows = study.peaks(log, 0.03)
+    assert [r["omega_reversals"] for r in rows] == [2, 2]  # the lone flip (0.02 N m) is not one
+    assert rows[0]["figure"] == pytest.approx(0.06) and 2.5 <= rows[0]["t0"] < 3.0
+    assert rows[1]["figure"] == pytest.approx(0.04) and 7.5 <= rows[1]["t0"] < 8.2
+    assert all(r["vx_reversals"] == 0 for r in rows)
+    assert torque_chatter(t, log["torque"])[0] == pytest.approx(rows[0]["figure"])
+    assert study.reversals(np.array([1.0, 0.0, -1.0, np.nan, 2.0])) == 2
