@@ -26,17 +26,9 @@ from ..plant_base import (
 )
 from .kernels import (
     _COULOMB,
-    _P_C,
-    _P_H,
-    _P_LOADS,
-    _P_LOADSUM,
-    _P_M,
-    _P_R,
-    _P_SIZE,
-    _P_WX,
-    _P_WY,
     _UNICYCLE,
     NONFINITE,
+    PAR,
     _command,
     _measure,
     _velocity_step,
@@ -144,15 +136,14 @@ class _VelocityBatch:
         self.mu: np.ndarray = np.array(friction_rows(mu, self.n))  # its own copy
         g = self.geometry
         loads = g.static_loads
-        par = np.zeros(_P_SIZE)
-        par[_P_M], par[_P_H], par[_P_C], par[_P_R] = g.m, self.dt, g.c, g.r
-        par[_P_LOADSUM] = loads.sum()
-        par[_P_WX : _P_WX + 4] = g.wheel_x
-        par[_P_WY : _P_WY + 4] = g.wheel_y
-        par[_P_LOADS : _P_LOADS + 4] = loads
+        par = np.zeros(1, PAR)  # the kernels' constants, by name
+        p = par[0]
+        p["m"], p["h"], p["c"], p["r"] = g.m, self.dt, g.c, g.r
+        p["loads_sum"] = loads.sum()
+        p["wheel_x"], p["wheel_y"], p["loads"] = g.wheel_x, g.wheel_y, loads
         self._par = par
-        self._wheel_x = par[_P_WX : _P_WX + 4]  # views
-        self._wheel_y = par[_P_WY : _P_WY + 4]
+        self._wheel_x = par["wheel_x"][0]  # views
+        self._wheel_y = par["wheel_y"][0]
         n_ = self.n
         self.q = np.zeros((n_, 3))
         self.eta = np.zeros((n_, 3))

@@ -182,17 +182,27 @@ _COULOMB, _UNICYCLE = 0, 1
 #: ``status`` code of a robot whose state became non-finite.
 NONFINITE = 1
 
-# constants handed to the kernels in one array
-_P_M, _P_H, _P_C, _P_R, _P_LOADSUM = range(5)
-_P_WX = 5  # 4 wheel x [m]
-_P_WY = 9  # 4 wheel y [m]
-_P_LOADS = 13  # 4 static loads [N]
-_P_SIZE = 17
+_F8 = np.float64
+#: The plant's constants, one record for the batch (the robots share one model): the kernels
+#: take a (1,) array of it and read ``par[0].m``, ``par[0].wheel_x``, ... by name. Body frame,
+#: wheels in paper order (fl, rl, rr, fr).
+PAR = np.dtype(
+    [
+        ("m", _F8),  # robot mass [kg]
+        ("h", _F8),  # the step dt [s]
+        ("c", _F8),  # half track [m]
+        ("r", _F8),  # wheel radius [m]
+        ("loads_sum", _F8),  # the sum of the static loads [N] (= m g)
+        ("wheel_x", _F8, (4,)),  # wheel contact x_i [m]
+        ("wheel_y", _F8, (4,)),  # wheel contact y_i [m]
+        ("loads", _F8, (4,)),  # static loads N_i [N]
+    ]
+)
 
 
 @kernel
 def _velocity_step(lateral_model, par, active, q, eta, lateral, mu, steps, status, bad):
-    """One step of dt = par[_P_H] of each active robot with status 0; returns the new failures.
+    """One step of dt = par[0].h of each active robot with status 0; returns the new failures.
 
     eta[i, :2] is the held command; eta[i, 2] (v_y) follows the Moreau step of (12) with (10)
     (``lateral_model`` _COULOMB) or stays 0 with the constraint force m v_x omega shared in
@@ -200,9 +210,9 @@ def _velocity_step(lateral_model, par, active, q, eta, lateral, mu, steps, statu
     whose new state is not finite keeps its state, gets status NONFINITE and bad[i] = (v_y, theta,
     X, Y) tried.
     """
-    m, h, loads_sum = par[_P_M], par[_P_H], par[_P_LOADSUM]
-    wheel_x = par[_P_WX : _P_WX + 4]
-    loads = par[_P_LOADS : _P_LOADS + 4]
+    p = par[0]
+    m, h, loads_sum = p.m, p.h, p.loads_sum
+    wheel_x, loads = p.wheel_x, p.loads
     f_max = np.empty(4)
     f = np.empty(4)
     pose = np.empty(3)
@@ -242,7 +252,8 @@ def _velocity_step(lateral_model, par, active, q, eta, lateral, mu, steps, statu
 def _rolling(par, eta, wheel_speed, i):
     """Robot i's kinematic wheel speeds [rad/s]: (v_x - c omega) / r left, (v_x + c omega) / r
     right (rolling without slip)."""
-    w_left, w_right = rolling_speeds(eta[i, 1], eta[i, 0], par[_P_C], par[_P_R])
+    p = par[0]
+    w_left, w_right = rolling_speeds(eta[i, 1], eta[i, 0], p.c, p.r)
     for k in range(4):
         wheel_speed[i, k] = w_left if k < 2 else w_right
 
@@ -271,15 +282,14 @@ def _command(cmd, active, par, eta, wheel_speed):
 def _measure(par, q, eta, wheel_speed, mu, status, out, active, row):
     """Sample ``row`` of every active robot that has not failed (status 0; see
     ``IdealBatchPlant.measure``) into ``out`` (``ssmr_mj.plant_base.MeasuredLog``), from the
-    plant's parameter row ``par``, pose q (N, 3) world, velocity eta (N, 3) body, wheel speeds
-    (N, 4) [rad/s] and friction mu (N, 4); False, writing nothing, unless every log array is
-    (N, S, ...) with row < S and active is (N,)."""
+    plant's constants ``par`` ((1,) of :data:`PAR`), pose q (N, 3) world, velocity eta (N, 3)
+    body, wheel speeds (N, 4) [rad/s] and friction mu (N, 4); False, writing nothing, unless every
+    log array is (N, S, ...) with row < S and active is (N,)."""
     n = q.shape[0]
     if not (active.shape[0] == n and measured_ok(out, n, row)):
         return False
-    wheel_x = par[_P_WX : _P_WX + 4]
-    wheel_y = par[_P_WY : _P_WY + 4]
-    loads = par[_P_LOADS : _P_LOADS + 4]
+    p = par[0]
+    wheel_x, wheel_y, loads = p.wheel_x, p.wheel_y, p.loads
     for i in range(n):
         if not active[i] or status[i] != 0:
             continue
