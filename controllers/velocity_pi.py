@@ -58,49 +58,65 @@ class VelocityPIParams:
         _nonnegative("ki_w", self.ki_w)
 
 
-#: Columns of a robot's packed parameters.
-_KPV, _KIV, _KPW, _KIW, _TSM = range(5)
-N_PRM = 5
-#: A robot's row of the batch's one work array: state (I_v [m], I_w [rad]), parameters,
-#: diagnostics.
-_WS_P, _WS_D = 2, 2 + N_PRM
-N_WS = 2 + N_PRM + N_DIAG
+_F8 = np.float64
+#: A robot's row of the batch's one work array, named: its state, its gains and the last step's
+#: diagnostics, every field float64. The kernel reads the (n,) record view of the (n, N_WS) float
+#: array; ``state``, ``prm`` and ``diag`` are its float views.
+ROW = np.dtype(
+    [
+        # state
+        ("int_v", _F8),  # I_v = int e_v dt [m]
+        ("int_w", _F8),  # I_w = int e_w dt [rad]
+        # parameters
+        ("kp_v", _F8),  # [N m / (m/s)]
+        ("ki_v", _F8),  # [N m / m]
+        ("kp_w", _F8),  # [N m / (rad/s)]
+        ("ki_w", _F8),  # [N m / rad]
+        ("tau_side_max", _F8),  # one side's torque limit [N m]
+        # the last step's diagnostics, columns controllers.laws.DIAG
+        ("diag", _F8, (N_DIAG,)),
+    ]
+)
+#: The float columns of the state, the parameters and the diagnostics in a row of ``ROW``.
+N_STATE = ROW.fields["kp_v"][1] // 8
+N_PRM = ROW.fields["diag"][1] // 8 - N_STATE
+N_WS = N_STATE + N_PRM + N_DIAG
+assert ROW.itemsize == 8 * N_WS
 
 
 @kernel
-def _step_one(i, eta, cmd, dt, tau, saturated, ws):  # type: ignore[no-untyped-def]
-    """One physics step of robot i's PI: writes tau[i], saturated[i] and its row of ws."""
-    row = ws[i]
-    state = row[:_WS_P]
-    p = row[_WS_P:_WS_D]
+def _step_one(i, eta, cmd, dt, tau, saturated, rows):  # type: ignore[no-untyped-def]
+    """One physics step of robot i's PI: writes tau[i], saturated[i] and its row of ``rows``
+    (records of ``ROW``: state, diagnostics)."""
+    p = rows[i]
     od, vd = cmd[i, 0], cmd[i, 1]
     e_v = vd - eta[i, 1]
     e_w = od - eta[i, 0]
-    i_v, i_w = state[0], state[1]
-    s = p[_KPV] * e_v + p[_KIV] * i_v
-    d = p[_KPW] * e_w + p[_KIW] * i_w
+    i_v, i_w = p.int_v, p.int_w
+    s = p.kp_v * e_v + p.ki_v * i_v
+    d = p.kp_w * e_w + p.ki_w * i_w
     tau_l = 0.5 * (s - d)
     tau_r = 0.5 * (s + d)
-    lim = p[_TSM]
+    lim = p.tau_side_max
     sat = max(abs(tau_l), abs(tau_r)) > lim
     tau[i, 0] = min(max(tau_l, -lim), lim)
     tau[i, 1] = min(max(tau_r, -lim), lim)
     saturated[i] = sat
-    g = row[_WS_D:]
-    iv, iw = p[_KIV] * i_v, p[_KIW] * i_w
+    g = p.diag
+    iv, iw = p.ki_v * i_v, p.ki_w * i_w
     g[0], g[1], g[2], g[3], g[4], g[5] = tau_l, tau_r, od, vd, 0.0, 0.0
     g[6], g[7], g[8], g[9], g[10] = -e_w, -e_v, 0.5 * (iv - iw), 0.5 * (iv + iw), math.nan
     if not sat:
-        state[0] = i_v + e_v * dt
-        state[1] = i_w + e_w * dt
+        p.int_v = i_v + e_v * dt
+        p.int_w = i_w + e_w * dt
 
 
 @kernel
-def _step_batch(eta, cmd, dt, active, tau, saturated, ws):  # type: ignore[no-untyped-def]
-    """_step_one for every active robot."""
+def _step_batch(eta, cmd, dt, active, tau, saturated, rows):  # type: ignore[no-untyped-def]
+    """_step_one for every active robot (``rows``: the (n,) records of ``ROW``)."""
     for i in range(eta.shape[0]):
         if active[i]:
-            _step_one(i, eta, cmd, dt, tau, saturated, ws)
+            _step_one(i, eta, cmd, dt, tau, saturated, rows)
 
 
 class VelocityPIBatch(TorqueLayerBase):
@@ -116,7 +132,9 @@ class VelocityPIBatch(TorqueLayerBase):
         diag: (n, N_DIAG) the last step's diagnostics (``controllers.laws.DIAG``): ``eta_ref`` is
             the raw command, ``error`` eta* - command, ``estimate`` the integral terms as side
             torques (L, R) [N m], ``mu_hat`` NaN.
-        state: (n, 2) the integrals (I_v [m], I_w [rad]).
+        state: (n, N_STATE) the integrals (I_v [m], I_w [rad]); prm (n, N_PRM) the gains and
+            the side limit: float views of one (n, N_WS) work array, which the kernel reads as
+            n records of ``ROW``, by field name.
     """
 
     needs_wheel_speed = False
@@ -126,8 +144,11 @@ class VelocityPIBatch(TorqueLayerBase):
         self.params = params
         self.n = len(params)
         self.tau_side_max = _positive("tau_side_max", tau_side_max)
-        self._work_array(_WS_P, _WS_D - _WS_P)
-        self.prm[:] = [[p.kp_v, p.ki_v, p.kp_w, p.ki_w, self.tau_side_max] for p in params]
+        self._work_array(N_STATE, N_PRM)
+        self._rows = rows = self._ws.view(ROW).reshape(self.n)  # the same memory, named
+        for row, p in zip(rows, params, strict=True):
+            row["kp_v"], row["ki_v"], row["kp_w"], row["ki_w"] = p.kp_v, p.ki_v, p.kp_w, p.ki_w
+            row["tau_side_max"] = self.tau_side_max
 
     def reset(self) -> None:
         """Zero every integral."""
@@ -137,7 +158,7 @@ class VelocityPIBatch(TorqueLayerBase):
 
     def _kernel_args(self, eta, wheel_speed, cmd, cross, dt, active, tau, saturated):  # type: ignore[no-untyped-def]
         """The batch kernel's arguments (see ``controllers.laws.TorqueLayerBase``)."""
-        return (eta, cmd, dt, active, tau, saturated, self._ws)
+        return (eta, cmd, dt, active, tau, saturated, self._rows)
 
 
 class VelocityPI:
@@ -164,18 +185,18 @@ class VelocityPI:
         # the batch's kernel bound once to these one-row buffers (a call every physics step)
         self._step = bind_kernel(
             _step_batch, self._eta, self._cmd, self.dt, self._active, self._tau, self._sat,
-            self.batch._ws,
+            self.batch._rows,
         )  # fmt: skip
 
     @property
     def int_v(self) -> float:
         """The integral of e_v [m]."""
-        return float(self.batch.state[0, 0])
+        return float(self.batch._rows["int_v"][0])
 
     @property
     def int_w(self) -> float:
         """The integral of e_w [rad]."""
-        return float(self.batch.state[0, 1])
+        return float(self.batch._rows["int_w"][0])
 
     def reset(self) -> None:
         """Zero both integrals."""

@@ -123,14 +123,32 @@ class WheelPIParams:
         return tuple(1.0 if v is None else float(v) for v in vals)  # type: ignore[return-value]
 
 
-#: Columns of a robot's packed parameters: gains, then the effective geometry (half separation
-#: m c, radii k_L r and k_R r [m]) and the side torque limit.
-_KP, _KI, _AW, _C, _RL, _RR, _TSM = range(7)
-N_PRM = 7
-#: A robot's row of the batch's one work array: state (the integrals L, R), parameters,
-#: diagnostics (one kernel argument instead of three).
-_WS_P, _WS_D = 2, 2 + N_PRM
-N_WS = 2 + N_PRM + N_DIAG
+_F8 = np.float64
+#: A robot's row of the batch's one work array, named: its state, its parameters (gains, then
+#: the effective geometry and the side torque limit) and the last step's diagnostics, every field
+#: float64 (one kernel argument instead of three). The kernel reads the (n,) record view of the
+#: (n, N_WS) float array; ``state``, ``prm`` and ``diag`` are its float views.
+ROW = np.dtype(
+    [
+        # state
+        ("integral", _F8, (2,)),  # the integral torques (x_L, x_R) [N m]
+        # parameters
+        ("kp", _F8),  # proportional gain [N m s / rad]
+        ("ki", _F8),  # integral gain [N m / rad]
+        ("freeze", _F8),  # 1: anti-windup (conditional integration)
+        ("c", _F8),  # effective half separation m c [m]
+        ("r_l", _F8),  # effective left radius k_L r [m]
+        ("r_r", _F8),  # effective right radius k_R r [m]
+        ("tau_side_max", _F8),  # one side's torque limit [N m]
+        # the last step's diagnostics, columns controllers.laws.DIAG
+        ("diag", _F8, (N_DIAG,)),
+    ]
+)
+#: The float columns of the state, the parameters and the diagnostics in a row of ``ROW``.
+N_STATE = ROW.fields["kp"][1] // 8
+N_PRM = ROW.fields["diag"][1] // 8 - N_STATE
+N_WS = N_STATE + N_PRM + N_DIAG
+assert ROW.itemsize == 8 * N_WS
 
 
 @kernel
@@ -162,39 +180,39 @@ def wheel_odometry(
 
 
 @kernel
-def _step_one(i, eta, wheel_speed, cmd, dt, tau, saturated, ws):  # type: ignore[no-untyped-def]
-    """One physics step of robot i's PI: writes tau[i], saturated[i] and its row of ws."""
-    row = ws[i]
-    state = row[:_WS_P]
-    p = row[_WS_P:_WS_D]
+def _step_one(i, eta, wheel_speed, cmd, dt, tau, saturated, rows):  # type: ignore[no-untyped-def]
+    """One physics step of robot i's PI: writes tau[i], saturated[i] and its row of ``rows``
+    (records of ``ROW``: state, diagnostics)."""
+    p = rows[i]
+    state = p.integral
     od, vd = cmd[i, 0], cmd[i, 1]
-    t0, t1 = _targets(od, vd, p[_C], p[_RL], p[_RR])
+    t0, t1 = _targets(od, vd, p.c, p.r_l, p.r_r)
     w = wheel_speed[i]
     err0 = t0 - 0.5 * (w[0] + w[1])
     err1 = t1 - 0.5 * (w[2] + w[3])
     x0, x1 = state[0], state[1]
-    kp = p[_KP]
+    kp = p.kp
     req0 = kp * err0 + x0
     req1 = kp * err1 + x1
-    tl, tr, sat = _saturate(req0, req1, p[_TSM])
+    tl, tr, sat = _saturate(req0, req1, p.tau_side_max)
     tau[i, 0], tau[i, 1] = tl, tr
     saturated[i] = sat
-    d = row[_WS_D:]
+    d = p.diag
     d[0], d[1], d[2], d[3], d[4], d[5] = req0, req1, od, vd, 0.0, 0.0
     d[6], d[7], d[8], d[9], d[10] = eta[i, 0] - od, eta[i, 1] - vd, x0, x1, math.nan
-    aw = p[_AW] != 0.0
+    aw = p.freeze != 0.0
     if not (aw and (req0 - tl) * err0 > 0.0):  # > 0: clipped and winding further
-        state[0] = x0 + dt * p[_KI] * err0
+        state[0] = x0 + dt * p.ki * err0
     if not (aw and (req1 - tr) * err1 > 0.0):
-        state[1] = x1 + dt * p[_KI] * err1
+        state[1] = x1 + dt * p.ki * err1
 
 
 @kernel
-def _step_batch(eta, wheel_speed, cmd, dt, active, tau, saturated, ws):  # type: ignore[no-untyped-def]
-    """_step_one for every active robot."""
+def _step_batch(eta, wheel_speed, cmd, dt, active, tau, saturated, rows):  # type: ignore[no-untyped-def]
+    """_step_one for every active robot (``rows``: the (n,) records of ``ROW``)."""
     for i in range(eta.shape[0]):
         if active[i]:
-            _step_one(i, eta, wheel_speed, cmd, dt, tau, saturated, ws)
+            _step_one(i, eta, wheel_speed, cmd, dt, tau, saturated, rows)
 
 
 class WheelPIBatch(TorqueLayerBase):
@@ -212,8 +230,10 @@ class WheelPIBatch(TorqueLayerBase):
         diag: (n, N_DIAG) the last step's diagnostics (``controllers.laws.DIAG``): ``eta_ref`` is
             the raw command, ``error`` eta* - command, ``estimate`` the integral torques (L, R)
             [N m], ``mu_hat`` NaN.
-        state: (n, 2) the integral torques (L, R) [N m].
-        (state, prm and diag are views of one (n, N_WS) work array, the kernel's argument.)
+        prm: (n, N_PRM) gains and effective geometry (the parameter fields of ``ROW``).
+        state: (n, N_STATE) the integral torques (L, R) [N m] (the state field of ``ROW``).
+        (state, prm and diag are float views of one (n, N_WS) work array; the kernel reads it
+        as n records of ``ROW``, by field name.)
     """
 
     needs_wheel_speed = True
@@ -227,13 +247,13 @@ class WheelPIBatch(TorqueLayerBase):
         self.c = _positive("c", c)
         self.r = _positive("r", r)
         self.tau_side_max = _positive("tau_side_max", tau_side_max)
-        self._work_array(_WS_P, _WS_D - _WS_P)
+        self._work_array(N_STATE, N_PRM)
+        self._rows = rows = self._ws.view(ROW).reshape(self.n)  # the same memory, named
         self.multipliers = np.array([p.multipliers for p in params], dtype=float).reshape(-1, 3)
-        self.prm[:] = [
-            [p.kp, p.ki, float(p.anti_windup), m * self.c, kl * self.r, kr * self.r,
-             self.tau_side_max]
-            for p, (m, kl, kr) in zip(params, self.multipliers, strict=True)
-        ]  # fmt: skip
+        for row, p, (m, kl, kr) in zip(rows, params, self.multipliers, strict=True):
+            row["kp"], row["ki"], row["freeze"] = p.kp, p.ki, float(p.anti_windup)
+            row["c"], row["r_l"], row["r_r"] = m * self.c, kl * self.r, kr * self.r
+            row["tau_side_max"] = self.tau_side_max
 
     def reset(self) -> None:
         """Zero every integrator."""
@@ -243,7 +263,7 @@ class WheelPIBatch(TorqueLayerBase):
 
     def _kernel_args(self, eta, wheel_speed, cmd, cross, dt, active, tau, saturated):  # type: ignore[no-untyped-def]
         """The batch kernel's arguments (see ``controllers.laws.TorqueLayerBase``)."""
-        return (eta, wheel_speed, cmd, dt, active, tau, saturated, self._ws)
+        return (eta, wheel_speed, cmd, dt, active, tau, saturated, self._rows)
 
 
 class WheelSpeedPI:
@@ -280,8 +300,8 @@ class WheelSpeedPI:
         """Side wheel-speed targets (w_L, w_R) [rad/s] from (omega_d [rad/s], v_xd [m/s]), with
         the params' multipliers."""
         od, vd = _vector("eta_d", eta_d, 2).tolist()
-        p = self.batch.prm[0]
-        return np.array(_targets(od, vd, p[_C], p[_RL], p[_RR]))
+        p = self.batch._rows[0]
+        return np.array(_targets(od, vd, float(p["c"]), float(p["r_l"]), float(p["r_r"])))
 
     def torques(
         self,
@@ -308,5 +328,5 @@ class WheelSpeedPI:
         dt = _positive("dt", dt)
         self._w[0] = _vector("wheel_speed", wheel_speed, 4)
         b = self.batch
-        _step_batch(self._eta, self._w, self._cmd, dt, self._active, self._tau, self._sat, b._ws)
+        _step_batch(self._eta, self._w, self._cmd, dt, self._active, self._tau, self._sat, b._rows)
         return TorqueOutput.from_row(self._tau[0], self._sat[0], b.diag[0])
