@@ -112,27 +112,58 @@ class FrictionEstimateParams:
             raise ControllerError(f"mu_start must be <= {MU_CAP}, got {self.mu_start!r}")
 
 
-#: Columns of a robot's work row: the state (previous measurement, filtered balance, estimate),
-#: then the parameters (gains, then the shared model).
-_STARTED, _BAD, _OM, _W, _TD = 0, 1, 2, 3, 7
-_MF, _FXF, _OMF, _MU, _RAW, _EXC = 11, 12, 16, 17, 18, 19
-N_STATE = 20
-_ALPHA, _OMIN, _RISE, _MU0 = 0, 1, 2, 3
-_I, _R, _TMAX, _W0 = 4, 5, 6, 7
-_J, _X, _Y, _N = 8, 12, 16, 20
-N_PRM = 24
+_F8 = np.float64
+#: A robot's row of the batch's work array, named: the state (previous measurement, filtered
+#: balance, estimate), then the parameters (settings, then the shared model), every field
+#: float64. The kernels read the (n,) record view of the (n, N_WS) float array; ``state`` and
+#: ``prm`` are its float views. Body frame; wheels in paper order (fl, rl, rr, fr).
+ROW = np.dtype(
+    [
+        # state
+        ("started", _F8),  # 0: no measurement yet, 1: one, 2: the balance is flowing
+        ("bad", _F8),  # 1: a measurement was not finite (mu_hat NaN for good)
+        ("omega", _F8),  # the last yaw rate [rad/s]
+        ("w", _F8, (4,)),  # the last wheel speeds [rad/s]
+        ("tau_d", _F8, (4,)),  # the wheel torques delivered over the coming step [N m]
+        ("m_f", _F8),  # filtered lateral moment M_lat [N m]
+        ("fx_f", _F8, (4,)),  # filtered longitudinal forces F_x,k [N]
+        ("omega_f", _F8),  # filtered yaw rate [rad/s]
+        ("mu_hat", _F8),  # the estimate [-]
+        ("raw", _F8),  # the last tick's friction of the balance [-], NaN if not excited
+        ("excited", _F8),  # 1: the last tick's balance counted
+        # parameters: settings
+        ("alpha", _F8),  # the filters' pole exp(-dt / filter_time) [-] (set at the first call)
+        ("omega_min", _F8),  # the excitation [rad/s]
+        ("rise_rate", _F8),  # the fastest rise of mu_hat [1/s]
+        ("mu_start", _F8),  # mu_hat at the start [-]
+        # parameters: the model
+        ("inertia", _F8),  # yaw inertia I [kg m^2]
+        ("r", _F8),  # wheel radius [m]
+        ("tau_max", _F8),  # a motor's stall torque [N m]
+        ("w0", _F8),  # its no-load speed [rad/s]
+        ("j", _F8, (4,)),  # wheel spin inertias J_k [kg m^2]
+        ("x", _F8, (4,)),  # wheel contact x_k [m]
+        ("y", _F8, (4,)),  # wheel contact y_k [m]
+        ("loads", _F8, (4,)),  # static loads N_k [N]
+    ]
+)
+#: The float columns of the state and of the parameters in a row of ``ROW``.
+N_STATE = ROW.fields["alpha"][1] // 8
+N_PRM = ROW.itemsize // 8 - N_STATE
 N_WS = N_STATE + N_PRM
 
 
 @kernel
 def _g(mu, fx, p):  # type: ignore[no-untyped-def]
-    """g(mu) of (*) with the filtered longitudinal forces fx (4,) and the model in p."""
+    """g(mu) of (*) with the filtered longitudinal forces fx (4,) and the model in p (a record
+    of ``ROW``)."""
     s = 0.0
+    loads, x = p.loads, p.x
     for k in range(4):
-        n = p[_N + k]
+        n = loads[k]
         d = (mu * n) * (mu * n) - fx[k] * fx[k]
         if d > 0.0:
-            s += abs(p[_X + k]) * math.sqrt(d)
+            s += abs(x[k]) * math.sqrt(d)
     return s
 
 
@@ -140,8 +171,9 @@ def _g(mu, fx, p):  # type: ignore[no-untyped-def]
 def _solve(moment, fx, p):  # type: ignore[no-untyped-def]
     """The friction (*) proves from the resisting moment [N m] and fx (4,) [N]; NaN if none."""
     mu0 = 0.0
+    loads = p.loads
     for k in range(4):
-        mu0 = py_max(mu0, abs(fx[k]) / p[_N + k])
+        mu0 = py_max(mu0, abs(fx[k]) / loads[k])
     if mu0 > MU_CAP:
         return math.nan
     if _g(mu0, fx, p) >= moment:
@@ -161,88 +193,87 @@ def _solve(moment, fx, p):  # type: ignore[no-untyped-def]
 @kernel
 def _delivered(tau, w, p):  # type: ignore[no-untyped-def]
     """The torque a DC motor at its voltage limit delivers for the command tau at speed w."""
-    t, w0 = p[_TMAX], p[_W0]
+    t, w0 = p.tau_max, p.w0
     hi = py_min(t, t * (1.0 - w / w0))
     lo = py_max(-t, -t * (1.0 + w / w0))
     return py_min(py_max(tau, lo), hi)
 
 
 @kernel
-def _measure_one(i, imu, col, wheel_speed, tau_side, dt, ws):  # type: ignore[no-untyped-def]
+def _measure_one(i, imu, col, wheel_speed, tau_side, dt, rows):  # type: ignore[no-untyped-def]
     """One physics step of robot i: the balance over the last step into the filters, and the
-    torques delivered over the coming one."""
-    row = ws[i]
-    st = row[:N_STATE]
-    p = row[N_STATE:]
+    torques delivered over the coming one (``rows``: the (n,) records of ``ROW``)."""
+    p = rows[i]
     om = imu[i, col]
     tl, tr = tau_side[i, 0], tau_side[i, 1]
     total = om + tl + tr
     for k in range(4):
         total += wheel_speed[i, k]
     if not math.isfinite(total):
-        st[_BAD] = 1.0
+        p.bad = 1.0
         return
-    if st[_STARTED] != 0.0:
+    w_last, tau_d, fx_f = p.w, p.tau_d, p.fx_f
+    if p.started != 0.0:
         # the first balance fills the filters (no start-up bias towards zero), later ones blend in
-        al = p[_ALPHA] if st[_STARTED] == 2.0 else 0.0
+        al = p.alpha if p.started == 2.0 else 0.0
         be = 1.0 - al
         m_lon = 0.0
+        j, y = p.j, p.y
         for k in range(4):
-            fx = (st[_TD + k] - p[_J + k] * (wheel_speed[i, k] - st[_W + k]) / dt) / p[_R]
-            m_lon -= p[_Y + k] * fx
-            st[_FXF + k] = al * st[_FXF + k] + be * fx
-        m_lat = p[_I] * (om - st[_OM]) / dt - m_lon
-        st[_MF] = al * st[_MF] + be * m_lat
-        st[_OMF] = al * st[_OMF] + be * (0.5 * (om + st[_OM]))
-        st[_STARTED] = 2.0
+            fx = (tau_d[k] - j[k] * (wheel_speed[i, k] - w_last[k]) / dt) / p.r
+            m_lon -= y[k] * fx
+            fx_f[k] = al * fx_f[k] + be * fx
+        m_lat = p.inertia * (om - p.omega) / dt - m_lon
+        p.m_f = al * p.m_f + be * m_lat
+        p.omega_f = al * p.omega_f + be * (0.5 * (om + p.omega))
+        p.started = 2.0
     else:
-        st[_STARTED] = 1.0
-    st[_OM] = om
+        p.started = 1.0
+    p.omega = om
     for k in range(4):
         w = wheel_speed[i, k]
-        st[_W + k] = w
-        st[_TD + k] = _delivered(0.5 * (tl if k < 2 else tr), w, p)
+        w_last[k] = w
+        tau_d[k] = _delivered(0.5 * (tl if k < 2 else tr), w, p)
 
 
 @kernel
-def _measure_batch(imu, col, wheel_speed, tau_side, dt, active, ws):  # type: ignore[no-untyped-def]
-    for i in range(ws.shape[0]):
+def _measure_batch(imu, col, wheel_speed, tau_side, dt, active, rows):  # type: ignore[no-untyped-def]
+    for i in range(rows.shape[0]):
         if active[i]:
-            _measure_one(i, imu, col, wheel_speed, tau_side, dt, ws)
+            _measure_one(i, imu, col, wheel_speed, tau_side, dt, rows)
 
 
 @kernel
-def _update_batch(tick, active, ws):  # type: ignore[no-untyped-def]
+def _update_batch(tick, active, rows):  # type: ignore[no-untyped-def]
     """The per-tick estimate of every active robot (module docstring: excitation, conservative)."""
-    for i in range(ws.shape[0]):
+    for i in range(rows.shape[0]):
         if not active[i]:
             continue
-        st = ws[i, :N_STATE]
-        p = ws[i, N_STATE:]
-        if st[_BAD] != 0.0:
-            st[_MU] = math.nan
-        mu = st[_MU]
-        omf = st[_OMF]
-        resisting = -st[_MF] if omf > 0.0 else st[_MF]
+        p = rows[i]
+        if p.bad != 0.0:
+            p.mu_hat = math.nan
+        mu = p.mu_hat
+        omf = p.omega_f
+        resisting = -p.m_f if omf > 0.0 else p.m_f
         raw = math.nan
-        if abs(omf) >= p[_OMIN] and resisting > 0.0 and abs(omf) > 0.0:
-            raw = _solve(resisting, st[_FXF : _FXF + 4], p)
-        st[_EXC] = 1.0 if raw == raw else 0.0
-        st[_RAW] = raw
+        if abs(omf) >= p.omega_min and resisting > 0.0 and abs(omf) > 0.0:
+            raw = _solve(resisting, p.fx_f, p)
+        p.excited = 1.0 if raw == raw else 0.0
+        p.raw = raw
         if raw == raw and mu == mu:
-            st[_MU] = raw if raw < mu else py_min(raw, mu + p[_RISE] * tick)
+            p.mu_hat = raw if raw < mu else py_min(raw, mu + p.rise_rate * tick)
 
 
 @kernel
-def _bound_batch(mu, fx, ws, out):  # type: ignore[no-untyped-def]
+def _bound_batch(mu, fx, rows, out):  # type: ignore[no-untyped-def]
     for i in range(mu.shape[0]):
-        out[i] = _g(mu[i], fx[i], ws[i, N_STATE:])
+        out[i] = _g(mu[i], fx[i], rows[i])
 
 
 @kernel
-def _solve_batch(moment, fx, ws, out):  # type: ignore[no-untyped-def]
+def _solve_batch(moment, fx, rows, out):  # type: ignore[no-untyped-def]
     for i in range(moment.shape[0]):
-        out[i] = _solve(moment[i], fx[i], ws[i, N_STATE:])
+        out[i] = _solve(moment[i], fx[i], rows[i])
 
 
 class FrictionEstimatorBatch:
@@ -263,6 +294,8 @@ class FrictionEstimatorBatch:
         mu_hat: (n,) the estimate [-] (a read-only view; NaN after a non-finite measurement).
         raw: (n,) the last tick's friction of the balance (*) [-], NaN where not excited.
         excited: (n,) whether the last tick's balance counted (1.0) or not (0.0).
+        state: (n, N_STATE), prm: (n, N_PRM) the float views of one (n, N_WS) work array, which
+            the kernels read as n records of ``ROW``, by field name.
     """
 
     def __init__(
@@ -282,60 +315,59 @@ class FrictionEstimatorBatch:
         self.params = params
         self.n = n = len(params)
         model = {
-            _I: _positive("I", I),
-            _R: _positive("r", r),
-            _TMAX: _positive("tau_max", tau_max),
-            _W0: _positive("no_load_speed", no_load_speed),
+            "inertia": _positive("I", I),
+            "r": _positive("r", r),
+            "tau_max": _positive("tau_max", tau_max),
+            "w0": _positive("no_load_speed", no_load_speed),
         }
-        cols = {}
-        for name, v, col in (
-            ("wheel_inertia", np.broadcast_to(np.asarray(wheel_inertia, dtype=float), (4,)), _J),
-            ("wheel_x", wheel_x, _X),
-            ("wheel_y", wheel_y, _Y),
-            ("loads", loads, _N),
+        for name, v, field in (
+            ("wheel_inertia", np.broadcast_to(np.asarray(wheel_inertia, dtype=float), (4,)), "j"),
+            ("wheel_x", wheel_x, "x"),
+            ("wheel_y", wheel_y, "y"),
+            ("loads", loads, "loads"),
         ):
             a = np.asarray(v, dtype=float)
             if a.shape != (4,) or not np.all(np.isfinite(a)):
                 raise ControllerError(f"{name} must be 4 finite numbers, got {a.tolist()}")
-            cols[col] = a
-        if np.any(cols[_N] <= 0):
-            raise ControllerError(f"loads must be > 0, got {cols[_N].tolist()}")
-        if np.any(cols[_J] < 0):
-            raise ControllerError(f"wheel_inertia must be >= 0, got {cols[_J].tolist()}")
+            model[field] = a
+        if np.any(model["loads"] <= 0):
+            raise ControllerError(f"loads must be > 0, got {model['loads'].tolist()}")
+        if np.any(model["j"] < 0):
+            raise ControllerError(f"wheel_inertia must be >= 0, got {model['j'].tolist()}")
         self._ws = np.zeros((n, N_WS))
         self.state = self._ws[:, :N_STATE]
         self.prm = self._ws[:, N_STATE:]
-        for i, prm in enumerate(params):
-            row = self.prm[i]
-            row[_OMIN], row[_RISE], row[_MU0] = prm.omega_min, prm.rise_rate, prm.mu_start
-            for col, v in model.items():
-                row[col] = v
-            for col, a in cols.items():
-                row[col : col + 4] = a
+        self._rows = rows = self._ws.view(ROW).reshape(n)  # the same memory, named
+        for row, prm in zip(rows, params, strict=True):
+            row["omega_min"], row["rise_rate"] = prm.omega_min, prm.rise_rate
+            row["mu_start"] = prm.mu_start
+            for field, v in model.items():
+                row[field] = v
         self.reset()
 
     def reset(self) -> None:
         """Every robot back to its start: mu_hat = mu_start, the filters empty (and the step dt
         free to be set again by the next call)."""
         self._dt: float | None = None
+        rows = self._rows
         self.state[:] = 0.0
-        self.state[:, _MU] = self.prm[:, _MU0]
-        self.state[:, _RAW] = np.nan
+        rows["mu_hat"] = rows["mu_start"]
+        rows["raw"] = np.nan
 
     @property
     def mu_hat(self) -> np.ndarray:
         """(n,) the estimate [-] (read-only view)."""
-        return _readonly(self.state[:, _MU])
+        return _readonly(self._rows["mu_hat"])
 
     @property
     def raw(self) -> np.ndarray:
         """(n,) the last tick's friction of the balance [-], NaN where not excited (read-only)."""
-        return _readonly(self.state[:, _RAW])
+        return _readonly(self._rows["raw"])
 
     @property
     def excited(self) -> np.ndarray:
         """(n,) 1.0 where the last tick's balance counted, else 0.0 (read-only view)."""
-        return _readonly(self.state[:, _EXC])
+        return _readonly(self._rows["excited"])
 
     def _check(
         self,
@@ -361,7 +393,7 @@ class FrictionEstimatorBatch:
         if self._dt is None:
             self._dt = dt
             # the filters' pole: exact discretisation of x' = (u - x) / T over one step
-            self.prm[:, _ALPHA] = [math.exp(-dt / p.filter_time) for p in self.params]
+            self._rows["alpha"] = [math.exp(-dt / p.filter_time) for p in self.params]
         elif dt != self._dt:
             raise ControllerError(f"dt must stay {self._dt} s between resets, got {dt}")
         return dt
@@ -390,7 +422,7 @@ class FrictionEstimatorBatch:
             ControllerError: arrays of the wrong shape or dtype, a bad column, dt not > 0.
         """
         dt = self._check(imu, col, wheel_speed, tau_side, dt, active)
-        _measure_batch(imu, col, wheel_speed, tau_side, dt, active, self._ws)
+        _measure_batch(imu, col, wheel_speed, tau_side, dt, active, self._rows)
 
     def bind(
         self,
@@ -404,7 +436,7 @@ class FrictionEstimatorBatch:
         """:meth:`step` with its arguments checked once: the returned callable runs one physics
         step on the arrays' contents at call time (one kernel call)."""
         dt = self._check(imu, col, wheel_speed, tau_side, dt, active)
-        return bind_kernel(_measure_batch, imu, col, wheel_speed, tau_side, dt, active, self._ws)
+        return bind_kernel(_measure_batch, imu, col, wheel_speed, tau_side, dt, active, self._rows)
 
     def update(self, tick: float, active: np.ndarray) -> None:
         """The control tick: each active robot's mu_hat from its filtered balance.
@@ -414,7 +446,7 @@ class FrictionEstimatorBatch:
             active: (n,) bool.
         """
         batch_array("active", active, (self.n,), _BOOL)
-        _update_batch(_positive("tick", tick), active, self._ws)
+        _update_batch(_positive("tick", tick), active, self._rows)
 
     # -- the model, for tests and studies ---------------------------------------------------
 
@@ -423,7 +455,7 @@ class FrictionEstimatorBatch:
         mu = batch_array("mu", np.ascontiguousarray(mu, dtype=float), (self.n,))
         fx = batch_array("fx", np.ascontiguousarray(fx, dtype=float), (self.n, 4))
         out = np.empty(self.n)
-        _bound_batch(mu, fx, self._ws, out)
+        _bound_batch(mu, fx, self._rows, out)
         return out
 
     def solve(self, moment: np.ndarray, fx: np.ndarray) -> np.ndarray:
@@ -432,7 +464,7 @@ class FrictionEstimatorBatch:
         moment = batch_array("moment", np.ascontiguousarray(moment, dtype=float), (self.n,))
         fx = batch_array("fx", np.ascontiguousarray(fx, dtype=float), (self.n, 4))
         out = np.empty(self.n)
-        _solve_batch(moment, fx, self._ws, out)
+        _solve_batch(moment, fx, self._rows, out)
         return out
 
 

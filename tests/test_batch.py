@@ -19,7 +19,6 @@ import pytest
 
 from ssmr_mj import loop as loop_mod
 from ssmr_mj.batch import batch_key, log_samples
-from ssmr_mj.controllers.friction_estimate import _BAD  # a state column: the measurement was bad
 from ssmr_mj.controllers.references import Circle, Line
 from ssmr_mj.controllers.transverse import TransverseParams
 from ssmr_mj.errors import InputError
@@ -145,7 +144,7 @@ def test_a_robot_whose_friction_estimate_is_not_finite_stops_alone(monkeypatch) 
 
     def broken_gyro(self, k):  # type: ignore[no-untyped-def]
         if k == 500 and self.p.n > 1:
-            self.p.friction.estimator.state[2, _BAD] = 1.0
+            self.p.friction.estimator._rows["bad"][2] = 1.0  # a bad measurement
         tick(self, k)
 
     monkeypatch.setattr(loop_mod.ClosedLoop, "control_tick", broken_gyro)

@@ -22,7 +22,6 @@ import numpy as np
 import pytest
 
 from ssmr_mj.batch import ResolvedScene, build
-from ssmr_mj.controllers.friction_estimate import _BAD, _MU  # the state's columns
 from ssmr_mj.controllers.scaling import LIMITS, a_max_from_friction
 from ssmr_mj.errors import InputError, ScenarioError
 from ssmr_mj.icr_boundary import PAPER_MU_LOW, icr_boundary_path, load_icr_boundary
@@ -138,7 +137,7 @@ def test_the_limits_follow_the_table_at_every_tick():
     mus = np.concatenate([TABLE.mu, TABLE.mu - 1e-9, TABLE.mu + 1e-9, [0.05, 0.099, 0.33, 2.0]])
     n = len(mus)
     fl, rows = _friction_limit(["estimate"] * n)
-    fl.estimator.state[:, _MU] = mus  # the estimates, as if they had converged there
+    fl.estimator._rows["mu_hat"] = mus  # the estimates, as if they had converged there
     limits = rows.copy()
     rates0 = np.tile([4.0, 1.0], (n, 1))
     rates = rates0.copy()
@@ -209,7 +208,7 @@ def test_the_oracle_on_a_paper_plant_is_the_friction_bound_at_the_true_mu(geomet
 def test_a_non_finite_estimate_is_named_and_its_limits_kept():
     fl, rows = _friction_limit(["estimate", "estimate"])
     limits, rates = rows.copy(), np.tile([4.0, 1.0], (2, 1))
-    fl.estimator.state[1, _BAD] = 1.0  # robot 1 measured something not finite
+    fl.estimator._rows["bad"][1] = 1.0  # robot 1 measured something not finite
     bad = fl.tick(None, np.ones(2, dtype=bool), limits, rates, 0.01)
     assert bad.tolist() == [1] and np.isnan(fl.mu_hat[1])
     np.testing.assert_array_equal(limits[1], rows[1])
