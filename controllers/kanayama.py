@@ -37,6 +37,10 @@ __all__ = ["STATUS_NONFINITE_COMMAND", "KanayamaBatch", "KanayamaController", "K
 _NAN = math.nan
 _BOOL, _INT32 = np.dtype(np.bool_), np.dtype(np.int32)
 
+#: A robot's gains, a record (the batch's ``prm`` is an (n,) array of it; the kernel reads
+#: ``prm[i].kx``): units as :class:`KanayamaParams`.
+PRM = np.dtype([("kx", np.float64), ("ky", np.float64), ("ktheta", np.float64)])
+
 
 @dataclass(frozen=True)
 class KanayamaParams:
@@ -63,7 +67,8 @@ def _compute_one(i, q, rq, rv, romega, prm, out, info):  # type: ignore[no-untyp
     """Kanayama's law for robot i: writes out[i] (columns CMD); returns the status."""
     th, X, Y = q[i, 0], q[i, 1], q[i, 2]
     thr, Xr, Yr = rq[i, 0], rq[i, 1], rq[i, 2]
-    kx, ky, ktheta = prm[i, 0], prm[i, 1], prm[i, 2]
+    p = prm[i]
+    kx, ky, ktheta = p.kx, p.ky, p.ktheta
     et = py_remainder(thr - th, 2.0 * math.pi)
     c, s = math.cos(th), math.sin(th)
     dx, dy = Xr - X, Yr - Y
@@ -121,7 +126,7 @@ class KanayamaBatch:
 
     Attributes:
         n: number of robots.
-        prm: (n, 3) kx [1/s], ky [1/m^2], ktheta [1/m].
+        prm: (n,) the robots' gains, records of ``PRM`` (kx [1/s], ky [1/m^2], ktheta [1/m]).
         info: (n, 2) the command of a robot whose command was not finite (for :meth:`describe`).
     """
 
@@ -129,7 +134,7 @@ class KanayamaBatch:
         params = params_tuple(params, KanayamaParams)
         self.n = len(params)
         self.params = params
-        self.prm = np.array([[p.kx, p.ky, p.ktheta] for p in params], dtype=float)
+        self.prm = np.array([(p.kx, p.ky, p.ktheta) for p in params], dtype=PRM)
         self.info = np.full((self.n, 2), np.nan)
 
     def reset(self) -> None:
