@@ -307,7 +307,7 @@ _LAYERS = (
     ("plant (mujoco.batch step, state read-out)", ("ssmr_mj/plant/", "ssmr_mj/plant_base.py",
                                                    "mujoco")),
     # the torque layer's kernel runs inside the loop's bound per-step call (``torque_step``)
-    ("torque layer (bound kernel call)", ("loop.py:torque_step", "controllers/backstepping.py",
+    ("torque layer (bound kernel call)", ("loop.py:torque_step", "controllers/backstepping/",
                                           "controllers/wheel_pi.py", "controllers/velocity_pi.py",
                                           "controllers/laws.py", "controllers/_bind.py")),
     ("kinematic law, reference, scaling, limits", (

@@ -40,7 +40,8 @@ from ._checks import params_tuple
 from ._checks import positive as _positive
 from ._checks import vector as _vector
 from ._jit import kernel
-from .backstepping import TorqueOutput, _saturate
+from .backstepping import TorqueOutput
+from .backstepping.kernels import _saturate
 from .errors import ControllerError
 from .laws import N_DIAG, TorqueLayerBase
 
