@@ -8,6 +8,7 @@ from typing import Literal, Self
 
 import numpy as np
 
+from ssmr_mj.controllers._bind import bind_kernel
 from ssmr_mj.controllers._checks import finite
 
 from .. import model as _model
@@ -158,6 +159,12 @@ class _VelocityBatch:
         self.reasons: list[str | None] = [None] * n_
         self._bad = np.zeros((n_, 4))
         self._all = np.ones(n_, dtype=bool)
+        # the step kernel bound once to the plant's own arrays (a call every physics step, without
+        # the dispatcher's per-call typing of its ten arguments); ``active`` is given per call
+        self._step = bind_kernel(
+            _velocity_step, self._lateral, self._par, self.q, self.eta, self.lateral_force,
+            self.mu, self.steps, self.status, self._bad, given=(self._all,),
+        )  # fmt: skip
         self.reset(np.zeros((n_, 3)))
 
     @classmethod
@@ -226,20 +233,14 @@ class _VelocityBatch:
 
     def step(self, active: np.ndarray) -> None:
         """One step of dt of the active, not failed robots, holding their commands (one kernel)."""
-        if type(active) is not np.ndarray or active.shape != (self.n,) or active.dtype != bool:
-            active = active_mask(active, self.n)
-        nfail = _velocity_step(
-            self._lateral,
-            self._par,
-            active,
-            self.q,
-            self.eta,
-            self.lateral_force,
-            self.mu,
-            self.steps,
-            self.status,
-            self._bad,
-        )
+        if (
+            type(active) is not np.ndarray
+            or active.shape != (self.n,)
+            or active.dtype != bool
+            or not active.flags.c_contiguous
+        ):
+            active = np.ascontiguousarray(active_mask(active, self.n))
+        nfail = self._step(active)
         if nfail:
             self.n_failed = collect_failures(self.status, self.failed, self.reasons, self.describe)
 

@@ -201,7 +201,7 @@ PAR = np.dtype(
 
 
 @kernel
-def _velocity_step(lateral_model, par, active, q, eta, lateral, mu, steps, status, bad):
+def _velocity_step(lateral_model, par, q, eta, lateral, mu, steps, status, bad, active):
     """One step of dt = par[0].h of each active robot with status 0; returns the new failures.
 
     eta[i, :2] is the held command; eta[i, 2] (v_y) follows the Moreau step of (12) with (10)
