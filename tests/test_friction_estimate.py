@@ -22,6 +22,7 @@ import pytest
 from ssmr_mj.controllers.errors import ControllerError
 from ssmr_mj.controllers.friction_estimate import (
     MU_CAP,
+    ROW,
     FrictionEstimateParams,
     FrictionEstimatorBatch,
     friction_from_moment,
@@ -256,3 +257,20 @@ def test_bad_settings_and_arguments_are_refused():
     est.step(np.zeros((1, 3)), 2, np.zeros((1, 4)), np.zeros((1, 2)), DT, act)
     with pytest.raises(ControllerError, match="dt must stay"):
         est.step(np.zeros((1, 3)), 2, np.zeros((1, 4)), np.zeros((1, 2)), 2 * DT, act)
+
+
+def test_the_named_row_is_the_packed_columns():
+    """The kernels' record (ROW) and the float views state, prm are one memory: the model lands
+    in its named fields, reset starts mu_hat at mu_start, and the first step sets the filters'
+    pole alpha = exp(-dt / filter_time)."""
+    est = make([FrictionEstimateParams(mu_start=0.4), FrictionEstimateParams(filter_time=0.1)])
+    rows = est._rows
+    assert rows.dtype == ROW and ROW.itemsize == 8 * (est.state.shape[1] + est.prm.shape[1])
+    assert np.array_equal(rows["loads"][1], LOADS) and np.array_equal(rows["x"][0], XS)
+    assert np.array_equal(rows["y"][1], YS) and tuple(rows["j"][0]) == (J,) * 4
+    assert (rows["inertia"][0], rows["r"][0], rows["tau_max"][1], rows["w0"][1]) == (I, R, TMAX, W0)
+    assert est.mu_hat.tolist() == [0.4, 0.25] and np.isnan(est.raw).all()
+    one = np.ones(2, dtype=bool)
+    est.step(np.zeros((2, 3)), 2, np.zeros((2, 4)), np.zeros((2, 2)), DT, one)
+    assert rows["alpha"].tolist() == [math.exp(-DT / 0.05), math.exp(-DT / 0.1)]
+    assert rows["started"].tolist() == [1.0, 1.0]

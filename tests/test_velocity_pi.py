@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from ssmr_mj.controllers.errors import ControllerError
-from ssmr_mj.controllers.laws import DIAG, TorqueLayerBatch
-from ssmr_mj.controllers.velocity_pi import VelocityPI, VelocityPIBatch, VelocityPIParams
+from ssmr_mj.controllers.laws import DIAG, N_DIAG, TorqueLayerBatch
+from ssmr_mj.controllers.velocity_pi import ROW, VelocityPI, VelocityPIBatch, VelocityPIParams
 from ssmr_mj.ideal import ReducedDynamics, ReducedParams
 
 GEO = {"a": 0.075, "b": 0.075, "c": 0.125, "r": 0.0625, "m": 14.0, "I": 0.1}
@@ -97,3 +97,19 @@ def test_bad_gains_name_the_gain(name):
         VelocityPIParams(**{name: 0.0})
     with pytest.raises(ControllerError, match="params"):
         VelocityPIBatch([], 8.0)
+
+
+def test_the_named_row_is_the_packed_columns():
+    """The kernel's record (ROW) and the float views state, prm, diag are one memory: the gains
+    land in their named fields, and an unsaturated step integrates the errors
+    (I_v = e_v dt, I_w = e_w dt) into the named fields that ``state`` and the facade show."""
+    g = VelocityPIParams(kp_v=10.0, ki_v=5.0, kp_w=2.0, ki_w=1.0)
+    pi = VelocityPI(g, 8.0, 1e-3)
+    rows = pi.batch._rows
+    assert rows.dtype == ROW and ROW.itemsize == 8 * (2 + pi.batch.prm.shape[1] + N_DIAG)
+    assert tuple(pi.batch.prm[0]) == (10.0, 5.0, 2.0, 1.0, 8.0)
+    assert (rows["kp_v"][0], rows["ki_w"][0], rows["tau_side_max"][0]) == (10.0, 1.0, 8.0)
+    assert pi(0.3, 0.2, 0.1, 0.05)[2] is False
+    assert (pi.int_v, pi.int_w) == ((0.2 - 0.05) * 1e-3, (0.3 - 0.1) * 1e-3)  # e dt, bit for bit
+    assert tuple(pi.batch.state[0]) == (rows["int_v"][0], rows["int_w"][0])
+    assert np.array_equal(rows["diag"], pi.batch.diag, equal_nan=True)

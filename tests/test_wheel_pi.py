@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from ssmr_mj.controllers.errors import ControllerError
-from ssmr_mj.controllers.laws import DIAG, TorqueLayerBatch
-from ssmr_mj.controllers.wheel_pi import WheelPIBatch, WheelPIParams, WheelSpeedPI
+from ssmr_mj.controllers.laws import DIAG, N_DIAG, TorqueLayerBatch
+from ssmr_mj.controllers.wheel_pi import ROW, WheelPIBatch, WheelPIParams, WheelSpeedPI
 from ssmr_mj.ideal import ReducedDynamics, ReducedParams
 
 GEO = {"a": 0.075, "b": 0.075, "c": 0.125, "r": 0.0625, "m": 14.0, "I": 0.1, "g": 9.81}
@@ -232,3 +232,26 @@ def test_inactive_robots_are_untouched():
         pi.step(eta, None, cmd, np.zeros((2, 2)), DT, active, tau, sat)
     with pytest.raises(ControllerError, match=r"^wheel_speed"):
         pi.bind(eta, np.ones((2, 3)), cmd, np.zeros((2, 2)), DT, active, tau, sat)
+
+
+def test_the_named_row_is_the_packed_columns():
+    """The kernel's record (ROW) and the float views state, prm, diag are one memory: the gains
+    and the effective geometry land in their named fields, and a step integrates
+    x_S = dt ki (w_S* - w_S) into the named integral that ``state`` shows."""
+    params = [WheelPIParams(kp=0.3, ki=2.0, wheel_separation_multiplier=1.5), WheelPIParams()]
+    pi = WheelPIBatch(params, GEO["c"], GEO["r"], 8.0)
+    rows = pi._rows
+    assert rows.dtype == ROW and rows.shape == (2,)
+    assert ROW.itemsize == 8 * (pi.state.shape[1] + pi.prm.shape[1] + N_DIAG)
+    assert (rows["kp"][0], rows["ki"][0], rows["freeze"][0]) == (0.3, 2.0, 1.0)
+    assert rows["c"][0] == 1.5 * GEO["c"] and rows["c"][1] == GEO["c"]
+    assert rows["r_l"][1] == rows["r_r"][1] == GEO["r"] and rows["tau_side_max"][0] == 8.0
+    cmd = np.array([[0.5, 0.4]] * 2)
+    w = np.array([[1.0, 2.0, 3.0, 4.0]] * 2)
+    tau, sat = np.zeros((2, 2)), np.zeros(2, dtype=bool)
+    pi.step(np.zeros((2, 3)), w, cmd, np.zeros((2, 2)), DT, np.ones(2, dtype=bool), tau, sat)
+    assert np.array_equal(rows["diag"], pi.diag, equal_nan=True)
+    assert np.array_equal(rows["integral"], pi.state)
+    c = 1.5 * GEO["c"]
+    target_l = (0.4 - c * 0.5) / GEO["r"]
+    assert rows["integral"][0, 0] == DT * 2.0 * (target_l - 1.5)
