@@ -8,6 +8,7 @@ from typing import Literal, Self
 
 import numpy as np
 
+from ssmr_mj.controllers._bind import bind_kernel
 from ssmr_mj.controllers._checks import finite
 
 from .. import model as _model
@@ -26,17 +27,9 @@ from ..plant_base import (
 )
 from .kernels import (
     _COULOMB,
-    _P_C,
-    _P_H,
-    _P_LOADS,
-    _P_LOADSUM,
-    _P_M,
-    _P_R,
-    _P_SIZE,
-    _P_WX,
-    _P_WY,
     _UNICYCLE,
     NONFINITE,
+    PAR,
     _command,
     _measure,
     _velocity_step,
@@ -144,15 +137,14 @@ class _VelocityBatch:
         self.mu: np.ndarray = np.array(friction_rows(mu, self.n))  # its own copy
         g = self.geometry
         loads = g.static_loads
-        par = np.zeros(_P_SIZE)
-        par[_P_M], par[_P_H], par[_P_C], par[_P_R] = g.m, self.dt, g.c, g.r
-        par[_P_LOADSUM] = loads.sum()
-        par[_P_WX : _P_WX + 4] = g.wheel_x
-        par[_P_WY : _P_WY + 4] = g.wheel_y
-        par[_P_LOADS : _P_LOADS + 4] = loads
+        par = np.zeros(1, PAR)  # the kernels' constants, by name
+        p = par[0]
+        p["m"], p["h"], p["c"], p["r"] = g.m, self.dt, g.c, g.r
+        p["loads_sum"] = loads.sum()
+        p["wheel_x"], p["wheel_y"], p["loads"] = g.wheel_x, g.wheel_y, loads
         self._par = par
-        self._wheel_x = par[_P_WX : _P_WX + 4]  # views
-        self._wheel_y = par[_P_WY : _P_WY + 4]
+        self._wheel_x = par["wheel_x"][0]  # views
+        self._wheel_y = par["wheel_y"][0]
         n_ = self.n
         self.q = np.zeros((n_, 3))
         self.eta = np.zeros((n_, 3))
@@ -167,6 +159,12 @@ class _VelocityBatch:
         self.reasons: list[str | None] = [None] * n_
         self._bad = np.zeros((n_, 4))
         self._all = np.ones(n_, dtype=bool)
+        # the step kernel bound once to the plant's own arrays (a call every physics step, without
+        # the dispatcher's per-call typing of its ten arguments); ``active`` is given per call
+        self._step = bind_kernel(
+            _velocity_step, self._lateral, self._par, self.q, self.eta, self.lateral_force,
+            self.mu, self.steps, self.status, self._bad, given=(self._all,),
+        )  # fmt: skip
         self.reset(np.zeros((n_, 3)))
 
     @classmethod
@@ -235,20 +233,14 @@ class _VelocityBatch:
 
     def step(self, active: np.ndarray) -> None:
         """One step of dt of the active, not failed robots, holding their commands (one kernel)."""
-        if type(active) is not np.ndarray or active.shape != (self.n,) or active.dtype != bool:
-            active = active_mask(active, self.n)
-        nfail = _velocity_step(
-            self._lateral,
-            self._par,
-            active,
-            self.q,
-            self.eta,
-            self.lateral_force,
-            self.mu,
-            self.steps,
-            self.status,
-            self._bad,
-        )
+        if (
+            type(active) is not np.ndarray
+            or active.shape != (self.n,)
+            or active.dtype != bool
+            or not active.flags.c_contiguous
+        ):
+            active = np.ascontiguousarray(active_mask(active, self.n))
+        nfail = self._step(active)
         if nfail:
             self.n_failed = collect_failures(self.status, self.failed, self.reasons, self.describe)
 
