@@ -3,6 +3,7 @@ schedules and floor patches at one time (``ssmr_mj.friction.terrain.TerrainBatch
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -97,10 +98,23 @@ def _stack_values(t, kind, par, count, times, values, w, phi, other, out):  # ty
 
 
 @kernel
-def _terrain_mu(t, kind, par, count, times, values, w, phi, other, patch, n_patch, xy, out):  # type: ignore[no-untyped-def]
+def _terrain_mu(kind, par, count, times, values, w, phi, other, patch, n_patch, out, t, xy):  # type: ignore[no-untyped-def]
     """Robot i's wheel k: its schedule 4 i + k at t [s], or the last patch (x_min, x_max, y_min,
-    y_max, mu) of robot i that holds its contact point xy[i, k] (world [m])."""
-    for i in range(out.shape[0]):
+    y_max, mu) of robot i that holds its contact point xy[i, k] (world [m]), into out (N, 4).
+
+    Returns 0 when written; else nothing is written and it returns 1 (xy is not (N, 4, 2)), 2
+    (a contact point is not finite) or 3 (out is not (N, 4)): checked here, once per call.
+    """
+    n = out.shape[0]
+    if xy.shape[0] != n or xy.shape[1] != 4 or xy.shape[2] != 2:
+        return 1
+    for i in range(n):
+        for k in range(4):
+            if not (math.isfinite(xy[i, k, 0]) and math.isfinite(xy[i, k, 1])):
+                return 2
+    if out.shape[1] != 4 or n_patch.shape[0] != n:
+        return 3
+    for i in range(n):
         for k in range(4):
             v = _schedule_value(t, 4 * i + k, kind, par, count, times, values, w, phi, other)
             x, y = xy[i, k, 0], xy[i, k, 1]
@@ -109,3 +123,4 @@ def _terrain_mu(t, kind, par, count, times, values, w, phi, other, patch, n_patc
                 if x >= pa[0] and x <= pa[1] and y >= pa[2] and y <= pa[3]:
                     v = pa[4]
             out[i, k] = v
+    return 0

@@ -8,7 +8,7 @@ formulation per schedule kind), ``wheel_points`` (world (X, Y) of the contacts f
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from functools import cached_property
 from typing import Any
@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ssmr_mj.controllers._bind import bind_kernel
 from ssmr_mj.controllers._jit import kernel
 
 from ..errors import InputError
@@ -244,6 +245,9 @@ class TerrainBatch:
                 self._patch[i, k] = (pa.x_min, pa.x_max, pa.y_min, pa.y_max, pa.mu)
             self._n_patch[i] = len(terr.patches)
         self._stack = _ScheduleStack(schedules)
+        # _terrain_mu bound to the out of the last call (checked once per out object)
+        self._out: np.ndarray | None = None
+        self._call: Callable[..., int] | None = None
         bounds.setflags(write=False)
         self.bounds = bounds
 
@@ -259,9 +263,33 @@ class TerrainBatch:
             InputError: t or wheel_xy not finite, or a wrong shape.
         """
         t = _time(t)
+        xy = wheel_xy
+        if not (type(xy) is np.ndarray and xy.dtype == np.float64 and xy.ndim == 3):
+            xy = self._points(xy)  # else the kernel checks the shape and that they are finite
+        if not xy.flags.c_contiguous:
+            xy = np.ascontiguousarray(xy)
+        if out is not self._out:  # a new out: checked, and the kernel bound to it
+            self._check_out(out)
+            st = self._stack
+            self._call = bind_kernel(
+                _terrain_mu, st.kind, st.par, st.count, st.times, st.values, st.w, st.phi,
+                st.other, self._patch, self._n_patch, out, given=(t, xy),
+            )  # fmt: skip
+            self._out = out
+        self._stack.fill_other(t)
+        if self._call(t, xy):  # type: ignore[misc]
+            # the kernel wrote nothing: say what is wrong, as the checks in Python say it
+            self._points(wheel_xy)
+            self._check_out(out)
+            raise InputError("TerrainBatch.mu: the kernel refused its arrays")  # pragma: no cover
+
+    def _points(self, wheel_xy: ArrayLike) -> np.ndarray:
         p = _points(wheel_xy)
         if p.shape != (self.n, 4, 2):
             raise InputError(f"wheel_xy: must have shape ({self.n}, 4, 2), got {p.shape}")
+        return p
+
+    def _check_out(self, out: np.ndarray) -> None:
         if (
             not isinstance(out, np.ndarray)
             or out.shape != (self.n, 4)
@@ -269,12 +297,6 @@ class TerrainBatch:
             or not out.flags.c_contiguous
         ):
             raise InputError(f"TerrainBatch.mu: out must be a float64 array of shape ({self.n}, 4)")
-        st = self._stack
-        st.fill_other(t)
-        _terrain_mu(
-            t, st.kind, st.par, st.count, st.times, st.values, st.w, st.phi, st.other,
-            self._patch, self._n_patch, np.ascontiguousarray(p), out,
-        )  # fmt: skip
 
 
 @kernel

@@ -41,6 +41,7 @@ from .kernels import (
     _contact_xy,
     _measure,
     _place,
+    _set_wheel_mu,
     _split_each,
     _split_torques,
 )
@@ -145,16 +146,11 @@ class MujocoBatchPlant:
         self._stepped = self._all.copy()
         self._ids: np.ndarray | None = None
         self._n_stepped = n_
-        # the arguments of the per-step kernel: fixed arrays, updated in place
-        self._step_args = (
-            self._state,
-            self._xmat,
-            self._warning,
-            self._stepped,
-            self._lay,
-            self._f,
-            self._w,
-        )
+        # the per-step kernel bound to its arguments: fixed arrays, updated in place
+        self._after_step = bind_kernel(
+            _after_step, self._state, self._xmat, self._warning, self._stepped, self._lay,
+            self._f, self._w,
+        )  # fmt: skip
         self.reset(np.zeros((n_, 3)))
 
     # ------------------------------------------------------------------ state
@@ -273,7 +269,10 @@ class MujocoBatchPlant:
         Raises:
             InputError: a wrong shape, or a value not finite and > 0 (named by wheel and robot).
         """
-        self._friction[:, self.ids.wheel_geoms, 0] = friction_rows(mu, self.n)
+        if type(mu) is np.ndarray and mu.dtype == np.float64 and mu.shape == (self.n, 4):
+            if _set_wheel_mu(self._friction, self._lay, mu) < 0:  # the per-tick path: one kernel
+                return
+        self._friction[:, self.ids.wheel_geoms, 0] = friction_rows(mu, self.n)  # or its error
 
     def friction(self) -> np.ndarray:
         """(N, 4) friction coefficients mu_i [-] of the wheel geoms (the ones in force), a copy."""
@@ -302,7 +301,7 @@ class MujocoBatchPlant:
                 self.status[i] = MJ_ERROR
                 self._errors[i] = " ".join(self.batch.error(i).split())  # one line
             self._collect(active)
-        if _after_step(*self._step_args):
+        if self._after_step():
             self._collect(active)
 
     def _collect(self, active: np.ndarray) -> None:

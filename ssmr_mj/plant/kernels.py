@@ -262,6 +262,25 @@ def _split_each(tau, active, state, lay, limit, status):
 
 
 @kernel
+def _set_wheel_mu(friction, lay, mu):
+    """Every robot's wheel geoms' sliding friction from mu (N, 4) [-], paper order, when every
+    value is finite and > 0 (then -1); else nothing is written and it returns the flat index of
+    the first that is not."""
+    n = friction.shape[0]
+    if mu.shape[0] != n or mu.shape[1] != 4:
+        return 0
+    for i in range(n):
+        for k in range(4):
+            v = mu[i, k]
+            if not (math.isfinite(v) and v > 0.0):
+                return 4 * i + k
+    for i in range(n):
+        for k in range(4):
+            friction[i, lay[_L_WGEOM + k], 0] = mu[i, k]
+    return -1
+
+
+@kernel
 def _wheel_xy(xpos, lay, i, out):
     """Robot i's wheel contacts (4, 2) world (X, Y) [m]: the wheel centres (the tyre is a sphere
     about its centre, so on a flat floor the contact is right below it)."""
