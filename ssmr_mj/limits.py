@@ -99,6 +99,8 @@ A_MAX_COL = LIMITS.index("a_max")
 _A_COL, _V_COL = A_MAX_COL, LIMITS.index("v_max")
 # per-robot mode codes of the per-tick kernel
 _FIXED, _ESTIMATE, _ORACLE_TABLE, _ORACLE_BOUND = 0, 1, 2, 3
+_NO_ROBOTS = np.empty(0, dtype=np.intp)  # what tick returns when every estimate is finite
+_NO_ROBOTS.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -442,14 +444,20 @@ class FrictionLimit:
         if self.estimator is not None:
             self.estimator.update(tick, active)
         mu = self._mu_model if mu_true is None else mu_true
-        on = (mu, active, limits, rates)
         old = self._follow_on
-        if self._follow is None or any(a is not b for a, b in zip(on, old, strict=True)):
+        if (
+            self._follow is None
+            or mu is not old[0]
+            or active is not old[1]
+            or limits is not old[2]
+            or rates is not old[3]
+        ):
+            on = (mu, active, limits, rates)
             self._follow = bind_kernel(  # type: ignore[assignment]
                 _follow_batch, self._table, self._state, *on, given=(float(tick),)
             )
             self._follow_on = on
         bad = self._follow(float(tick))  # type: ignore[misc]
         if bad == 0:
-            return np.empty(0, dtype=np.intp)
+            return _NO_ROBOTS
         return np.flatnonzero(active & (self.mode == _ESTIMATE) & ~np.isfinite(self.mu_hat))
