@@ -131,17 +131,22 @@ def shape_commands(lim, out, cmd, status, active, q, eta, ref_q):  # type: ignor
     ``lim``: a :class:`CommandLimits`; cmd (N, N_CMD) the law's output
     (``controllers.laws.CMD``) and status (N,) its codes; active (N,) bool; q (N, 3) the pose
     (world), eta (N, 3) the velocity (body frame) and ref_q (N, 3) the reference pose (world).
+
+    Returns the number of active robots whose code is not 0 (the loop's test for the rare path).
     """
+    coded = 0
     for i in range(cmd.shape[0]):
         if not active[i]:
             continue
         out.code[i] = 0
         if status[i] != 0:
             out.code[i] = LAW
+            coded += 1
             continue
         w, v = cmd[i, 0], cmd[i, 1]
         if not (math.isfinite(w) and math.isfinite(v)):
             out.code[i] = NONFINITE
+            coded += 1
             continue
         s = 1.0
         if lim.scaled[i]:
@@ -172,4 +177,8 @@ def shape_commands(lim, out, cmd, status, active, q, eta, ref_q):  # type: ignor
         out.eta_d[i, 0], out.eta_d[i, 1] = e0, e1
         out.cross[i, 0], out.cross[i, 1] = cmd[i, _CROSS0], cmd[i, _CROSS0 + 1]
         out.dtau[i] = s * lim.control_dt
-        out.code[i] = _unstable(q, eta, ref_q, i)
+        c = _unstable(q, eta, ref_q, i)
+        out.code[i] = c
+        if c != 0:
+            coded += 1
+    return coded

@@ -189,6 +189,7 @@ class ClosedLoop:
         self._estimate_step: Callable[[], object] = _nothing
         self._count_saturated: Callable[[], object] = _nothing
         self._known_failed = 0
+        self._n_active = 0  # the robots still running (reset)
         self._row = 0  # the next row of the running robots (they share their sample count)
         self._fill: Callable[..., object] = _nothing  # fill_sample, its records bound (reset)
         self._shape: Callable[..., object] = _nothing  # shape_commands, bound (_bind_shape)
@@ -205,6 +206,7 @@ class ClosedLoop:
         p.plant.reset(p.q0, p.eta0)
         p.law.reset()
         self.state = st = LoopState(p.n)
+        self._n_active = p.n  # st.active.sum(), kept by _stop (the only place that clears it)
         self._moving[:] = True
         self._stopping[:] = False
         self._unstable = []
@@ -309,6 +311,8 @@ class ClosedLoop:
 
     def _stop(self, i: int, k: int, reason: str) -> None:
         st = self.state
+        if st.active[i]:
+            self._n_active -= 1
         st.active[i] = False
         st.reason[i] = reason
         st.steps[i] = k
@@ -343,16 +347,16 @@ class ClosedLoop:
             self._drain(p.reference, k)
         q, eta = p.plant.q, p.plant.eta
         status = self._status
-        status[:] = 0
+        status.fill(0)
         p.law.compute(q, ref, act, st.cmd, status)
         code = self._code
         if ref.q is not self._shaped_ref_q:  # a reference that gave new arrays: bind those
             self._bind_shape(ref.q)
-        self._shape(ref.q)
         stopping = self._stopping
-        stopping[:] = False
-        self._unstable = []
-        if np.any(code[act]):  # rare: name each robot's reason
+        if self._unstable:  # the last tick's unstable robots (stopped since)
+            stopping.fill(False)
+            self._unstable = []
+        if self._shape(ref.q):  # rare: an active robot's code is not 0; name each one's reason
             for i in np.flatnonzero(act & (code != 0)).tolist():
                 c = int(code[i])
                 if c == command.LAW:
@@ -366,7 +370,10 @@ class ClosedLoop:
                     self._unstable.append((i, reason(c, q[i], eta[i], ref.q[i], t)))
             act = st.active
         p.law.advance(self._dtau, act)
-        np.logical_and(act, ~stopping, out=self._moving)
+        if self._unstable:
+            np.logical_and(act, ~stopping, out=self._moving)
+        else:
+            np.copyto(self._moving, act)
         if not self._torque:
             p.plant.set_velocity(st.eta_d, self._moving)
 
@@ -384,7 +391,7 @@ class ClosedLoop:
     def measure(self, which: np.ndarray) -> None:
         """Before the tick: the plant's state at t_k (pose, velocity, wheels, loads) of the running
         robots in ``which`` (N,) bool into their next row (counted by :meth:`record`)."""
-        if which.any():
+        if self._n_active > 0 if which is self.state.active else which.any():
             self.p.plant.measure(self.log.signals, self._row, which)
 
     def record(self, k: int, which: np.ndarray, measured: bool) -> None:
@@ -395,7 +402,7 @@ class ClosedLoop:
 
         The running robots share their row (every one is sampled at every logged step; a robot
         that stops stops counting): :meth:`run` moves it on after each logged sample."""
-        if not which.any():
+        if not (self._n_active > 0 if which is self.state.active else which.any()):
             return
         if not measured:
             self.p.plant.measure(self.log.signals, self._row, which)
@@ -437,7 +444,7 @@ class ClosedLoop:
                 on_sample(self, k0, self._stopping, self._row)
             for i, why in self._unstable:
                 self._stop(i, k0, why)
-        if not st.active.any():
+        if self._n_active == 0:
             return self._finish(k0)
         for on_tick in self._on_tick:
             on_tick(self, k0)
@@ -507,7 +514,7 @@ class ClosedLoop:
         self._clock = k
         if self.p.plant.n_failed != self._known_failed:
             self._collect_plant_failures()
-        return bool(st.active.any())
+        return self._n_active > 0
 
     def _sample(self, k: int) -> None:
         """The logged sample at step k of the running robots, then the observers'."""
