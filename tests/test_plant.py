@@ -165,6 +165,28 @@ def test_wheels_stay_load_bearing_while_turning(mu: float, w_left: float, w_righ
         assert np.all(eta[-1000:, 1] > 0.2)
 
 
+def test_batch_set_friction_array_writes_the_wheel_geoms_or_nothing() -> None:
+    # the per-tick path (an (N, 4) float64 array, one kernel): each robot's own wheel friction in
+    # its own model, no other geom or coefficient touched; a bad value refuses the whole call
+    plant = MujocoBatchPlant(n=3)
+    geoms = plant.ids.wheel_geoms
+    before = plant.batch.expand("geom_friction").copy()
+    mu = np.array([[0.4, 0.5, 0.6, 0.7], [0.8, 0.9, 1.0, 1.1], [0.45, 0.55, 0.65, 0.75]])
+    plant.set_friction(mu)
+    after = plant.batch.expand("geom_friction")
+    np.testing.assert_array_equal(plant.friction(), mu)
+    np.testing.assert_array_equal(after[:, geoms, 0], mu)
+    others = np.ones(after.shape, dtype=bool)
+    others[:, geoms, 0] = False
+    np.testing.assert_array_equal(after[others], before[others])
+    for bad, where in ((0.0, r"mu\[2\] \(wheel 3\) of robot 1"), (np.nan, r"mu\[2\] \(wheel 3\)")):
+        wrong = mu[::-1].copy()
+        wrong[1, 2] = bad
+        with pytest.raises(InputError, match=where):
+            plant.set_friction(wrong)
+        np.testing.assert_array_equal(plant.friction(), mu)  # nothing was written
+
+
 def test_friction_change_acts_on_next_step() -> None:
     a, b = MujocoPlant(), MujocoPlant()
     for p in (a, b):
