@@ -510,8 +510,9 @@ class ClosedLoop:
         """The scaled clock and the plant's failures up to step k; whether any robot runs."""
         st = self.state
         # tau advances by s * dt each step (in a kernel: the same sum, once per tick or sample)
-        advance_clock(st.tau, st.s, self.dt, k - self._clock, st.active)
-        self._clock = k
+        if k != self._clock:  # (the tick's start is the last tick's end: already there)
+            advance_clock(st.tau, st.s, self.dt, k - self._clock, st.active)
+            self._clock = k
         if self.p.plant.n_failed != self._known_failed:
             self._collect_plant_failures()
         return self._n_active > 0
