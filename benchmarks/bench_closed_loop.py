@@ -1,7 +1,7 @@
 """Cost of the closed loop against its physics, for one robot and for batches (issue 8 targets).
 
 Run: ``python benchmarks/bench_closed_loop.py [--quick] [--scenario NAME] [--duration S]
-[--batch-duration S] [--sizes 64 256] [--seeds 64] [--seeds-duration S] [--profile]``.
+[--batch-duration S] [--sizes 64 256] [--seeds 64] [--seeds-duration S] [--profile] [--ticks]``.
 
 ``--quick`` (what ``ssmr-mj bench`` runs by default) measures the same three ratios in seconds
 instead of minutes: part 1 over 20 s of the scenario, best of 2 rounds; part 2 at N = 64 only
@@ -34,8 +34,13 @@ physics":
    Target >= 4, goal >= 6.
 
 Each wall time is the best of ``--repeat`` rounds (default 2), the closed loop and its replays
-alternating within a round. With ``--profile`` the N = 1 run is profiled and its time grouped by
-layer (plant, torque layer, kinematic law, friction, loop, log): where the remaining time goes.
+alternating within a round. With ``--ticks`` part 1 also times every control tick of the loop
+(``ClosedLoop.step``) and the exact replay's ``k_ctrl`` steps of each tick and prints their
+10th percentiles and medians and the ratios of those: on a shared machine a burst of another
+process's load stretches some ticks of one run but hardly moves the lower quantiles, which
+separate two versions of the loop where the best whole-run wall times do not. With
+``--profile`` the N = 1 run is profiled and its time grouped by layer (plant, torque layer,
+kinematic law, friction, loop, log): where the remaining time goes.
 """
 
 from __future__ import annotations
@@ -150,6 +155,43 @@ def exact_replay(sc: Scenario, inp: Inputs) -> float:
     return wall
 
 
+def tick_walls(sc: Scenario, inp: Inputs, rounds: int) -> tuple[np.ndarray, np.ndarray]:
+    """Wall times [s] of every control tick, N = 1: ``ClosedLoop.step`` of the run (its reset
+    and build excluded) and the exact replay's ``k_ctrl`` mj_steps of each tick, ``rounds`` runs
+    of each, alternating. Their quantiles judge the loop on a shared machine, where a burst of
+    another process's load stretches a few ticks, not the lower quantiles."""
+    loop_walls, replay_walls = [], []
+    m = load_model(resolve_scene(sc))
+    ids = RobotIds.resolve(m)
+    tau = np.repeat(0.5 * inp.torques, 2, axis=2)
+    steps, kc, geoms = inp.torques.shape[0] - 1, inp.k_ctrl, ids.wheel_geoms
+    clock = time.perf_counter
+    for _ in range(rounds):
+        bp = build_batch([sc])
+        loop = ClosedLoop(bp, BatchLog(bp.n, bp.n_samples, len(bp.bodies)))
+        loop.reset()
+        more = True
+        while more:
+            t0 = clock()
+            more = loop.step()
+            loop_walls.append(clock() - t0)
+        loop_walls.pop()  # the last tick logs the final sample only
+        plant = MujocoBatchPlant(m, n=1)
+        plant.reset(np.asarray(sc.initial.q, float)[None])
+        d, mm = plant.batch.get_data(0), plant.batch.get_model(0)
+        ctrl, adr, fr, step = d.ctrl, ids.ctrl, mm.geom_friction, mujoco.mj_step
+        for k0 in range(0, steps, kc):
+            t0 = clock()
+            fr[geoms, 0] = inp.friction[k0 // kc, 0]
+            for k in range(k0, min(k0 + kc, steps)):
+                ctrl[adr] = tau[k, 0]
+                step(mm, d)
+            replay_walls.append(clock() - t0)
+        if np.concatenate([d.qpos, d.qvel]).tobytes() != inp.final.tobytes():
+            raise SimulationError("bench: the per-tick replay did not reproduce the run")
+    return np.array(loop_walls), np.array(replay_walls)
+
+
 def _wheel_torques(result: RunResult) -> np.ndarray:
     """(n_samples, 4) per-wheel torques [N m] of a run's log: each side's torque split in two."""
     tau = result.log["torque"]
@@ -223,7 +265,7 @@ def best(repeat: int, *fns):  # type: ignore[no-untyped-def]
     return walls
 
 
-def single(sc: Scenario, repeat: int = REPEAT) -> None:
+def single(sc: Scenario, repeat: int = REPEAT, ticks: bool = False) -> None:
     result = run(sc)
     _check([result])
     steps = int(result.metrics["steps"])
@@ -249,6 +291,15 @@ def single(sc: Scenario, repeat: int = REPEAT) -> None:
         f"   ratio closed loop / replay: {wall / rep:.2f} sampled, {wall / exact:.2f} exact  "
         f"{verdict}, goal <= 2.0"
     )
+    if ticks:
+        lw, rw = tick_walls(sc, inputs, repeat)
+        q = {p: (np.percentile(lw, p), np.percentile(rw, p)) for p in (10, 50)}
+        print(
+            f"   per tick ({lw.size} ticks): closed loop {q[10][0] * 1e6:.0f} us (10th "
+            f"percentile), {q[50][0] * 1e6:.0f} us (median); exact replay {q[10][1] * 1e6:.0f}, "
+            f"{q[50][1] * 1e6:.0f} us; ratio {q[10][0] / q[10][1]:.2f} (10th percentile), "
+            f"{q[50][0] / q[50][1]:.2f} (median): less sensitive to another process's load"
+        )
 
 
 def batches(sc: Scenario, sizes: list[int], repeat: int = REPEAT, sampled: bool = True) -> None:
@@ -366,6 +417,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--repeat", type=int, default=REPEAT, help="rounds; the best is kept (2)")
     ap.add_argument("--profile", action="store_true", help="profile part 1 by layer")
+    ap.add_argument(
+        "--ticks",
+        action="store_true",
+        help="part 1 also per control tick: quantiles of the loop's and the exact replay's ticks",
+    )
     args = ap.parse_args(argv)
     if args.quick:
         args.duration = args.duration or 20.0
@@ -377,7 +433,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     try:
         base = with_overrides(load_scenario(args.scenario), record=False, duration=args.duration)
-        single(base, 2 if args.quick else args.repeat)
+        single(base, 2 if args.quick else args.repeat, ticks=args.ticks)
         batches(with_overrides(base, duration=args.batch_duration), args.sizes,
                 1 if args.quick else args.repeat, sampled=not args.quick)  # fmt: skip
         part3 = with_overrides(base, duration=args.seeds_duration)
