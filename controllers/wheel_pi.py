@@ -15,7 +15,7 @@ wheels:
 
 Anti-windup by conditional integration: a side's integrator x_S is frozen while that side
 saturates and its error would push it further into saturation. Saturation is the same
-yaw-priority box as the backstepping layer (:func:`controllers.backstepping.saturate_sides`).
+yaw-priority box as the backstepping layer (:func:`controllers.sides.saturate_sides`).
 
 On a skidding robot the no-skid targets (multipliers 1) do not achieve the commanded
 (omega, v_x): the wheels turn at the targets but the body skids and turns short. A calibrated
@@ -40,10 +40,9 @@ from ._checks import params_tuple
 from ._checks import positive as _positive
 from ._checks import vector as _vector
 from ._jit import kernel
-from .backstepping import TorqueOutput
-from .backstepping.kernels import _saturate
 from .errors import ControllerError
 from .laws import N_DIAG, TorqueLayerBase
+from .sides import TorqueOutput, saturate_kernel
 
 __all__ = [
     "MULTIPLIER_KEYS",
@@ -195,7 +194,7 @@ def _step_one(i, eta, wheel_speed, cmd, dt, tau, saturated, rows):  # type: igno
     kp = p.kp
     req0 = kp * err0 + x0
     req1 = kp * err1 + x1
-    tl, tr, sat = _saturate(req0, req1, p.tau_side_max)
+    tl, tr, sat = saturate_kernel(req0, req1, p.tau_side_max)
     tau[i, 0], tau[i, 1] = tl, tr
     saturated[i] = sat
     d = p.diag
@@ -321,7 +320,7 @@ class WheelSpeedPI:
             wheel_speed: measured spin rate of each wheel [rad/s], paper order (fl, rl, rr, fr),
                 positive rolls the robot forward.
 
-        Returns a :class:`~controllers.backstepping.TorqueOutput` whose ``eta_ref`` is the raw
+        Returns a :class:`~controllers.sides.TorqueOutput` whose ``eta_ref`` is the raw
         command, ``error`` is eta* - eta_d and ``estimate`` the integral torques (L, R) [N m].
         """
         self._eta[0] = _vector("eta", eta, 3)

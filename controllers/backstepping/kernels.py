@@ -1,5 +1,5 @@
 """The layer's compiled kernels and the record they read: a robot's row (:data:`ROW`: state,
-gains and geometry, the last step's diagnostics), the yaw-priority saturation, the nominal model
+gains and geometry, the last step's diagnostics), the nominal model
 Q_hat and the per-physics-step law (``_step_one``, looped over the robots by ``_step_batch``).
 
 The transcendental functions are libm's (``math.tanh``, ``math.exp``), the same in every lane of a
@@ -16,32 +16,9 @@ from .._jit import kernel
 from .._pymath import py_max, py_min
 from ..laws import N_DIAG
 from ..reduced_dynamics import coulomb_terms
+from ..sides import saturate_kernel, saturate_sides
 
 __all__ = ["N_PRM", "N_STATE", "N_WS", "ROW", "saturate_sides"]
-
-
-@kernel
-def _saturate(tau_l, tau_r, tau_side_max):  # type: ignore[no-untyped-def]
-    """(tau_L, tau_R, saturated) of saturate_sides."""
-    d_req = tau_r - tau_l
-    s_req = tau_r + tau_l
-    d = py_min(py_max(d_req, -2.0 * tau_side_max), 2.0 * tau_side_max)
-    s_lim = 2.0 * tau_side_max - abs(d)
-    s = py_min(py_max(s_req, -s_lim), s_lim)
-    if d == d_req and s == s_req:
-        return tau_l, tau_r, False
-    return 0.5 * (s - d), 0.5 * (s + d), True
-
-
-def saturate_sides(tau_l: float, tau_r: float, tau_side_max: float) -> tuple[float, float, bool]:
-    """Saturate side torques at +-tau_side_max [N m] with yaw priority.
-
-    The difference D = tau_R - tau_L is clipped to +-2 tau_side_max first; the sum S is then
-    clipped to +-(2 tau_side_max - |D|), the most that both sides can still carry. Inside the box
-    the torques pass unchanged. Returns (tau_L, tau_R, saturated).
-    """
-    tl, tr, sat = _saturate(float(tau_l), float(tau_r), float(tau_side_max))
-    return tl, tr, bool(sat)
 
 
 @kernel
@@ -163,7 +140,7 @@ def _step_one(i, eta, cmd, cross, dt, tau, saturated, rows):  # type: ignore[no-
     u0 = p.inertia * (ff0 - k[0] * e0) - q0 - dh0 - cross[i, 0] - k_r[0] * t0
     u1 = m * (ff1 - k[1] * e1) - q1 - dh1 - cross[i, 1] - k_r[1] * t1
     tl_req, tr_req = _force_to_torques(u0, u1, p.r, p.c)
-    tl, tr, sat = _saturate(tl_req, tr_req, p.tau_side_max)
+    tl, tr, sat = saturate_kernel(tl_req, tr_req, p.tau_side_max)
     if not (sat and p.freeze != 0.0):
         d_max, gamma = p.d_max, p.gamma
         m0, m1 = d_max[0], d_max[1]

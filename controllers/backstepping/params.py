@@ -1,15 +1,14 @@
-"""The gains of the torque layer (:class:`BacksteppingParams`, checked) and what a torque layer
-returns for one robot and one physics step (:class:`TorqueOutput`)."""
+"""The gains of the torque layer (:class:`BacksteppingParams`, checked). (:class:`TorqueOutput`,
+what every torque layer returns for one robot and one step, is ``controllers.sides``'s.)"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 from .._checks import nonnegative as _nonnegative
 from .._checks import positive as _positive
 from ..errors import ControllerError
+from ..sides import TorqueOutput
 
 __all__ = ["REDUCED_MODEL_GAINS", "BacksteppingParams", "TorqueOutput"]
 
@@ -103,60 +102,6 @@ class BacksteppingParams:
         for name in ("anti_windup", "coulomb_at_reference"):
             if not isinstance(getattr(self, name), bool):
                 raise ControllerError(f"{name} must be a bool, got {getattr(self, name)!r}")
-
-
-@dataclass(frozen=True)
-class TorqueOutput:
-    """One output of a torque layer.
-
-    Attributes:
-        tau_L: left side torque (wheels 1, 2 together) [N m], applied (saturated).
-        tau_R: right side torque (wheels 3, 4 together) [N m], applied (saturated).
-        saturated: True when the applied torques differ from the law's request.
-        tau_L_request: left side torque the law asked for before saturation [N m].
-        tau_R_request: right side torque the law asked for before saturation [N m].
-        eta_ref: the velocity (omega [rad/s], v_x [m/s]) the layer tracked this step, body frame
-            (the filtered command for backstepping, the raw command for the PI).
-        eta_ref_dot: its time derivative [rad/s^2, m/s^2] (zeros for the PI).
-        error: tracking error e = eta* - eta_ref [rad/s, m/s].
-        estimate: adaptive offset d_hat (M [N m], F [N]) or the PI's integral torques (L, R) [N m].
-        mu_hat: the backstepping layer's friction estimate used this step [-] (NaN for the PI).
-    """
-
-    tau_L: float
-    tau_R: float
-    saturated: bool
-    tau_L_request: float
-    tau_R_request: float
-    eta_ref: np.ndarray
-    eta_ref_dot: np.ndarray
-    error: np.ndarray
-    estimate: np.ndarray
-    mu_hat: float = float("nan")
-
-    @property
-    def wheel_torques(self) -> np.ndarray:
-        """Per-wheel torques [N m], paper order (fl, rl, rr, fr): each side split equally."""
-        return np.array([self.tau_L, self.tau_L, self.tau_R, self.tau_R]) / 2.0
-
-    @classmethod
-    def from_row(cls, tau: np.ndarray, saturated: object, diag: np.ndarray) -> TorqueOutput:
-        """One robot's output from a batch's rows: tau (2,) applied (tau_L, tau_R) [N m],
-        saturated, and diag (N_DIAG,) in the columns of ``controllers.laws.DIAG``."""
-        d = diag.tolist()
-        tl, tr = tau.tolist()
-        return cls(
-            tau_L=tl,
-            tau_R=tr,
-            saturated=bool(saturated),
-            tau_L_request=d[0],
-            tau_R_request=d[1],
-            eta_ref=np.array(d[2:4]),
-            eta_ref_dot=np.array(d[4:6]),
-            error=np.array(d[6:8]),
-            estimate=np.array(d[8:10]),
-            mu_hat=d[10],
-        )
 
 
 #: The gains the layer was first tuned with, on the reduced model (11)-(12) of the tests:
