@@ -29,12 +29,15 @@ from ._checks import positive as _positive
 from ._jit import kernel
 from ._pymath import py_remainder
 from .errors import ControllerError
-from .laws import N_CMD, STATUS_NONFINITE_COMMAND, STATUS_OK, KinematicCommand, pose3
+from .laws import CMD_START, N_CMD, STATUS_NONFINITE_COMMAND, STATUS_OK, KinematicCommand, pose3
 from .references import RefArrays, RefSample
 
 __all__ = ["STATUS_NONFINITE_COMMAND", "KanayamaBatch", "KanayamaController", "KanayamaParams"]
 
 _NAN = math.nan
+# the command row's columns (``controllers.laws.CMD``), compile-time constants of the kernel
+_OMEGA, _V_X, _OMEGA_BIG = CMD_START["omega"], CMD_START["v_x"], CMD_START["Omega"]
+_QT, _Z, _XD, _CROSS = CMD_START["q_tilde"], CMD_START["z"], CMD_START["x_d"], CMD_START["cross"]
 _BOOL, _INT32 = np.dtype(np.bool_), np.dtype(np.int32)
 
 #: A robot's gains, a record (the batch's ``prm`` is an (n,) array of it; the kernel reads
@@ -80,12 +83,13 @@ def _compute_one(i, q, rq, rv, romega, prm, out, info):  # type: ignore[no-untyp
     omega = wr + vr * (ky * ey + ktheta * set_)
     cr, sr = math.cos(thr), math.sin(thr)
     o = out[i]
-    o[0], o[1], o[2] = omega, v_x, 0.0
-    o[3], o[4], o[5] = -et, cr * (X - Xr) + sr * (Y - Yr), -sr * (X - Xr) + cr * (Y - Yr)
-    o[6], o[7], o[8] = o[3], o[4], o[5]
-    for k in range(9, 20):
+    o[_OMEGA], o[_V_X], o[_OMEGA_BIG] = omega, v_x, 0.0
+    e2, e3 = cr * (X - Xr) + sr * (Y - Yr), -sr * (X - Xr) + cr * (Y - Yr)
+    o[_QT], o[_QT + 1], o[_QT + 2] = -et, e2, e3
+    o[_Z], o[_Z + 1], o[_Z + 2] = -et, e2, e3  # z = q~ (no transverse function)
+    for k in range(_XD, _CROSS):  # x_d, xi, z_s, z_s', phi: meaningless here
         o[k] = _NAN
-    o[20], o[21] = -set_ / ky, -ex
+    o[_CROSS], o[_CROSS + 1] = -set_ / ky, -ex
     if not math.isfinite(omega + v_x):
         info[i, 0], info[i, 1] = omega, v_x
         return STATUS_NONFINITE_COMMAND

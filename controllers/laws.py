@@ -8,9 +8,10 @@ is the one-line message the single-robot API raises for it; bad *arguments* (sha
 inputs) raise ``controllers.errors.ControllerError`` at the Python boundary.
 
 Kinematic laws (:class:`KinematicLawBatch`): ``TransverseBatch`` (``controllers.transverse``),
-``KanayamaBatch`` (``controllers.kanayama``). Their command array has the columns :data:`CMD`; a
-row of it, for one robot, is a :class:`KinematicCommand`, what the single-robot facades
-(:class:`KinematicLaw`) return; :func:`pose3` is their check of a pose.
+``KanayamaBatch`` (``controllers.kanayama``). Their command array (N, N_CMD) float64 has the
+columns :data:`CMD`, the fields of the record :data:`CMD_DTYPE` (:func:`command_records` is its
+record view); a row of it, for one robot, is a :class:`KinematicCommand`, what the single-robot
+facades (:class:`KinematicLaw`) return; :func:`pose3` is their check of a pose.
 
 Torque layers (:class:`TorqueLayerBatch`): ``BacksteppingBatch`` (``controllers.backstepping``),
 ``WheelPIBatch`` (``controllers.wheel_pi``), and the stability study's ``VelocityPIBatch``
@@ -32,6 +33,8 @@ from .references import RefArrays, RefSample
 
 __all__ = [
     "CMD",
+    "CMD_DTYPE",
+    "CMD_START",
     "DIAG",
     "N_CMD",
     "N_DIAG",
@@ -42,33 +45,80 @@ __all__ = [
     "KinematicLawBatch",
     "TorqueLayerBase",
     "TorqueLayerBatch",
+    "command_records",
     "pose3",
 ]
 
-#: Columns of a kinematic law's command array (N, N_CMD), tau time, NaN where meaningless:
+#: A kinematic law's command row, one record per robot (float64 fields, packed, tau time, NaN
+#: where meaningless); the command array (N, N_CMD) is N of them as floats (:func:`command_records`
+#: views one as the other):
 #:
 #: - ``omega`` [rad/s], ``v_x`` [m/s] (body x): the command (unscaled);
 #: - ``Omega`` [rad/s]: oscillator frequency (0 without an oscillator);
-#: - ``q_tilde`` (rad, m, m): Theta^T(theta_r)(q - q_r), q~_1 wrapped, reference frame;
-#: - ``z`` (rad, m, m): the auxiliary error (22) (= q_tilde without a transverse function);
-#: - ``x_d`` (rad, m, m): the transverse function (25);
-#: - ``xi`` [-]: the oscillator state; ``z_s`` [m], ``z_s_dot`` [m/s]: the filter (45);
-#: - ``phi``: (1phi11 [-], 1phi22 [-], 2phi12 [1/m], 2phi22 [1/m]);
-#: - ``cross``: the torque-level coupling c with V' gaining c^T e for eta = command + e.
-CMD: dict[str, int | slice] = {
-    "omega": 0,
-    "v_x": 1,
-    "Omega": 2,
-    "q_tilde": slice(3, 6),
-    "z": slice(6, 9),
-    "x_d": slice(9, 12),
-    "xi": slice(12, 14),
-    "z_s": 14,
-    "z_s_dot": 15,
-    "phi": slice(16, 20),
-    "cross": slice(20, 22),
-}
-N_CMD = 22
+#: - ``q_tilde`` (3,) (rad, m, m): Theta^T(theta_r)(q - q_r), q~_1 wrapped, reference frame;
+#: - ``z`` (3,) (rad, m, m): the auxiliary error (22) (= q_tilde without a transverse function);
+#: - ``x_d`` (3,) (rad, m, m): the transverse function (25);
+#: - ``xi`` (2,) [-]: the oscillator state; ``z_s`` [m], ``z_s_dot`` [m/s]: the filter (45);
+#: - ``phi`` (4,): (1phi11 [-], 1phi22 [-], 2phi12 [1/m], 2phi22 [1/m]);
+#: - ``cross`` (2,): the torque-level coupling c (per [rad/s], [m/s] of e) with the law's V'
+#:   gaining c^T e for eta = (omega, v_x) + e, body frame.
+CMD_DTYPE = np.dtype(
+    [
+        ("omega", np.float64),
+        ("v_x", np.float64),
+        ("Omega", np.float64),
+        ("q_tilde", np.float64, (3,)),
+        ("z", np.float64, (3,)),
+        ("x_d", np.float64, (3,)),
+        ("xi", np.float64, (2,)),
+        ("z_s", np.float64),
+        ("z_s_dot", np.float64),
+        ("phi", np.float64, (4,)),
+        ("cross", np.float64, (2,)),
+    ]
+)
+
+
+def _columns(dtype: np.dtype) -> dict[str, int | slice]:
+    """A packed float64 record's fields as columns of its float view: an int per scalar field,
+    a slice per vector field."""
+    cols: dict[str, int | slice] = {}
+    for name in dtype.names or ():
+        sub, offset = dtype.fields[name][:2]  # type: ignore[index]
+        c0 = offset // 8
+        cols[name] = c0 if sub.shape == () else slice(c0, c0 + sub.shape[0])
+    return cols
+
+
+#: The columns of a command array (N, N_CMD): the fields of :data:`CMD_DTYPE` (an int per
+#: scalar, a slice per vector; units and frames there).
+CMD: dict[str, int | slice] = _columns(CMD_DTYPE)
+#: The first column of each field of :data:`CMD` (a scalar's column): the constants with which a
+#: kernel writes the float array by name (``out[i, CMD_START["z"] + 1]`` is z_2).
+CMD_START: dict[str, int] = {k: c if isinstance(c, int) else c.start for k, c in CMD.items()}
+#: Floats per command row (22).
+N_CMD = CMD_DTYPE.itemsize // 8
+
+
+def command_records(out: np.ndarray) -> np.ndarray:
+    """The (N,) :data:`CMD_DTYPE` record view of a command array ``out`` (N, N_CMD) float64,
+    C order: the same memory, a field by name (``command_records(out)["z"]`` is
+    ``out[:, CMD["z"]]``). Build it once per array (the loop does, when it allocates its own).
+
+    Raises:
+        ControllerError: ``out`` is not a C-ordered float64 (N, N_CMD) array.
+    """
+    if not (
+        isinstance(out, np.ndarray)
+        and out.dtype == np.float64
+        and out.ndim == 2
+        and out.shape[1] == N_CMD
+        and out.flags.c_contiguous
+    ):
+        got = f"{out.dtype} {out.shape}" if isinstance(out, np.ndarray) else type(out).__name__
+        raise ControllerError(f"a command array is C-ordered float64 (N, {N_CMD}), got {got}")
+    return out.view(CMD_DTYPE).reshape(out.shape[0])
+
 
 #: Columns of a torque layer's diagnostics (N, N_DIAG) of the last physics step:
 #:
@@ -99,6 +149,11 @@ STATUS_NONFINITE_COMMAND = 3
 # ------------------------------------------------------------------------------------------------
 # One robot's command, the single-robot protocol, the check of a pose
 # ------------------------------------------------------------------------------------------------
+
+
+_OMEGA, _V_X, _OMEGA_BIG, _Z_S, _Z_S_DOT = (
+    CMD_START[name] for name in ("omega", "v_x", "Omega", "z_s", "z_s_dot")
+)
 
 
 class KinematicCommand:
@@ -136,38 +191,37 @@ class KinematicCommand:
         return cls(row.tolist())
 
     def _get(self, name: str) -> np.ndarray:
-        c = CMD[name]
-        return np.array(self._row[c])  # type: ignore[index]
+        return np.array(self._row[CMD[name]])  # type: ignore[index]
 
     @property
     def omega(self) -> float:
         """Commanded yaw rate [rad/s] (tau time)."""
-        return self._row[0]
+        return self._row[_OMEGA]
 
     @property
     def v_x(self) -> float:
         """Commanded forward speed [m/s], body x (tau time)."""
-        return self._row[1]
+        return self._row[_V_X]
 
     @property
     def Omega(self) -> float:
         """Oscillator frequency [rad/s]."""
-        return self._row[2]
+        return self._row[_OMEGA_BIG]
 
     @property
     def z_s(self) -> float:
         """Filtered error z_s [m] of (45)."""
-        return self._row[14]
+        return self._row[_Z_S]
 
     @property
     def z_s_dot(self) -> float:
         """z_s' [m/s]."""
-        return self._row[15]
+        return self._row[_Z_S_DOT]
 
     @property
     def phi(self) -> tuple[float, float, float, float]:
         """(1phi11, 1phi22, 2phi12, 2phi22)."""
-        return tuple(self._row[16:20])  # type: ignore[return-value]
+        return tuple(self._row[CMD["phi"]])  # type: ignore[return-value]
 
     @property
     def q_tilde(self) -> np.ndarray:
@@ -197,7 +251,7 @@ class KinematicCommand:
     def __repr__(self) -> str:
         return (
             f"KinematicCommand(omega={self.omega!r}, v_x={self.v_x!r}, Omega={self.Omega!r}, "
-            f"z={tuple(self._row[6:9])!r}, z_s={self.z_s!r})"
+            f"z={tuple(self._row[CMD['z']])!r}, z_s={self.z_s!r})"
         )
 
 
@@ -255,8 +309,10 @@ class KinematicLawBatch(Protocol):
     ) -> None:
         """Commands for poses q (N, 3) (theta [rad], X [m], Y [m], world) and the references.
 
-        Writes ``out`` (N, N_CMD) (columns :data:`CMD`) and ``status`` (N,) int32 of the active
-        robots; the state is not changed; the command is remembered for :meth:`advance`.
+        Writes ``out`` (N, N_CMD) float64 (columns :data:`CMD`, the fields of :data:`CMD_DTYPE`:
+        a law that writes by name keeps ``command_records(out)``, made once for the array the
+        loop passes at every tick) and ``status`` (N,) int32 of the active robots; the state is
+        not changed; the command is remembered for :meth:`advance`.
         """
         ...
 

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from ssmr_mj.controllers._jit import kernel
-from ssmr_mj.controllers.laws import CMD, N_DIAG
+from ssmr_mj.controllers.laws import CMD_START, N_DIAG
 from ssmr_mj.controllers.references import RefArrays
 
 from .custom import raised
@@ -55,8 +55,7 @@ __all__ = [
 #: The law status of a robot whose law raised (its message: ``describe``).
 STATUS_RAISED = 101
 
-_QT = CMD["q_tilde"].start  # type: ignore[union-attr]
-_CROSS: slice = CMD["cross"]  # type: ignore[assignment]
+_QT, _CROSS = CMD_START["q_tilde"], CMD_START["cross"]
 _PERM = np.array([1, 2, 0])  # (theta, X, Y) -> (x, y, theta)
 
 
@@ -286,7 +285,7 @@ class PythonLawBatch(_Grouped):
             else:
                 out[g.robots[o.active], 0:2] = u[o.active]
         # q~ = Theta^T(theta_r)(q - q_r), q~_1 wrapped: the error every law's log shows
-        _q_tilde(q, ref.q, active, out, _QT, _CROSS.start, _CROSS.start + 1)
+        _q_tilde(q, ref.q, active, out, _QT, _CROSS, _CROSS + 1)
 
     def advance(self, dtau: np.ndarray, active: np.ndarray) -> None:
         """Nothing: the law's own state, if any, is its business (it gets t at each tick)."""

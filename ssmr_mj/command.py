@@ -27,7 +27,6 @@ import numpy as np
 
 from ssmr_mj.controllers._jit import kernel
 from ssmr_mj.controllers._pymath import py_max, py_min
-from ssmr_mj.controllers.laws import CMD
 from ssmr_mj.controllers.scaling import rate_one, scale_one
 
 __all__ = [
@@ -50,7 +49,6 @@ DIVERGENCE = {"speed": 10.0, "omega": 100.0, "position_error": 50.0}
 LAW, NONFINITE = 1, 2
 UNSTABLE_NONFINITE, UNSTABLE_SPEED, UNSTABLE_OMEGA, UNSTABLE_POSITION = 3, 4, 5, 6
 
-_CROSS0 = CMD["cross"].start  # type: ignore[union-attr]
 _SPEED, _OMEGA = DIVERGENCE["speed"], DIVERGENCE["omega"]
 _POSITION = DIVERGENCE["position_error"]
 
@@ -128,9 +126,10 @@ def shape_commands(lim, out, cmd, status, active, q, eta, ref_q):  # type: ignor
     """The tick of every active robot (module docstring): writes its fields of ``out`` (a
     :class:`CommandState`); the others' are untouched.
 
-    ``lim``: a :class:`CommandLimits`; cmd (N, N_CMD) the law's output
-    (``controllers.laws.CMD``) and status (N,) its codes; active (N,) bool; q (N, 3) the pose
-    (world), eta (N, 3) the velocity (body frame) and ref_q (N, 3) the reference pose (world).
+    ``lim``: a :class:`CommandLimits`; cmd (N,) the law's output as records
+    (``controllers.laws.CMD_DTYPE``, read by name) and status (N,) its codes; active (N,) bool;
+    q (N, 3) the pose (world), eta (N, 3) the velocity (body frame) and ref_q (N, 3) the
+    reference pose (world).
 
     Returns the number of active robots whose code is not 0 (the loop's test for the rare path).
     """
@@ -143,7 +142,8 @@ def shape_commands(lim, out, cmd, status, active, q, eta, ref_q):  # type: ignor
             out.code[i] = LAW
             coded += 1
             continue
-        w, v = cmd[i, 0], cmd[i, 1]
+        c = cmd[i]
+        w, v = c.omega, c.v_x
         if not (math.isfinite(w) and math.isfinite(v)):
             out.code[i] = NONFINITE
             coded += 1
@@ -175,10 +175,10 @@ def shape_commands(lim, out, cmd, status, active, q, eta, ref_q):  # type: ignor
             e0 = p0 + py_min(py_max(e0 - p0, -h0), h0)
             e1 = p1 + py_min(py_max(e1 - p1, -h1), h1)
         out.eta_d[i, 0], out.eta_d[i, 1] = e0, e1
-        out.cross[i, 0], out.cross[i, 1] = cmd[i, _CROSS0], cmd[i, _CROSS0 + 1]
+        out.cross[i, 0], out.cross[i, 1] = c.cross[0], c.cross[1]
         out.dtau[i] = s * lim.control_dt
-        c = _unstable(q, eta, ref_q, i)
-        out.code[i] = c
-        if c != 0:
+        code = _unstable(q, eta, ref_q, i)
+        out.code[i] = code
+        if code != 0:
             coded += 1
     return coded

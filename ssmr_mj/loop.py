@@ -40,7 +40,7 @@ import numpy as np
 
 from ssmr_mj.controllers._bind import bind_kernel
 from ssmr_mj.controllers._jit import kernel
-from ssmr_mj.controllers.laws import N_CMD
+from ssmr_mj.controllers.laws import N_CMD, command_records
 from ssmr_mj.controllers.references import RefArrays
 
 from . import command
@@ -59,7 +59,10 @@ class LoopState:
         tau: (N,) scaled time [s] (reference clock).
         s: (N,) scaling factor of the held command [-].
         eta_d: (N, 2) held command (omega_d [rad/s], v_xd [m/s]), body frame, after scaling.
-        cmd: (N, N_CMD) the law's last output (``controllers.laws.CMD`` columns).
+        cmd: (N, N_CMD) the law's last output (``controllers.laws.CMD`` columns), what the law
+            writes (``KinematicLawBatch.compute``).
+        cmd_rec: (N,) the same memory as records (``controllers.laws.CMD_DTYPE``: ``omega``,
+            ``v_x``, ``z``, ... by name), what the loop's kernels read.
         cross: (N, 2) the law's coupling for the torque layer (held).
         raw_prev: (N, 2) the previous tick's unscaled command (rate limit).
         dtau_prev: (N,) d tau of the previous tick [s].
@@ -77,6 +80,7 @@ class LoopState:
     s: np.ndarray = field(init=False)
     eta_d: np.ndarray = field(init=False)
     cmd: np.ndarray = field(init=False)
+    cmd_rec: np.ndarray = field(init=False)
     cross: np.ndarray = field(init=False)
     raw_prev: np.ndarray = field(init=False)
     dtau_prev: np.ndarray = field(init=False)
@@ -94,6 +98,7 @@ class LoopState:
         self.s = np.ones(n)
         self.eta_d = np.zeros((n, 2))
         self.cmd = np.full((n, N_CMD), np.nan)
+        self.cmd_rec = command_records(self.cmd)  # one view for the run, not one per tick
         self.cross = np.zeros((n, 2))
         self.raw_prev = np.zeros((n, 2))
         self.dtau_prev = np.ones(n)
@@ -111,10 +116,11 @@ class LoopObserver(Protocol):
 
     Each gets the loop itself; what it reads there is the loop's live arrays, valid during the
     call (copy what you keep): ``loop.state`` (``LoopState``: the held command ``eta_d``, the
-    scaling ``s``, the law's output ``cmd``, the clock ``tau``, ``active``), ``loop.ref`` (the
-    reference of the tick), ``loop.side_torques``, ``loop.wheel_mu``, ``loop.p.plant`` (``q``,
-    ``eta``, ``wheel_speed``), ``loop.log`` (the samples so far). An observer must not write
-    them: the run's bits do not depend on its observers (tested).
+    scaling ``s``, the law's output ``cmd`` and its records ``cmd_rec``, the clock ``tau``,
+    ``active``), ``loop.ref`` (the reference of the tick), ``loop.side_torques``,
+    ``loop.wheel_mu``, ``loop.p.plant`` (``q``, ``eta``, ``wheel_speed``), ``loop.log`` (the
+    samples so far). An observer must not write them: the run's bits do not depend on its
+    observers (tested).
 
     - ``on_reset(loop)``: after :meth:`ClosedLoop.reset` bound the arrays, before the first tick.
     - ``on_tick(loop, k)``: after the control tick at physics step k (t = k dt [s]): the held
@@ -220,7 +226,7 @@ class ClosedLoop:
         fr = p.friction
         inputs = SampleInputs(
             dt=self.dt, tau=st.tau, s=st.s, ref_q=self._ref.q, q=p.plant.q, eta_d=st.eta_d,
-            cmd=st.cmd, mu_now=self._mu, has_mu=p.terrain is not None, mu_hat=fr.mu_hat,
+            cmd=st.cmd_rec, mu_now=self._mu, has_mu=p.terrain is not None, mu_hat=fr.mu_hat,
             mu_used=fr.mu_used, scaled=p.scaled, limits=p.limits, a_col=A_MAX_COL,
             torque_plant=self._torque, tau_side=self._tau_side, moving=self._moving,
             last_sample=st.last_sample, sat_steps=st.sat_steps, count=self.log.count,
@@ -257,7 +263,7 @@ class ClosedLoop:
             s=st.s, eta_d=st.eta_d, cross=st.cross, raw_prev=st.raw_prev, dtau_prev=st.dtau_prev,
             has_prev=st.has_prev, misses=st.rate_misses, dtau=self._dtau, code=self._code,
         )  # fmt: skip
-        args = (lim, out, st.cmd, self._status, st.active, p.plant.q, p.plant.eta)
+        args = (lim, out, st.cmd_rec, self._status, st.active, p.plant.q, p.plant.eta)
         self._shape = bind_kernel(shape_commands, *args, given=(ref_q,))
         self._shaped_ref_q = ref_q
 

@@ -25,7 +25,6 @@ import numpy as np
 
 from ssmr_mj.controllers._jit import kernel
 from ssmr_mj.controllers._pymath import py_remainder
-from ssmr_mj.controllers.laws import CMD
 
 from .errors import InputError
 
@@ -242,11 +241,6 @@ class BatchLog:
 # filling a batch's log: the loop's own signals of one sample (the plant writes its measurement)
 
 
-# the law's columns (controllers.laws.CMD), as compile-time constants of the kernel
-_OMEGA_BIG, _QT, _Z = CMD["Omega"], CMD["q_tilde"].start, CMD["z"].start  # type: ignore[union-attr]
-_XI, _ZS, _PHI = CMD["xi"].start, CMD["z_s"], CMD["phi"].start  # type: ignore[union-attr]
-
-
 @kernel
 def _error_row(q, q_r, i, out):  # type: ignore[no-untyped-def]
     w = py_remainder(q[i, 0] - q_r[i, 0], 2.0 * math.pi)
@@ -267,7 +261,8 @@ class SampleInputs(NamedTuple):
         ref_q: (N, 3) reference pose (theta_r [rad], X_r [m], Y_r [m]), world frame.
         q: (N, 3) measured pose (theta [rad], X [m], Y [m]), world frame.
         eta_d: (N, 2) held command (omega_d [rad/s], v_xd [m/s]), body frame, after scaling.
-        cmd: (N, N_CMD) the law's last output, ``controllers.laws.CMD`` columns.
+        cmd: (N,) the law's last output as records (``controllers.laws.CMD_DTYPE``), the loop's
+            view of its (N, N_CMD) command array.
         mu_now: (N, 4) friction coefficient in force at each wheel [-], paper order.
         has_mu: whether ``mu_now`` is logged (a terrain is set).
         mu_hat: (N,) online friction estimate [-] (NaN where none runs).
@@ -341,29 +336,29 @@ class SampleLog(NamedTuple):
 def fill_sample(inp, out, which, row, k):  # type: ignore[no-untyped-def]
     """Sample ``row`` of the robots in ``which`` (N,) bool at physics step k: the loop's signals
     (``out``, a :class:`SampleLog`) from its arrays (``inp``, a :class:`SampleInputs`): the
-    tick's command and law outputs (``cmd`` in ``controllers.laws.CMD`` columns), the clock, the
-    reference, the error, the friction in force where ``has_mu``, the estimate and the limit,
-    the torques and the fraction of saturated torque steps since the last sample; then the
-    robot's sample is counted (``count``). The plant writes its own measurement (q, eta,
-    wheels, loads) into the same row."""
-    cmd = inp.cmd
+    tick's command and law outputs (``cmd``, records ``controllers.laws.CMD_DTYPE``, read by
+    name), the clock, the reference, the error, the friction in force where ``has_mu``, the
+    estimate and the limit, the torques and the fraction of saturated torque steps since the
+    last sample; then the robot's sample is counted (``count``). The plant writes its own
+    measurement (q, eta, wheels, loads) into the same row."""
     for i in range(which.shape[0]):
         if not which[i]:
             continue
+        c = inp.cmd[i]
         out.t[i, row] = k * inp.dt
         out.tau[i, row] = inp.tau[i]
         out.s[i, row] = inp.s[i]
         for j in range(3):
             out.q_r[i, row, j] = inp.ref_q[i, j]
-            out.q_tilde[i, row, j] = cmd[i, _QT + j]
-            out.z[i, row, j] = cmd[i, _Z + j]
+            out.q_tilde[i, row, j] = c.q_tilde[j]
+            out.z[i, row, j] = c.z[j]
         _error_row(inp.q, inp.ref_q, i, out.err[i, row])
         out.eta_cmd[i, row, 0], out.eta_cmd[i, row, 1] = inp.eta_d[i, 0], inp.eta_d[i, 1]
-        out.Omega[i, row] = cmd[i, _OMEGA_BIG]
-        out.xi[i, row, 0], out.xi[i, row, 1] = cmd[i, _XI], cmd[i, _XI + 1]
-        out.z_s[i, row] = cmd[i, _ZS]
+        out.Omega[i, row] = c.Omega
+        out.xi[i, row, 0], out.xi[i, row, 1] = c.xi[0], c.xi[1]
+        out.z_s[i, row] = c.z_s
         for j in range(4):
-            out.phi[i, row, j] = cmd[i, _PHI + j]
+            out.phi[i, row, j] = c.phi[j]
             if inp.has_mu:
                 out.mu[i, row, j] = inp.mu_now[i, j]
         out.mu_hat[i, row] = inp.mu_hat[i]

@@ -22,13 +22,19 @@ import numpy as np
 
 from .._jit import kernel
 from .._pymath import py_hypot, py_remainder
-from ..laws import STATUS_NONFINITE_COMMAND, STATUS_OK
+from ..laws import CMD_START, STATUS_NONFINITE_COMMAND, STATUS_OK
 
 _HALF_PI = 0.5 * math.pi
 _TWO_PI = 2.0 * math.pi
 _QUARTER_PI2 = _HALF_PI * _HALF_PI
 #: |det H| below this is treated as singular (H is O(1) for admissible Phi).
 DET_H_MIN = 1e-9
+
+# the command row's columns (``controllers.laws.CMD``), compile-time constants of compute_one
+_OMEGA, _V_X, _OMEGA_BIG = CMD_START["omega"], CMD_START["v_x"], CMD_START["Omega"]
+_QT, _Z, _XD, _XI = CMD_START["q_tilde"], CMD_START["z"], CMD_START["x_d"], CMD_START["xi"]
+_ZS, _ZSD = CMD_START["z_s"], CMD_START["z_s_dot"]
+_PHI, _CROSS = CMD_START["phi"], CMD_START["cross"]
 
 #: Status codes of the transverse law (``TransverseBatch.describe`` gives the message):
 #: Phi(z_s) violates (32)-(33); H is singular (|det H| < DET_H_MIN); the command is not finite
@@ -350,13 +356,13 @@ def compute_one(i, q, rq, rdq, state, prm, phix, out, last, info):  # type: igno
     omega = r1 + n1 * Om
 
     o = out[i]
-    o[0], o[1], o[2] = omega, v_x, Om
-    o[3], o[4], o[5] = e1, e2, e3
-    o[6], o[7], o[8] = z1, z2, z3
-    o[9], o[10], o[11] = xd1, xd2, xd3
-    o[12], o[13], o[14], o[15] = x1, x2, zs, zsd
-    o[16], o[17], o[18], o[19] = p11, p22, q12, q22
-    o[20], o[21] = z1 - g2 * z2 - g3 * z3, c1 * z2 + s1 * z3
+    o[_OMEGA], o[_V_X], o[_OMEGA_BIG] = omega, v_x, Om
+    o[_QT], o[_QT + 1], o[_QT + 2] = e1, e2, e3
+    o[_Z], o[_Z + 1], o[_Z + 2] = z1, z2, z3
+    o[_XD], o[_XD + 1], o[_XD + 2] = xd1, xd2, xd3
+    o[_XI], o[_XI + 1], o[_ZS], o[_ZSD] = x1, x2, zs, zsd
+    o[_PHI], o[_PHI + 1], o[_PHI + 2], o[_PHI + 3] = p11, p22, q12, q22
+    o[_CROSS], o[_CROSS + 1] = z1 - g2 * z2 - g3 * z3, c1 * z2 + s1 * z3
     held.Omega = Om
     held.filter_input = math.sqrt(z2 * z2 + z3 * z3 + p.eps2)
     held.has_command = 1.0
