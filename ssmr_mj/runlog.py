@@ -345,20 +345,21 @@ def fill_sample(inp, out, which, row, k):  # type: ignore[no-untyped-def]
         if not which[i]:
             continue
         c = inp.cmd[i]
+        qt, z, phi = c.q_tilde, c.z, c.phi  # the record's fields, once
         out.t[i, row] = k * inp.dt
         out.tau[i, row] = inp.tau[i]
         out.s[i, row] = inp.s[i]
         for j in range(3):
             out.q_r[i, row, j] = inp.ref_q[i, j]
-            out.q_tilde[i, row, j] = c.q_tilde[j]
-            out.z[i, row, j] = c.z[j]
+            out.q_tilde[i, row, j] = qt[j]
+            out.z[i, row, j] = z[j]
         _error_row(inp.q, inp.ref_q, i, out.err[i, row])
         out.eta_cmd[i, row, 0], out.eta_cmd[i, row, 1] = inp.eta_d[i, 0], inp.eta_d[i, 1]
         out.Omega[i, row] = c.Omega
         out.xi[i, row, 0], out.xi[i, row, 1] = c.xi[0], c.xi[1]
         out.z_s[i, row] = c.z_s
         for j in range(4):
-            out.phi[i, row, j] = c.phi[j]
+            out.phi[i, row, j] = phi[j]
             if inp.has_mu:
                 out.mu[i, row, j] = inp.mu_now[i, j]
         out.mu_hat[i, row] = inp.mu_hat[i]
