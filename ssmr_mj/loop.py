@@ -397,8 +397,13 @@ class ClosedLoop:
     def measure(self, which: np.ndarray) -> None:
         """Before the tick: the plant's state at t_k (pose, velocity, wheels, loads) of the running
         robots in ``which`` (N,) bool into their next row (counted by :meth:`record`)."""
-        if self._n_active > 0 if which is self.state.active else which.any():
+        if self._any(which):
             self.p.plant.measure(self.log.signals, self._row, which)
+
+    def _any(self, which: np.ndarray) -> bool:
+        """``which.any()``; for the live mask ``state.active`` the running count (kept by
+        :meth:`_stop`), without a reduction."""
+        return self._n_active > 0 if which is self.state.active else bool(which.any())
 
     def record(self, k: int, which: np.ndarray, measured: bool) -> None:
         """After the torque layer: one sample of the running robots in ``which`` (N,) bool, at
@@ -408,7 +413,7 @@ class ClosedLoop:
 
         The running robots share their row (every one is sampled at every logged step; a robot
         that stops stops counting): :meth:`run` moves it on after each logged sample."""
-        if not (self._n_active > 0 if which is self.state.active else which.any()):
+        if not self._any(which):
             return
         if not measured:
             self.p.plant.measure(self.log.signals, self._row, which)
