@@ -2,7 +2,8 @@
 real runs, against the exact replay of the same run through ``mujoco.mj_step`` and through a raw
 ``Batch.step``.
 
-Run: ``python benchmarks/bench_step_parts.py [--scenario NAME] [--duration S] [--rounds R]``.
+Run: ``python benchmarks/bench_step_parts.py [--scenario NAME] [--duration S] [--rounds R]``
+(a scenario on the MuJoCo plant; default ``figure-eight``, 10 s, 6 rounds: about 15 s).
 
 A part's call in a run costs more than the same call repeated on its own (``timeit``): between
 two calls of a kernel the MuJoCo step and the other parts run, so its arrays and code are no
@@ -164,6 +165,8 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=6)
     a = ap.parse_args()
     sc = with_overrides(load_scenario(a.scenario), record=False, duration=a.duration)
+    if not isinstance(build_batch([sc]).plant, MujocoBatchPlant):
+        sys.exit(f"bench_step_parts: scenario {a.scenario!r} is not on the MuJoCo plant")
     inp = plant_inputs([sc])
     steps = inp.torques.shape[0] - 1
     parts = loop_parts(sc, a.rounds)
