@@ -58,10 +58,8 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch
 
-try:  # run as a script from a source checkout without installing the package
-    import ssmr_mj  # noqa: F401
-except ModuleNotFoundError:  # pragma: no cover
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+# a benchmark measures the checkout it is in, even where another ssmr-mj is installed
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from ssmr_mj.batch import build_batch
 from ssmr_mj.errors import SimulationError, SsmrError

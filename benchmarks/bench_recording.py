@@ -21,6 +21,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+# a benchmark measures the checkout it is in, even where another ssmr-mj is installed
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
 from ssmr_mj.paths import default_scene
 from ssmr_mj.plots import paper_figures
 from ssmr_mj.recording import write_recording
