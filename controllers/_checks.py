@@ -112,3 +112,26 @@ def readonly(a: np.ndarray) -> np.ndarray:
     v = a.view()
     v.flags.writeable = False
     return v
+
+
+def row_columns(row: np.dtype, *names: str) -> tuple[int, ...]:
+    """The float64 column where each named field of the record ``row`` starts, then the row's
+    width in columns: what a batch's (n, width) work array and its float views (state,
+    parameters, diagnostics) are sliced by. The record must be packed float64 (every field
+    float64 or an array of them, no gap), so that the float view and the record share columns.
+
+    Raises:
+        ControllerError: a field is not float64, the record has a gap, or a name is not a field.
+    """
+    width = 0
+    for name in row.names or ():
+        sub, offset = row.fields[name][:2]  # type: ignore[index]
+        if sub.base != np.float64 or offset != 8 * width:
+            raise ControllerError(f"record field {name!r} is not packed float64 at column {width}")
+        width += sub.itemsize // 8
+    if row.itemsize != 8 * width:
+        raise ControllerError(f"record of {row.itemsize} bytes is not {width} float64 columns")
+    missing = [n for n in names if n not in (row.names or ())]
+    if missing:
+        raise ControllerError(f"record has no field {missing[0]!r}")
+    return (*(row.fields[n][1] // 8 for n in names), width)  # type: ignore[index]

@@ -59,7 +59,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._bind import bind_kernel
-from ._checks import batch_array, params_tuple
+from ._checks import batch_array, params_tuple, row_columns
 from ._checks import nonnegative as _nonnegative
 from ._checks import positive as _positive
 from ._checks import readonly as _readonly
@@ -148,9 +148,8 @@ ROW = np.dtype(
     ]
 )
 #: The float columns of the state and of the parameters in a row of ``ROW``.
-N_STATE = ROW.fields["alpha"][1] // 8
-N_PRM = ROW.itemsize // 8 - N_STATE
-N_WS = N_STATE + N_PRM
+N_STATE, N_WS = row_columns(ROW, "alpha")
+N_PRM = N_WS - N_STATE
 
 
 @kernel

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._checks import nonnegative as _nonnegative
-from ._checks import params_tuple
+from ._checks import params_tuple, row_columns
 from ._checks import positive as _positive
 from ._checks import vector as _vector
 from ._jit import kernel
@@ -145,10 +145,9 @@ ROW = np.dtype(
     ]
 )
 #: The float columns of the state, the parameters and the diagnostics in a row of ``ROW``.
-N_STATE = ROW.fields["kp"][1] // 8
-N_PRM = ROW.fields["diag"][1] // 8 - N_STATE
-N_WS = N_STATE + N_PRM + N_DIAG
-assert ROW.itemsize == 8 * N_WS
+N_STATE, _DIAG0, N_WS = row_columns(ROW, "kp", "diag")
+N_PRM = _DIAG0 - N_STATE
+assert N_WS == _DIAG0 + N_DIAG  # the diagnostics last
 
 
 @kernel

@@ -103,3 +103,24 @@ def test_loop_reads_what_the_law_wrote(law: str) -> None:
     assert check.bad == []
     # the law wrote a real command, not the loop's NaN fill
     assert np.isfinite(st.cmd[:, [CMD["omega"], CMD["v_x"]]]).all()
+
+
+def test_row_columns_reads_a_packed_float_record_and_refuses_any_other() -> None:
+    """The work rows' column counts (state, parameters, diagnostics) come from their records:
+    the column of each field and the width, for packed float64 records only."""
+    from ssmr_mj.controllers._checks import row_columns
+
+    rec = np.dtype([("a", np.float64), ("b", np.float64, (3,)), ("c", np.float64, (2,))])
+    assert row_columns(rec, "b", "c") == (1, 4, 6)
+    view = np.zeros((2, 6)).view(rec).reshape(2)
+    view["c"][1] = (7.0, 8.0)
+    assert view.view(np.float64).reshape(2, 6)[1, 4:].tolist() == [7.0, 8.0]
+    assert row_columns(CMD_DTYPE)[-1] == N_CMD
+    for bad in (
+        np.dtype([("a", np.float64), ("n", np.int64)]),  # not float
+        np.dtype({"names": ["a", "b"], "formats": [np.float64, np.float64], "offsets": [0, 16]}),
+    ):
+        with pytest.raises(ControllerError):
+            row_columns(bad)
+    with pytest.raises(ControllerError, match="no field 'z'"):
+        row_columns(rec, "z")

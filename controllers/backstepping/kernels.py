@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from .._checks import row_columns
 from .._jit import kernel
 from .._pymath import py_max, py_min
 from ..laws import N_DIAG
@@ -73,11 +74,10 @@ ROW = np.dtype(
     ]
 )
 #: The float columns of the state, the parameters and the diagnostics in a row of ``ROW``.
-N_STATE = ROW.fields["k"][1] // 8
-N_PRM = ROW.fields["diag"][1] // 8 - N_STATE
-_WS_P, _WS_D = N_STATE, N_STATE + N_PRM
-N_WS = N_STATE + N_PRM + N_DIAG
-assert ROW.itemsize == 8 * N_WS
+N_STATE, _WS_D, N_WS = row_columns(ROW, "k", "diag")
+N_PRM = _WS_D - N_STATE
+_WS_P = N_STATE
+assert N_WS == _WS_D + N_DIAG  # the diagnostics last
 
 
 @kernel
