@@ -165,7 +165,7 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=6)
     a = ap.parse_args()
     sc = with_overrides(load_scenario(a.scenario), record=False, duration=a.duration)
-    if not isinstance(build_batch([sc]).plant, MujocoBatchPlant):
+    if sc.plant.kind != "mujoco":  # (the scenario says it: no batch built to find out)
         sys.exit(f"bench_step_parts: scenario {a.scenario!r} is not on the MuJoCo plant")
     inp = plant_inputs([sc])
     steps = inp.torques.shape[0] - 1
