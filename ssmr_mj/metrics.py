@@ -78,13 +78,20 @@ def torque_chatter(t: np.ndarray, torque: np.ndarray) -> tuple[float, float] | N
     """
     if len(t) < 2 or not np.all(np.isfinite(torque)):
         return None
+    mean, _ = chatter_windows(t, torque)
+    k = int(np.argmax(mean))
+    return float(mean[k]), float(t[k])
+
+
+def chatter_windows(t: np.ndarray, torque: np.ndarray) -> tuple[np.ndarray, int]:
+    """The sliding figure behind :func:`torque_chatter`: for each window start t[k], the mean
+    |tau(t_k+1) - tau(t_k)| over the window [N m per log sample], the larger side; and the
+    window's length in samples. t (n,) uniform [s], torque (n, 2) [N m], n >= 2, finite."""
     d = np.abs(np.diff(torque, axis=0))  # (n - 1, 2)
     step = (t[-1] - t[0]) / (len(t) - 1)
     w = min(len(d), max(1, round(CHATTER_WINDOW_S / step)))
     c = np.concatenate([np.zeros((1, 2)), np.cumsum(d, axis=0)])
-    mean = np.max(c[w:] - c[:-w], axis=1) / w  # (n - w,) per window start, the larger side
-    k = int(np.argmax(mean))
-    return float(mean[k]), float(t[k])
+    return np.max(c[w:] - c[:-w], axis=1) / w, w  # (n - w,) per window start
 
 
 def _extreme(x: np.ndarray, mask: np.ndarray, fn: Any, init: float) -> list[float | None]:

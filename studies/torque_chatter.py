@@ -58,7 +58,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from ssmr_mj.controllers.backstepping import BacksteppingParams, BacksteppingTorque  # noqa: E402
-from ssmr_mj.metrics import torque_chatter  # noqa: E402
+from ssmr_mj.metrics import chatter_windows, torque_chatter  # noqa: E402
 from ssmr_mj.model import load_model  # noqa: E402
 from ssmr_mj.plant.single import MujocoPlant  # noqa: E402
 from ssmr_mj.runner import run_batch  # noqa: E402
@@ -306,12 +306,9 @@ def peaks(log: dict[str, np.ndarray], bound: float, apart_s: float = 2.0) -> lis
     """The distinct windows of a run above ``bound`` [N m]: the sliding figure of
     ``torque_chatter`` (1 s windows), its largest values at least ``apart_s`` apart, each with the
     reversals of the measured yaw rate and v_x (``eta`` [rad/s, m/s], body frame) inside it."""
-    t, tau = log["t"], log["torque"]
-    step = (t[-1] - t[0]) / (len(t) - 1)
-    w = round(1.0 / step)
-    c = np.concatenate([np.zeros((1, 2)), np.cumsum(np.abs(np.diff(tau, axis=0)), axis=0)])
-    fig = np.max(c[w:] - c[:-w], axis=1) / w
-    apart = round(apart_s / step)
+    t = log["t"]
+    fig, w = chatter_windows(t, log["torque"])
+    apart = round(apart_s / ((t[-1] - t[0]) / (len(t) - 1)))
     out: list[int] = []
     for k in np.argsort(-fig):
         if fig[k] <= bound:
