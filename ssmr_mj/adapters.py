@@ -56,6 +56,9 @@ __all__ = [
 STATUS_RAISED = 101
 
 _QT, _CROSS = CMD_START["q_tilde"], CMD_START["cross"]
+#: The columns a user's law writes: (omega, v_x), adjacent in the command row.
+_OMEGA_VX = slice(CMD_START["omega"], CMD_START["v_x"] + 1)
+assert CMD_START["v_x"] == CMD_START["omega"] + 1, "a user's (omega, v_x) is written as one slice"
 _PERM = np.array([1, 2, 0])  # (theta, X, Y) -> (x, y, theta)
 
 
@@ -281,9 +284,9 @@ class PythonLawBatch(_Grouped):
                 u = _output(u, len(g.robots), 2, f"{g.label}.compute",
                             "(omega [rad/s], v_x [m/s])")  # fmt: skip
             if idx is None and o.active.all():
-                out[:, 0:2] = u
+                out[:, _OMEGA_VX] = u
             else:
-                out[g.robots[o.active], 0:2] = u[o.active]
+                out[g.robots[o.active], _OMEGA_VX] = u[o.active]
         # q~ = Theta^T(theta_r)(q - q_r), q~_1 wrapped: the error every law's log shows
         _q_tilde(q, ref.q, active, out, _QT, _CROSS, _CROSS + 1)
 
