@@ -20,6 +20,11 @@ The replays drive the run's own trajectory (checked bit for bit at the end), tim
 same way: ``mj_step`` on the batch's MjData (the benchmark's "exact replay") and the plant's raw
 ``Batch.step`` (stage ``mjSTAGE_VEL``, as the plant calls it), without and with the plant's
 after-step kernel; their difference is what stepping through ``mujoco.batch`` costs at N = 1.
+A fourth replay steps the MjData the way a plant on its own MjData would have to, to keep the
+batch's contract (the state row is the truth, written by the loop and read back; positions and
+velocities current after each step for the next measurement): ``mj_setState``, ``mj_step2``,
+``mj_step1``, ``mj_getState``, and one more ``mj_step1`` after a friction change. Its four calls
+from Python cost more than ``mujoco.batch``'s one, which is why the plant keeps the batch at N = 1.
 """
 
 from __future__ import annotations
@@ -49,6 +54,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_closed_loop import Inputs, plant_inputs
 
 _clock = time.perf_counter_ns
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # mujoco.batch's state row
+#: A plant on its own MjData with mujoco.batch's contract (the state row is the truth, positions
+#: and velocities current after a step): the row set before, read after, step2 then step1.
+_ONE_DATA = "one MjData: setState, step2, step1, getState"
+_DATA_REPLAYS = ("mj_step", _ONE_DATA)
 
 # (label, owner, attribute): owner "loop", "plant" or a part of the loop's ``p``
 _LOOP_PARTS = (
@@ -118,7 +128,7 @@ def replays(sc: Scenario, inp: Inputs, rounds: int) -> dict[str, np.ndarray]:
     steps, kc, geoms = inp.torques.shape[0] - 1, inp.k_ctrl, ids.wheel_geoms
     out: dict[str, list[np.ndarray]] = {}
     for _ in range(rounds):
-        for name in ("mj_step", "raw Batch.step", "raw Batch.step + after-step kernel"):
+        for name in (*_DATA_REPLAYS, "raw Batch.step", "raw Batch.step + after-step kernel"):
             plant = MujocoBatchPlant(m, n=1)
             plant.reset(np.asarray(sc.initial.q, float)[None])
             b = plant.batch
@@ -127,11 +137,26 @@ def replays(sc: Scenario, inp: Inputs, rounds: int) -> dict[str, np.ndarray]:
             ctrl, fr = b.bind("ctrl"), b.expand("geom_friction")
             wall = np.empty(steps, dtype=np.int64)
             step: Callable[[int], object]
+            row = np.empty(mujoco.mj_stateSize(mm, _STATE))
+            mujoco.mj_getState(mm, d, row, _STATE)
+            c0 = (b.bind("ctrl").ctypes.data - b.state.ctypes.data) // 8  # ctrl in a state row
+            fresh = [True]  # the position stage is current (False after a friction change)
             if name == "mj_step":
 
                 def step(k: int, d=d, mm=mm) -> object:  # type: ignore[no-untyped-def]
                     d.ctrl[ids.ctrl] = tau[k, 0]
                     return mujoco.mj_step(mm, d)
+            elif name == _ONE_DATA:
+
+                def step(k: int, d=d, mm=mm, row=row, c0=c0, fresh=fresh) -> object:  # type: ignore[no-untyped-def]
+                    row[c0 + ids.ctrl] = tau[k, 0]
+                    mujoco.mj_setState(mm, d, row, _STATE)
+                    if not fresh[0]:
+                        mujoco.mj_step1(mm, d)
+                        fresh[0] = True
+                    mujoco.mj_step2(mm, d)
+                    mujoco.mj_step1(mm, d)  # positions and velocities current, as mjSTAGE_VEL
+                    return mujoco.mj_getState(mm, d, row, _STATE)
             else:
                 with_after = name.endswith("kernel")
 
@@ -142,14 +167,15 @@ def replays(sc: Scenario, inp: Inputs, rounds: int) -> dict[str, np.ndarray]:
 
             for k in range(steps):
                 if k % kc == 0:
-                    if name == "mj_step":
+                    if name in _DATA_REPLAYS:
                         mm.geom_friction[geoms, 0] = inp.friction[k // kc, 0]
+                        fresh[0] = False
                     else:
                         fr[:, geoms, 0] = inp.friction[k // kc]
                 t0 = _clock()
                 step(k)
                 wall[k] = _clock() - t0
-            final = np.concatenate([d.qpos, d.qvel]) if name == "mj_step" else None
+            final = np.concatenate([d.qpos, d.qvel]) if name in _DATA_REPLAYS else None
             if final is None:
                 final = np.concatenate([b.bind("qpos"), b.bind("qvel")], axis=1)[0]
             if final.tobytes() != inp.final[0].tobytes():
@@ -179,7 +205,7 @@ def main() -> None:
         if t.size == 0:
             continue
         m = t.min(axis=0)
-        print(f"   {label:<44} {m.sum() / steps / 1e3:7.2f}  {m.mean() / 1e3:7.2f}  x{m.size}")
+        print(f"   {label:<54} {m.sum() / steps / 1e3:7.2f}  {m.mean() / 1e3:7.2f}  x{m.size}")
 
 
 if __name__ == "__main__":
