@@ -30,8 +30,10 @@ torque difference tau_R - tau_L in that window.
 6. **What is left: the law's reversals** (``maneuvers``; alone with ``--part maneuvers``, about
    4 min): every distinct window of ``figure-eight`` (the defaults) above 0.03 N m with the
    reversals of the yaw rate and of v_x in it, the yaw-rate reversal pairs of the same scenario on
-   the ideal plant, and the closed loop with the command rate limits (``[limits] accel_max``,
-   ``alpha_max``) changed.
+   the ideal plant, the closed loop with the command rate limits (``[limits] accel_max``,
+   ``alpha_max``) changed, on MuJoCo and on the ideal plant (what the reproduction would see:
+   position and heading errors), and the other scenarios of the targets at the defaults and at
+   the tightest limits.
 
 Outputs in ``--out`` (default ``runs/torque_chatter``): ``torque_chatter.json`` (every number),
 ``maneuvers.json`` and ``maneuvers.md`` (experiment 6),
@@ -62,7 +64,7 @@ from ssmr_mj.metrics import chatter_windows, torque_chatter  # noqa: E402
 from ssmr_mj.model import load_model  # noqa: E402
 from ssmr_mj.plant.single import MujocoPlant  # noqa: E402
 from ssmr_mj.runner import run_batch  # noqa: E402
-from ssmr_mj.scenario import load_scenario, with_overrides  # noqa: E402
+from ssmr_mj.scenario import Scenario, load_scenario, with_overrides  # noqa: E402
 
 #: The scenarios' gains of the layer (scenarios/*.toml).
 GAINS = {"k_omega": 40.0, "k_v": 40.0, "filter_bandwidth": 150.0}
@@ -291,7 +293,14 @@ def main(argv: list[str] | None = None) -> int:
 #: scenarios' default.
 RATE_LIMITS = [
     (None, None), (2.0, 8.0), (1.0, 4.0), (1.0, 2.0), (1.0, 1.5), (1.0, 1.0), (1.0, 0.5),
-    (0.5, 2.0), (0.5, 1.0), (0.5, 0.5), (0.25, 1.0),
+    (0.5, 2.0), (0.5, 1.0), (0.5, 0.5), (0.25, 1.0), (0.25, 0.5), (0.25, 0.25),
+]  # fmt: skip
+#: The other scenarios of the issue's targets, run at the defaults and at the tightest limits.
+OTHERS = ["varying-mu", "friction-patch", "split-mu"]
+#: What experiment 6 keeps of each run's ``metrics.json`` (None where a plant has no torque).
+RATE_METRICS = [
+    "tau_chatter", "tau_chatter_t", "err_pos_rms_steady", "err_theta_max_steady",
+    "omega_track_rms", "icr_violation_fraction", "saturation_fraction",
 ]  # fmt: skip
 
 
@@ -330,38 +339,55 @@ def peaks(log: dict[str, np.ndarray], bound: float, apart_s: float = 2.0) -> lis
     return rows
 
 
+def _limited(sc: Scenario, acc: float | None, alpha: float | None) -> Scenario:
+    """``sc`` with ``[limits] accel_max`` [m/s^2] and ``alpha_max`` [rad/s^2] replaced."""
+    return dataclasses.replace(
+        sc, limits=dataclasses.replace(sc.limits, accel_max=acc, alpha_max=alpha)
+    )
+
+
+def _kept(acc: float | None, alpha: float | None, m: dict[str, Any]) -> dict[str, Any]:
+    return {"accel_max": acc, "alpha_max": alpha, **{k: m.get(k) for k in RATE_METRICS}}
+
+
 def maneuvers() -> dict[str, Any]:
     """Experiment 6: where figure-eight's windows above 0.03 N m are and what the law does there;
-    the same scenario's yaw-rate reversals on the ideal plant; the rate limits varied."""
+    the same scenario's yaw-rate reversals on the ideal plant; the rate limits varied, on MuJoCo
+    and on the ideal plant (what the reproduction would see), and the other scenarios at the
+    defaults and at the tightest limits."""
     base = load_scenario("figure-eight")
-    scs = []
-    for acc, alpha in RATE_LIMITS:
-        lim = dataclasses.replace(base.limits, accel_max=acc, alpha_max=alpha)
-        scs.append(dataclasses.replace(base, limits=lim))
-    runs = run_batch(scs)
-    out: dict[str, Any] = {"rate_limits": []}
+    lims = (base.limits.accel_max, base.limits.alpha_max)
+    runs = run_batch([_limited(base, a, b) for a, b in RATE_LIMITS])
+    out: dict[str, Any] = {"rate_limits": [], "ideal_rate_limits": [], "others": []}
     for (acc, alpha), r in zip(RATE_LIMITS, runs, strict=True):
-        m = r.metrics
-        out["rate_limits"].append({
-            "accel_max": acc,
-            "alpha_max": alpha,
-            "tau_chatter": m["tau_chatter"],
-            "at_s": m["tau_chatter_t"],
-            "err_pos_rms_steady": m["err_pos_rms_steady"],
-            "icr_violation_fraction": m["icr_violation_fraction"],
-            "saturation_fraction": m["saturation_fraction"],
-        })  # fmt: skip
-        if (acc, alpha) == (base.limits.accel_max, base.limits.alpha_max):
+        out["rate_limits"].append(_kept(acc, alpha, r.metrics))
+        if (acc, alpha) == lims:
             out["peaks"] = peaks(r.log, 0.03)
-    ideal = run_batch([with_overrides(base, plant="ideal")])
-    log = ideal[0].log
+    ideal = with_overrides(base, plant="ideal")
+    iruns = run_batch([_limited(ideal, a, b) for a, b in RATE_LIMITS])
+    for (acc, alpha), r in zip(RATE_LIMITS, iruns, strict=True):
+        out["ideal_rate_limits"].append(_kept(acc, alpha, r.metrics))
+    log = iruns[RATE_LIMITS.index(lims)].log
     om = log["eta"][:, 0]
     k = np.flatnonzero(np.diff(np.sign(om)) != 0)
     t = log["t"]
     pairs = [(float(t[a]), float(t[b])) for a, b in itertools.pairwise(k) if t[b] - t[a] < 1.0]
     out["ideal_reversal_pairs"] = pairs
     out["ideal_s_min"] = float(np.nanmin(log["s"]))
+    tight = RATE_LIMITS[-1]
+    scs = [_limited(load_scenario(n), *v) for n in OTHERS for v in (lims, tight)]
+    for sc, r in zip(scs, run_batch(scs), strict=True):
+        out["others"].append({"scenario": sc.name, **_kept(*sc_limits(sc), r.metrics)})
     return out
+
+
+def sc_limits(sc: Scenario) -> tuple[float | None, float | None]:
+    """A scenario's (accel_max [m/s^2], alpha_max [rad/s^2])."""
+    return sc.limits.accel_max, sc.limits.alpha_max
+
+
+def _lim(r: dict[str, Any]) -> str:
+    return ", ".join("none" if v is None else f"{v:g}" for v in (r["accel_max"], r["alpha_max"]))
 
 
 def maneuver_tables(man: dict[str, Any]) -> str:
@@ -381,15 +407,31 @@ def maneuver_tables(man: dict[str, Any]) -> str:
     out += ["", f"On the ideal plant, yaw-rate reversals less than 1 s apart at {pairs} s.", ""]
     out.append(
         "| accel_max [m/s^2], alpha_max [rad/s^2] | tau_chatter [N m] (at) | "
-        "err_pos_rms_steady [m] | ICR left (fraction) | saturation |"
+        "err_pos_rms_steady [m] | err_theta_max_steady [rad] | omega_track_rms [rad/s] | "
+        "ICR left (fraction) | saturation | ideal plant: err_pos_rms_steady [m] | "
+        "ideal plant: err_theta_max_steady [rad] |"
     )
-    out.append("| --- | --- | --- | --- | --- |")
-    for r in man["rate_limits"]:
-        lim = ", ".join("none" if v is None else f"{v:g}" for v in (r["accel_max"], r["alpha_max"]))
+    out.append("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for r, i in zip(man["rate_limits"], man["ideal_rate_limits"], strict=True):
         out.append(
-            f"| {lim} | {r['tau_chatter']:.3f} ({r['at_s']:.1f} s) | "
-            f"{r['err_pos_rms_steady']:.4f} | {r['icr_violation_fraction']:.4f} | "
-            f"{r['saturation_fraction']:.4f} |"
+            f"| {_lim(r)} | {r['tau_chatter']:.3f} ({r['tau_chatter_t']:.1f} s) | "
+            f"{r['err_pos_rms_steady']:.4f} | {r['err_theta_max_steady']:.3f} | "
+            f"{r['omega_track_rms']:.3f} | {r['icr_violation_fraction']:.4f} | "
+            f"{r['saturation_fraction']:.4f} | {i['err_pos_rms_steady']:.4f} | "
+            f"{i['err_theta_max_steady']:.3f} |"
+        )
+    out += ["", "The other scenarios, at the defaults and at the tightest limits (MuJoCo):", ""]
+    out.append(
+        "| scenario | accel_max, alpha_max | tau_chatter [N m] (at) | err_pos_rms_steady [m] | "
+        "err_theta_max_steady [rad] | omega_track_rms [rad/s] | ICR left | saturation |"
+    )
+    out.append("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    for r in man["others"]:
+        out.append(
+            f"| `{r['scenario']}` | {_lim(r)} | {r['tau_chatter']:.3f} "
+            f"({r['tau_chatter_t']:.1f} s) | {r['err_pos_rms_steady']:.4f} | "
+            f"{r['err_theta_max_steady']:.3f} | {r['omega_track_rms']:.3f} | "
+            f"{r['icr_violation_fraction']:.4f} | {r['saturation_fraction']:.4f} |"
         )
     return "\n".join(out) + "\n"
 
