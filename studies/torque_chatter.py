@@ -356,7 +356,7 @@ def maneuvers() -> dict[str, Any]:
     and on the ideal plant (what the reproduction would see), and the other scenarios at the
     defaults and at the tightest limits."""
     base = load_scenario("figure-eight")
-    lims = (base.limits.accel_max, base.limits.alpha_max)
+    lims = _rate_limits(base)
     runs = run_batch([_limited(base, a, b) for a, b in RATE_LIMITS])
     out: dict[str, Any] = {"rate_limits": [], "ideal_rate_limits": [], "others": []}
     for (acc, alpha), r in zip(RATE_LIMITS, runs, strict=True):
@@ -377,11 +377,11 @@ def maneuvers() -> dict[str, Any]:
     tight = RATE_LIMITS[-1]
     scs = [_limited(load_scenario(n), *v) for n in OTHERS for v in (lims, tight)]
     for sc, r in zip(scs, run_batch(scs), strict=True):
-        out["others"].append({"scenario": sc.name, **_kept(*sc_limits(sc), r.metrics)})
+        out["others"].append({"scenario": sc.name, **_kept(*_rate_limits(sc), r.metrics)})
     return out
 
 
-def sc_limits(sc: Scenario) -> tuple[float | None, float | None]:
+def _rate_limits(sc: Scenario) -> tuple[float | None, float | None]:
     """A scenario's (accel_max [m/s^2], alpha_max [rad/s^2])."""
     return sc.limits.accel_max, sc.limits.alpha_max
 
