@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 
 import pytest
 
@@ -23,7 +24,11 @@ SMALL = ["--mu", "0.7", "--speeds", "0.2", "--radii", "0.5", "--spin-rates", "1.
 @pytest.fixture(scope="module")
 def calibrated(tmp_path_factory):
     out = tmp_path_factory.mktemp("calibrate") / "mms"
-    rc = main(["calibrate", "mms", *SMALL, "--out", str(out)])
+    with warnings.catch_warnings():
+        # a deprecated use of matplotlib's API (raised inside it) is an output problem, which
+        # the command lists in calibration.json: the figures must not depend on it
+        warnings.filterwarnings("error", category=DeprecationWarning, module="matplotlib")
+        rc = main(["calibrate", "mms", *SMALL, "--out", str(out)])
     data = json.loads((out / "calibration.json").read_text())
     return rc, out, data
 

@@ -287,8 +287,10 @@ def _multiplier_figure(cal: Calibration, path: Path) -> None:
     vals = np.array([cal.per_mu[m]["diff_drive"]["wheel_separation_multiplier"] for m in mus])
     j = icr.DIFF_DRIVE_NAMES.index(("wheel_separation_multiplier", "-"))
     ci = np.array([cal.per_mu[m]["diff_drive"].ci95[j] for m in mus])
-    ax2.errorbar(mus, vals, yerr=[vals - ci[:, 0], ci[:, 1] - vals], fmt="o", capsize=3,
-                 label="fit per mu (95 %)")  # fmt: skip
+    # yerr as one (2, n) array: matplotlib 3.11 reads a list of arrays element by element,
+    # which numpy >= 1.25 deprecates for one friction (arrays of one value)
+    yerr = np.vstack([vals - ci[:, 0], ci[:, 1] - vals])
+    ax2.errorbar(mus, vals, yerr=yerr, fmt="o", capsize=3, label="fit per mu (95 %)")
     ax2.axhline(pooled, color="k", lw=0.8, ls="--", label="pooled")
     ax2.set_xlabel("friction coefficient mu [-]")
     ax2.set_ylabel("wheel_separation_multiplier [-]")
