@@ -35,7 +35,6 @@ import mujoco.batch
 import numba
 import numpy as np
 from numba import carray, types
-from numba.core import cgutils  # noqa: F401  (numba's codegen helpers, used by the intrinsic)
 from numba.extending import intrinsic
 
 # this checkout's package, before an installed one
@@ -70,8 +69,9 @@ def _as_float_ptr(typingctx, address):  # type: ignore[no-untyped-def]
 
 
 def _servo(qv: int, ct: int, nv: int, nu: int, wheel_dofs: np.ndarray, ctrl_ids: np.ndarray):  # type: ignore[no-untyped-def]
-    """The control callback: each wheel motor 0.3 - 0.01 w_i [N m]."""
-    wd, wc = wheel_dofs.copy(), ctrl_ids.copy()
+    """The control callback: each wheel motor 0.3 - 0.01 w_i [N m] (the index arrays are frozen
+    into it as constants)."""
+    wd, wc = wheel_dofs, ctrl_ids
 
     @numba.cfunc(types.void(types.voidptr, types.CPointer(types.uint64)), nopython=True)
     def control(m, d):  # type: ignore[no-untyped-def]

@@ -46,7 +46,7 @@ from ssmr_mj.errors import SimulationError
 from ssmr_mj.loop import ClosedLoop
 from ssmr_mj.model import RobotIds, load_model
 from ssmr_mj.plant import MujocoBatchPlant
-from ssmr_mj.plant.kernels import _VEL
+from ssmr_mj.plant.kernels import _L_CTRL, _VEL
 from ssmr_mj.runlog import BatchLog
 from ssmr_mj.scenario import Scenario, load_scenario, resolve_scene, with_overrides
 
@@ -137,9 +137,8 @@ def replays(sc: Scenario, inp: Inputs, rounds: int) -> dict[str, np.ndarray]:
             ctrl, fr = b.bind("ctrl"), b.expand("geom_friction")
             wall = np.empty(steps, dtype=np.int64)
             step: Callable[[int], object]
-            row = np.empty(mujoco.mj_stateSize(mm, _STATE))
-            mujoco.mj_getState(mm, d, row, _STATE)
-            c0 = (b.bind("ctrl").ctypes.data - b.state.ctypes.data) // 8  # ctrl in a state row
+            row = b.state[0].copy()  # the batch's state row (mjSTATE_INTEGRATION)
+            c0 = int(plant._lay[_L_CTRL])  # where ctrl sits in it (the plant's own layout)
             fresh = [True]  # the position stage is current (False after a friction change)
             if name == "mj_step":
 
