@@ -423,6 +423,12 @@ class FrictionEstimatorBatch:
         dt = self._check(imu, col, wheel_speed, tau_side, dt, active)
         _measure_batch(imu, col, wheel_speed, tau_side, dt, active, self._rows)
 
+    @property
+    def records(self) -> np.ndarray:
+        """(n,) the robots' records of ``ROW`` (state, gains, diagnostics): the memory the
+        per-step measurement kernel ``_measure_batch`` reads and writes."""
+        return self._rows
+
     def bind(
         self,
         imu: np.ndarray,

@@ -448,5 +448,15 @@ class TorqueLayerBase:
     ) -> Callable[[], None]:  # fmt: skip
         """:meth:`step` with its arguments checked once: the returned callable runs one physics
         step on the arrays' contents at call time (one kernel call, no checks)."""
+        fn, args = self.kernel_call(eta, wheel_speed, cmd, cross, dt, active, tau, saturated)
+        return bind_kernel(fn, *args)  # type: ignore[return-value]
+
+    def kernel_call(
+        self, eta: np.ndarray, wheel_speed: np.ndarray | None, cmd: np.ndarray,
+        cross: np.ndarray, dt: float, active: np.ndarray, tau: np.ndarray,
+        saturated: np.ndarray,
+    ) -> tuple[Callable[..., object], tuple[object, ...]]:  # fmt: skip
+        """(the batch kernel, its arguments checked): what :meth:`bind` binds, for a caller
+        that calls the kernel from compiled code (``ssmr_mj.plant.native``)."""
         args = self._checked(eta, wheel_speed, cmd, cross, dt, active, tau, saturated)
-        return bind_kernel(type(self)._kernel, *args)  # type: ignore[return-value]
+        return type(self)._kernel, args

@@ -13,7 +13,16 @@ import numpy as np
 from ._jit import kernel
 from ._pymath import py_max, py_min
 
-__all__ = ["TorqueOutput", "saturate_kernel", "saturate_sides"]
+__all__ = ["TorqueOutput", "count_saturated", "saturate_kernel", "saturate_sides"]
+
+
+@kernel
+def count_saturated(sat_steps, sat):  # type: ignore[no-untyped-def]
+    """sat_steps_i += 1 where sat_i, for every robot (n,): the torque steps that saturated (a
+    loop's count between samples)."""
+    for i in range(sat_steps.shape[0]):
+        if sat[i]:
+            sat_steps[i] += 1
 
 
 @kernel

@@ -419,6 +419,14 @@ class FrictionLimit:
         imu = plant.batch.bind("sensordata")
         return self.estimator.bind(imu, self._gyro_col, plant.wheel_speed, tau_side, dt, moving)
 
+    def measurement(self) -> tuple[np.ndarray, int] | None:
+        """(the estimate's records, the sensordata column of the gyro's yaw rate) that its
+        per-step measurement reads (for a native tick, ``ssmr_mj.plant.native``); None without
+        an estimate."""
+        if self.estimator is None:
+            return None
+        return self.estimator.records, self._gyro_col
+
     def tick(
         self,
         mu_true: np.ndarray | None,
