@@ -25,6 +25,10 @@ batch's contract (the state row is the truth, written by the loop and read back;
 velocities current after each step for the next measurement): ``mj_setState``, ``mj_step2``,
 ``mj_step1``, ``mj_getState``, and one more ``mj_step1`` after a friction change. Its four calls
 from Python cost more than ``mujoco.batch``'s one, which is why the plant keeps the batch at N = 1.
+
+A run of one robot with a built-in torque layer steps each tick in one native call
+(``ssmr_mj/plant/native.py``): its physics are then the ``plant.step_native`` lines, and the
+torque layer's parts are timed once a tick (step 0's, before the call), the others run inside it.
 """
 
 from __future__ import annotations
@@ -79,6 +83,8 @@ _LOOP_PARTS = (
     ("  drive: split to wheels (bound)", "loop", "_drive"),
     ("  friction estimate step (bound)", "loop", "_estimate_step"),
     ("  saturation count (bound)", "loop", "_count_saturated"),
+    ("  plant.step_native (a tick's physics steps in one call)", "plant", "step_native"),
+    ("    native call (the callback installed)", "native", "run"),
     ("  plant.step", "plant", "step"),
     ("    raw Batch.step", "plant", "_raw_step"),
     ("    after-step kernel (bound)", "plant", "_after_step"),
@@ -107,7 +113,10 @@ def loop_parts(sc: Scenario, rounds: int) -> dict[str, np.ndarray]:
         loop = ClosedLoop(bp, BatchLog(bp.n, bp.n_samples, len(bp.bodies)))
         loop.reset()  # binds the per-step calls: wrapped after it
         for label, owner, attr in _LOOP_PARTS:
-            obj = loop if owner == "loop" else getattr(loop.p, owner)
+            obj = (
+                loop if owner == "loop" else loop._native if owner == "native"
+                else getattr(loop.p, owner)
+            )  # fmt: skip
             times: list[int] = []
             runs[label].append(times)
             if obj is not None and getattr(obj, attr, None) is not None:

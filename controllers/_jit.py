@@ -75,6 +75,7 @@ __all__ = [
     "fingerprint",
     "kernel",
     "kernel_sources",
+    "native_callback",
 ]
 
 #: How long compiling a MuJoCo run's kernels takes on 2 free cores (``compile_s`` 40 s for the
@@ -256,6 +257,25 @@ def kernel(fn=None, **options):
         return d
 
     return make if fn is None else make(fn)
+
+
+def native_callback(signature):
+    """``numba.cfunc(signature)`` with the settings of :func:`kernel` (cache in the project's
+    folder, IEEE math, numpy's error model): a C function for a library to call (MuJoCo's
+    ``mjcb_control``), compiled or loaded from the cache when made."""
+    opts = {"cache": True, "nopython": True, "fastmath": False, "error_model": "numpy"}
+    _check_settings(opts)
+
+    def make(f):
+        saved = numba.config.CACHE_DIR
+        if _CACHE is not None:
+            numba.config.CACHE_DIR = str(_CACHE)
+        try:
+            return numba.cfunc(signature, **opts)(f)
+        finally:
+            numba.config.CACHE_DIR = saved
+
+    return make
 
 
 def cache_is_cold(folder: Path | None = None) -> bool:

@@ -16,7 +16,9 @@ over, and a caller may call it tick by tick instead (the Gymnasium environment, 
    the held command and the measured eta into side torques; velocity plants take eta*_d at the
    tick; the friction estimate reads the gyro, the wheel speeds and those torques); every
    ``k_log`` steps a logged sample of every active robot (:meth:`ClosedLoop.record`); the plant
-   steps and each robot's tau advances by s * dt.
+   steps and each robot's tau advances by s * dt. For one robot on MuJoCo with a built-in torque
+   layer the tick's steps are one native call, the torque steps after the first inside MuJoCo's
+   step (``ssmr_mj.plant.native``; the same bits).
 
 Observers (:class:`LoopObserver`) see each tick's, physics step's and sample's data; studies,
 benchmarks and the environment use them instead of subclassing the loop.
@@ -42,6 +44,7 @@ from ssmr_mj.controllers._bind import bind_kernel
 from ssmr_mj.controllers._jit import kernel
 from ssmr_mj.controllers.laws import N_CMD, command_records
 from ssmr_mj.controllers.references import RefArrays
+from ssmr_mj.controllers.sides import count_saturated
 
 from . import command
 from .adapters import LoopViews
@@ -153,6 +156,10 @@ class ClosedLoop:
     Args:
         parts: the batch's components (``ssmr_mj.batch.BatchParts``, built by ``build_batch``).
         log: the preallocated log to fill (``ssmr_mj.runlog.BatchLog``).
+        observers: what sees the loop's data (:class:`LoopObserver`).
+        native: step a tick's physics in one native call where the run allows it (one MuJoCo
+            robot, a built-in torque layer, no ``on_physics_step`` observer, samples at tick
+            starts: ``ssmr_mj.plant.native``); the same bits as step by step, which False forces.
     """
 
     def __init__(
@@ -160,8 +167,10 @@ class ClosedLoop:
         parts: Any,  # ssmr_mj.batch.BatchParts (same layer: not imported)
         log: BatchLog,
         observers: Sequence[LoopObserver] = (),
+        native: bool = True,
     ) -> None:
         self.p = parts
+        self.native = native  # a tick in one native call where it can be (see reset)
         self.log = log
         self.state: LoopState  # built by reset()
         self.observers = list(observers)
@@ -204,6 +213,8 @@ class ClosedLoop:
         # a reference or torque layer of the user's may stop robots (``failures``)
         self._ref_failures = hasattr(parts.reference, "failures")
         self._layer_failures = parts.layer is not None and hasattr(parts.layer, "failures")
+        self._native: Any = None  # the plant's native tick (reset), or None: step by step
+        self._native_k = -1  # the tick length it runs (k_ctrl), -1: none
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self) -> None:
@@ -247,8 +258,30 @@ class ClosedLoop:
             self._drive = p.plant.bind_side_torques(self._tau_side, self._moving)
             est = p.friction.bind(p.plant, self._tau_side, self.dt, self._moving)
             self._estimate_step = est if est is not None else _nothing
-            self._count_saturated = bind_kernel(_count_saturated, st.sat_steps, self._sat)
+            self._count_saturated = bind_kernel(count_saturated, st.sat_steps, self._sat)
         self._bind_observers()
+        self._bind_native()
+
+    def _bind_native(self) -> None:
+        """A tick's physics steps in one native call (``ssmr_mj.plant.native``) where the run
+        allows it: ``native``, a plant that offers it (one MuJoCo robot), a built-in torque
+        layer (``kernel_call``), no observer's ``on_physics_step`` and samples at tick starts
+        only. The same bits as step by step; the ticks it cannot take go step by step."""
+        p, st = self.p, self.state
+        self._native, self._native_k = None, -1
+        bind = getattr(p.plant, "bind_native", None)
+        call = getattr(p.layer, "kernel_call", None)
+        if not self.native or bind is None or call is None or self._on_step:
+            return
+        if self._layer_failures or p.k_log % p.k_ctrl != 0:
+            return
+        ws = p.plant.wheel_speed if p.layer.needs_wheel_speed else None
+        fn, args = call(
+            p.plant.eta, ws, st.eta_d, st.cross, self.dt, self._moving, self._tau_side, self._sat
+        )
+        self._native = bind(fn, args, self._moving, st.sat_steps, p.friction.measurement())
+        if self._native is not None:
+            self._native_k = p.k_ctrl
 
     def _bind_shape(self, ref_q: np.ndarray) -> None:
         """Bind ``ssmr_mj.command.shape_commands`` to this run's arrays (its records, the law's
@@ -462,6 +495,8 @@ class ClosedLoop:
         # the physics steps of the tick
         torque, plant, on_step = self._torque, p.plant, self._on_step
         k_end = min(k0 + p.k_ctrl, n_steps + 1)
+        # the tick in one native call: a whole tick that ends before the run's last step
+        native = k_end - k0 == self._native_k and k_end <= n_steps
         for k in range(k0, k_end):
             logged = k % k_log == 0
             if logged and k != k0:
@@ -476,6 +511,13 @@ class ClosedLoop:
                 self._sample(k)
             if k == n_steps:
                 return self._finish(k)
+            if native:  # steps k0 .. k_end - 1, the torque layers of k0 + 1 .. in the callback
+                left = plant.step_native(self._native, k_end - k0, self._moving)
+                if left is not None:
+                    for _ in range(left):  # MuJoCo stopped the robot: the rest step by step
+                        self.torque_step()
+                    break
+                native = False  # not taken: this tick step by step
             plant.step(self._moving)
         # after the physics: the clock and the failures at the next tick's start
         self.k = k_end
@@ -555,14 +597,6 @@ class ClosedLoop:
 
 def _nothing() -> None:
     """The per-step call of a part that is not there (no friction estimate)."""
-
-
-@kernel
-def _count_saturated(sat_steps: np.ndarray, sat: np.ndarray) -> None:
-    """sat_steps_i += 1 where sat_i, for every robot: the torque steps that saturated."""
-    for i in range(sat_steps.shape[0]):
-        if sat[i]:
-            sat_steps[i] += 1
 
 
 @kernel

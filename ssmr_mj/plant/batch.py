@@ -46,6 +46,8 @@ from .kernels import (
     _split_torques,
 )
 from .layout import contact_sensors, raw_batch_step, state_layout
+from .native import LAYER_KINDS, LayerArrays, NativeTick, PlantArrays, layer_arrays
+from .native import available as native_available
 
 
 class MujocoBatchPlant:
@@ -303,6 +305,81 @@ class MujocoBatchPlant:
             self._collect(active)
         if self._after_step():
             self._collect(active)
+
+    def bind_native(
+        self,
+        layer_kernel: Callable[..., object],
+        layer_args: tuple[object, ...],
+        moving: np.ndarray,
+        sat_steps: np.ndarray,
+        estimate: tuple[np.ndarray, int] | None = None,
+    ) -> NativeTick | None:
+        """A loop's ticks in one native call each (``ssmr_mj.plant.native``), for a run of one
+        robot whose torque layer is a built-in one; None where they cannot be used (n > 1, a
+        layer kernel the callback does not know, arguments that are not this plant's arrays,
+        native ticks unavailable in this process). Use with :meth:`step_native`.
+
+        Args:
+            layer_kernel: the torque layer's batch kernel (``TorqueLayerBase.kernel_call``).
+            layer_args: its arguments, checked (``TorqueLayerBase.kernel_call``),
+                whose eta (and wheel speeds) must be this plant's and whose torques the ones
+                :meth:`bind_side_torques` was bound to.
+            moving: (1,) bool, the robots the loop drives (the layer's and the split's mask).
+            sat_steps: (1,) int64, the loop's count of saturated steps.
+            estimate: (records, gyro column) of the friction estimate's measurement, or None.
+        """
+        kind = LAYER_KINDS.get(layer_kernel)  # type: ignore[call-overload]
+        if self.n != 1 or kind is None or not native_available():
+            return None
+        eta, ws, cmd, cross, dt, active, tau, sat, rows = layer_arrays(kind, layer_args)
+        if eta is not self.eta or (ws is not None and ws is not self.wheel_speed):
+            return None
+        if active is not moving:
+            return None
+        plant = PlantArrays(
+            model=self.model, state=self._state, stepped=self._stepped, lay=self._lay,
+            f=self._f, w=self._w, status=self.status, wheel_speed=self.wheel_speed,
+            nw=self._warning.shape[1], side_limit=self._side_limit,
+        )  # fmt: skip
+        layer = LayerArrays(kind, eta, cmd, cross, float(dt), moving, tau, sat, rows, sat_steps)
+        return NativeTick.build(plant, layer, estimate)
+
+    def step_native(self, native: NativeTick, nstep: int, active: np.ndarray) -> int | None:
+        """``nstep`` physics steps of the robot in one call, its torque layer run by the callback
+        of ``native`` in steps 1 .. nstep - 1 (step 0's inputs are set); a failure inside the
+        call fails the robot at its failing step with the per-step path's state and reason.
+
+        Returns:
+            None (nothing done) when the robot is not to be stepped or another control callback
+            is installed: the caller then steps one step at a time (:meth:`step`). Else how many
+            of the last steps' torque layers the callback did not run because MuJoCo raised and
+            stopped the robot: the caller runs those (the plant steps the robot no more), as
+            step by step; 0 otherwise.
+        """
+        if type(active) is not np.ndarray or active.tobytes() != self._active_key:
+            self._select(active)
+        if self._n_stepped == 0:
+            return None
+        row = self._state
+        native.state[...] = row  # the failing step's row, if one fails before a callback
+        ran = native.run(self._raw_step, nstep, _VEL)
+        if ran is None:
+            return None
+        nerr, failed, calls = ran
+        if nerr:  # MuJoCo raised: the row it kept is the call's first; the failing step's is
+            row[...] = native.state
+            if not failed:
+                self._stepped[0] = False
+                self.status[0] = MJ_ERROR
+                self._errors[0] = " ".join(self.batch.error(0).split())
+            self._collect(active)
+            return nstep - calls
+        if failed:
+            row[...] = native.state  # MuJoCo stepped on: the state of the failing step
+            self._collect(active)
+        elif self._after_step():
+            self._collect(active)
+        return 0
 
     def _collect(self, active: np.ndarray) -> None:
         """Mark the robots with a new status code failed, with their reasons; re-select."""
