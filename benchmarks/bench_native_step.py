@@ -4,8 +4,9 @@ the loop steps today, so that its torque layer runs in Python between them) and 
 
 Run: ``python benchmarks/bench_native_step.py [--rounds R]`` (about 10 s).
 
-A design probe for the single-run speed goal (issue 18: a 60 s run within 2.0x its exact replay),
-not a part of the plant. The loop calls the torque layer, the torque split, the friction estimate
+The mechanism of ``ssmr_mj/plant/native.py`` (a single run's control tick in one native call,
+docs/plants.md) measured alone, without the loop; it was the design probe for the single-run
+speed goal (a 60 s run within 2.0x its exact replay). Step by step, the loop calls the torque layer, the torque split, the friction estimate
 and the plant once per physics step from Python; each call costs its dispatch and unboxing, and
 ``mujoco.batch`` costs a few microseconds a call more than ``mj_step``. MuJoCo calls
 ``mjcb_control`` inside every step, after the position and velocity stages and before the
@@ -15,11 +16,9 @@ is a numba ``cfunc``, a wheel-speed servo (each motor 0.3 - 0.01 w_i [N m]) stan
 torque layer's kernels, and the check that it ran is the servo's equilibrium (w_i = 15 rad/s).
 
 What it does not show: the torque layer's own arithmetic in the callback (its kernels alone cost
-about 1.5-3 us a step), a failure inside a tick (MuJoCo steps on to the tick's end, where the plant
-fails a robot at its first bad step today), observers called every physics step (they need
-Python), and how the callback finds a robot's arrays (mjcb_control is one per process; here it
-reads MjData's ``qvel`` and ``ctrl`` pointers at word offsets found by scanning one MjData, which
-a design would take from ``mujoco.introspect`` or a field of the robot's own).
+about 1.5-3 us a step). ``ssmr_mj/plant/native.py`` adds that, failures inside a tick, the
+per-process guard of ``mjcb_control`` and how the callback finds a run's arrays; the loop's
+figures are ``bench_closed_loop.py``'s and, part by part, ``bench_step_parts.py``'s.
 """
 
 from __future__ import annotations
