@@ -27,6 +27,8 @@ physics":
 
 1. N = 1: ``ssmr_mj.runner.run`` (reference, law, scaling, friction, torque layer, friction
    estimate, logging, metrics, building the plant) over each replay. Target <= 3.0, goal <= 2.0.
+   The run steps each tick in one native call (``ssmr_mj.plant.native``); beside it, the loop
+   alone step by step over the loop alone with native ticks, the gain of that call.
 2. N = 64 and 256 on all cores: ``run_batch`` of N seeds per robot-step over each replay of the
    same N robots, per robot-step (``--batch-duration``, default 20 s: the ratio does not depend on
    it, and 256 robots x 60 s take minutes a run). Target <= 1.5, goal <= 1.2.
@@ -263,6 +265,19 @@ def best(repeat: int, *fns):  # type: ignore[no-untyped-def]
     return walls
 
 
+def loop_wall(sc: Scenario, native: bool) -> float:
+    """Wall time [s] of the closed loop alone (``ClosedLoop.run``, no build, no metrics), its
+    ticks in one native call each (``native``, ``ssmr_mj.plant.native``) or step by step."""
+    bp = build_batch([sc])
+    loop = ClosedLoop(bp, BatchLog(bp.n, bp.n_samples, len(bp.bodies)), native=native)
+    loop.reset()
+    if native and loop._native is None:
+        raise SimulationError("bench: the run cannot take native ticks")
+    t0 = time.perf_counter()
+    loop.run()
+    return time.perf_counter() - t0
+
+
 def single(sc: Scenario, repeat: int = REPEAT, ticks: bool = False) -> None:
     result = run(sc)
     _check([result])
@@ -285,9 +300,15 @@ def single(sc: Scenario, repeat: int = REPEAT, ticks: bool = False) -> None:
     print(f"   sampled replay, mj_step         {rep:7.2f} s  {rep / steps * 1e6:6.1f} us/step")
     print(f"   exact replay, mj_step           {exact:7.2f} s  {exact / steps * 1e6:6.1f} us/step")
     verdict = target("closed loop / replay, N = 1 (exact)", wall / exact, "<=", 3.0)
+    goal = "met" if wall / exact <= 2.0 else "not met"
     print(
         f"   ratio closed loop / replay: {wall / rep:.2f} sampled, {wall / exact:.2f} exact  "
-        f"{verdict}, goal <= 2.0"
+        f"{verdict}, goal <= 2.0 ({goal})"
+    )
+    stepwise, native = best(repeat, lambda: loop_wall(sc, False), lambda: loop_wall(sc, True))
+    print(
+        f"   the loop alone, step by step / a tick in one native call: {stepwise:.2f} s / "
+        f"{native:.2f} s = {stepwise / native:.2f} (the same bits; docs/plants.md)"
     )
     if ticks:
         lw, rw = tick_walls(sc, inputs, repeat)

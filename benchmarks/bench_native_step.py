@@ -6,9 +6,10 @@ Run: ``python benchmarks/bench_native_step.py [--rounds R]`` (about 10 s).
 
 The mechanism of ``ssmr_mj/plant/native.py`` (a single run's control tick in one native call,
 docs/plants.md) measured alone, without the loop; it was the design probe for the single-run
-speed goal (a 60 s run within 2.0x its exact replay). Step by step, the loop calls the torque layer, the torque split, the friction estimate
-and the plant once per physics step from Python; each call costs its dispatch and unboxing, and
-``mujoco.batch`` costs a few microseconds a call more than ``mj_step``. MuJoCo calls
+speed goal (a 60 s run within 2.0x its exact replay). Step by step, the loop calls the torque
+layer, the torque split, the friction estimate and the plant once per physics step from Python;
+each call costs its dispatch and unboxing, and ``mujoco.batch`` costs a few microseconds a call
+more than ``mj_step``. MuJoCo calls
 ``mjcb_control`` inside every step, after the position and velocity stages and before the
 actuation (``mj_forward``'s order), which is where the loop's torque layer reads the measured
 state and writes the motor inputs; ``mujoco.batch`` takes a C function there. Here the callback
