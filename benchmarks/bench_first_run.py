@@ -4,7 +4,7 @@ Run: ``python benchmarks/bench_first_run.py [--plant mujoco] [--duration 60]``.
 
 Two ``ssmr-mj run figure-eight --no-record --no-figures`` processes on one new, empty numba cache
 folder (``NUMBA_CACHE_DIR``): the first compiles every kernel it uses (the figure behind
-``controllers._jit.COMPILE_ESTIMATE``, the "about 10-20 s" the run prints before it compiles), the
+``controllers._jit.COMPILE_ESTIMATE``, the "about 40-60 s" the run prints before it compiles), the
 second loads them from the cache. Printed for each: the process's wall time, ``compile_s``,
 ``wall_s`` and ``real_time_factor`` from its metrics.json. With the compile kept out of
 ``wall_s``, the two real-time factors should agree within the machine's noise (issue 16 measured

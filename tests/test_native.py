@@ -29,7 +29,7 @@ from ssmr_mj.errors import SimulationError
 from ssmr_mj.loop import ClosedLoop
 from ssmr_mj.model import RobotIds, load_model
 from ssmr_mj.paths import default_scene
-from ssmr_mj.plant import native
+from ssmr_mj.plant import callback, native
 from ssmr_mj.runlog import BatchLog
 from ssmr_mj.scenario import load_scenario, with_overrides
 from ssmr_mj.scenario.load import builtin_names
@@ -97,8 +97,8 @@ def test_the_paper_run_uses_the_friction_estimate_in_the_callback() -> None:
     """The paper's scenario measures its friction estimate every physics step: the callback
     runs it (what the bit-identity above then checks)."""
     loop, _ = _run(with_overrides(load_scenario("figure-eight"), duration=0.1, record=False), True)
-    assert loop._native.ctx[native.C_EST] == 1
-    assert loop._native.ctx[native.C_KIND] == native.LAYER_KINDS[type(loop.p.layer)._kernel]
+    assert loop._native.ctx[callback.C_EST] == 1
+    assert loop._native.ctx[callback.C_KIND] == callback.LAYER_KINDS[type(loop.p.layer)._kernel]
 
 
 def test_the_velocity_pi_is_the_same_natively() -> None:
@@ -117,7 +117,7 @@ def test_the_velocity_pi_is_the_same_natively() -> None:
         return loop, log
 
     a, b = run(True), run(False)
-    assert a[0]._native is not None and a[0]._native.ctx[native.C_KIND] == 3
+    assert a[0]._native is not None and a[0]._native.ctx[callback.C_KIND] == 3
     assert np.abs(a[1].signals["torque"]).max() > 0.1  # it drove the robot
     _same(a, b)
 
@@ -158,7 +158,7 @@ def test_a_mujoco_warning_inside_a_tick_stops_the_robot_as_step_by_step() -> Non
     a = _run(sc, True, _fault(30, wild))
     b = _run(sc, False, _fault(30, wild))
     assert a[0].state.reason[0] is not None and "BADQVEL" in a[0].state.reason[0]
-    assert a[0]._native.ctx[native.C_FAILED] == 1  # found by the callback
+    assert a[0]._native.ctx[callback.C_FAILED] == 1  # found by the callback
     _same(a, b)
 
 
@@ -179,7 +179,7 @@ def test_a_state_that_blows_up_inside_a_tick_stops_the_robot_as_step_by_step() -
     steps = int(a[0].state.steps[0])
     assert a[0].state.reason[0] is not None and "BADQACC" in a[0].state.reason[0]
     assert 31 < steps < 40, steps  # inside the tick that starts at step 30, not at its start
-    assert a[0]._native.ctx[native.C_FAILED] == 1  # found by the callback
+    assert a[0]._native.ctx[callback.C_FAILED] == 1  # found by the callback
 
 
 def _small_arena_scene(tmp_path: Path) -> Path:
@@ -238,7 +238,7 @@ def test_a_refused_torque_at_a_ticks_start_stops_the_robot_as_step_by_step() -> 
 
 
 def _hook() -> ctypes.c_void_p:
-    return native._HOOK  # type: ignore[return-value]
+    return callback.HOOK  # type: ignore[return-value]
 
 
 def test_the_callback_is_installed_around_the_call_only() -> None:
@@ -252,7 +252,7 @@ def test_the_callback_is_installed_around_the_call_only() -> None:
     loop, _ = _run(sc, True, [During()])
     assert loop._native is not None
     assert seen and not any(seen)  # between ticks nothing is installed
-    assert not _hook().value and native._SLOT[0] == 0
+    assert not _hook().value and callback.SLOT[0] == 0
 
 
 def test_someone_elses_callback_makes_the_loop_step_one_step_at_a_time() -> None:
@@ -285,7 +285,7 @@ def test_a_callback_replaced_during_the_call_is_an_error() -> None:
 
     with pytest.raises(SimulationError, match="ran 0 times in 10 steps"):
         loop._native.run(replaced, 10, int(mujoco.mjtStage.mjSTAGE_VEL))
-    assert not _hook().value and native._SLOT[0] == 0
+    assert not _hook().value and callback.SLOT[0] == 0
 
 
 def test_the_callback_leaves_other_threads_steps_alone() -> None:
@@ -299,24 +299,24 @@ def test_the_callback_leaves_other_threads_steps_alone() -> None:
     m = load_model()
     d = mujoco.MjData(m)
     d.ctrl[:] = 0.25
-    nt.ctx[native.C_CALLS] = 0
-    nt.ctx[native.C_THREAD] = 1  # no thread's id
-    native._SLOT[0] = nt.ctx.ctypes.data
-    _hook().value = native._callback()[1]
+    nt.ctx[callback.C_CALLS] = 0
+    nt.ctx[callback.C_THREAD] = 1  # no thread's id
+    callback.SLOT[0] = nt.ctx.ctypes.data
+    _hook().value = callback.compiled()[1]
     try:
         for _ in range(5):
             mujoco.mj_step(m, d)
     finally:
         _hook().value = None
-        native._SLOT[0] = 0
-    assert nt.ctx[native.C_CALLS] == 0 and d.ctrl.tolist() == [0.25] * m.nu
+        callback.SLOT[0] = 0
+    assert nt.ctx[callback.C_CALLS] == 0 and d.ctrl.tolist() == [0.25] * m.nu
 
 
 def test_the_mjdata_fields_read_are_the_ones_meant() -> None:
     """The words found hold this MjData's xmat and sensordata pointers, and the warning counters
     sit where MuJoCo counts them (a warning raised shows there)."""
     m = load_model()
-    xmat_w, sens_w, warn_b = native.data_offsets(m)
+    xmat_w, sens_w, warn_b = callback.data_offsets(m)
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     word = lambda k: ctypes.c_uint64.from_address(d._address + 8 * k).value  # noqa: E731
