@@ -373,7 +373,7 @@ class MujocoBatchPlant:
                 self.status[0] = MJ_ERROR
                 self._errors[0] = " ".join(self.batch.error(0).split())
             self._collect(active)
-            return nstep - calls
+            return nstep - max(calls, 1)  # step 0's torques were set before the call
         if failed:
             row[...] = native.state  # MuJoCo stepped on: the state of the failing step
             self._collect(active)
