@@ -40,7 +40,8 @@ alternating within a round. With ``--ticks`` part 1 also times every control tic
 (``ClosedLoop.step``) and the exact replay's ``k_ctrl`` steps of each tick and prints their
 10th percentiles and medians and the ratios of those: on a shared machine a burst of another
 process's load stretches some ticks of one run but hardly moves the lower quantiles, which
-separate two versions of the loop where the best whole-run wall times do not. With
+separate two versions of the loop where the best whole-run wall times do not (the loop's ticks
+are timed natively and step by step, ``native=False``, both against the replay). With
 ``--profile`` the N = 1 run is profiled and its time grouped by layer (plant, torque layer,
 kinematic law, friction, loop, log): where the remaining time goes.
 """
@@ -155,27 +156,29 @@ def exact_replay(sc: Scenario, inp: Inputs) -> float:
     return wall
 
 
-def tick_walls(sc: Scenario, inp: Inputs, rounds: int) -> tuple[np.ndarray, np.ndarray]:
+def tick_walls(sc: Scenario, inp: Inputs, rounds: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Wall times [s] of every control tick, N = 1: ``ClosedLoop.step`` of the run (its reset
-    and build excluded) and the exact replay's ``k_ctrl`` mj_steps of each tick, ``rounds`` runs
-    of each, alternating. Their quantiles judge the loop on a shared machine, where a burst of
-    another process's load stretches a few ticks, not the lower quantiles."""
-    loop_walls, replay_walls = [], []
+    and build excluded), the same step by step (``native=False``) and the exact replay's
+    ``k_ctrl`` mj_steps of each tick, ``rounds`` runs of each, alternating. Their quantiles judge
+    the loop on a shared machine, where a burst of another process's load stretches a few ticks,
+    not the lower quantiles."""
+    loop_walls, replay_walls, step_walls = [], [], []
     m = load_model(resolve_scene(sc))
     ids = RobotIds.resolve(m)
     tau = np.repeat(0.5 * inp.torques, 2, axis=2)
     steps, kc, geoms = inp.torques.shape[0] - 1, inp.k_ctrl, ids.wheel_geoms
     clock = time.perf_counter
     for _ in range(rounds):
-        bp = build_batch([sc])
-        loop = ClosedLoop(bp, BatchLog(bp.n, bp.n_samples, len(bp.bodies)))
-        loop.reset()
-        more = True
-        while more:
-            t0 = clock()
-            more = loop.step()
-            loop_walls.append(clock() - t0)
-        loop_walls.pop()  # the last tick logs the final sample only
+        for native, walls in ((True, loop_walls), (False, step_walls)):
+            bp = build_batch([sc])
+            loop = ClosedLoop(bp, BatchLog(bp.n, bp.n_samples, len(bp.bodies)), native=native)
+            loop.reset()
+            more = True
+            while more:
+                t0 = clock()
+                more = loop.step()
+                walls.append(clock() - t0)
+            walls.pop()  # the last tick logs the final sample only
         plant = MujocoBatchPlant(m, n=1)
         plant.reset(np.asarray(sc.initial.q, float)[None])
         d, mm = plant.batch.get_data(0), plant.batch.get_model(0)
@@ -189,7 +192,7 @@ def tick_walls(sc: Scenario, inp: Inputs, rounds: int) -> tuple[np.ndarray, np.n
             replay_walls.append(clock() - t0)
         if np.concatenate([d.qpos, d.qvel]).tobytes() != inp.final.tobytes():
             raise SimulationError("bench: the per-tick replay did not reproduce the run")
-    return np.array(loop_walls), np.array(replay_walls)
+    return np.array(loop_walls), np.array(replay_walls), np.array(step_walls)
 
 
 def _wheel_torques(result: RunResult) -> np.ndarray:
@@ -311,13 +314,21 @@ def single(sc: Scenario, repeat: int = REPEAT, ticks: bool = False) -> None:
         f"{native:.2f} s = {stepwise / native:.2f} (the same bits; docs/plants.md)"
     )
     if ticks:
-        lw, rw = tick_walls(sc, inputs, repeat)
-        q = {p: (np.percentile(lw, p), np.percentile(rw, p)) for p in (10, 50)}
+        lw, rw, sw = tick_walls(sc, inputs, repeat)
+        q = {
+            p: (np.percentile(lw, p), np.percentile(rw, p), np.percentile(sw, p)) for p in (10, 50)
+        }
         print(
             f"   per tick ({lw.size} ticks): closed loop {q[10][0] * 1e6:.0f} us (10th "
             f"percentile), {q[50][0] * 1e6:.0f} us (median); exact replay {q[10][1] * 1e6:.0f}, "
             f"{q[50][1] * 1e6:.0f} us; ratio {q[10][0] / q[10][1]:.2f} (10th percentile), "
             f"{q[50][0] / q[50][1]:.2f} (median): less sensitive to another process's load"
+        )
+        print(
+            f"   per tick, step by step: {q[10][2] * 1e6:.0f} us (10th percentile), "
+            f"{q[50][2] * 1e6:.0f} us (median); over the exact replay {q[10][2] / q[10][1]:.2f}, "
+            f"{q[50][2] / q[50][1]:.2f}; over the native ticks {q[10][2] / q[10][0]:.2f}, "
+            f"{q[50][2] / q[50][0]:.2f}"
         )
 
 
