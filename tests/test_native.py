@@ -3,7 +3,7 @@
 - every built-in scenario on the MuJoCo plant runs natively (its torque layer and friction
   estimate in the control callback) and gives the per-step path's log, loop state, torque
   layer state, friction estimate and MuJoCo state row bit for bit; so does the velocity PI, the
-  third built-in layer, given as a component of one's own;
+  third built-in layer, put in a batch's parts in place of the scenario's layer;
 - a robot that fails inside a tick (a MuJoCo warning found by the callback, a MuJoCo error in
   the tick's call, a refused torque at the tick's start) stops at the same step with the same
   reason, samples and state row as step by step;
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import sys
 from pathlib import Path
 
 import mujoco
@@ -34,7 +35,12 @@ from ssmr_mj.runlog import BatchLog
 from ssmr_mj.scenario import load_scenario, with_overrides
 from ssmr_mj.scenario.load import builtin_names
 
-pytestmark = pytest.mark.skipif(not native.available(), reason=str(native.unavailable_reason()))
+# native ticks need MuJoCo's libmujoco.so (Linux); there they must be available (tested below)
+pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="libmujoco.so is Linux's")
+
+
+def test_native_ticks_are_available_here() -> None:
+    assert native.available(), native.unavailable_reason()
 
 
 class _OnTick:
@@ -48,8 +54,8 @@ class _OnTick:
             self.act(loop)
 
 
-def _run(sc, native_ticks: bool, observers=(), **build) -> tuple[ClosedLoop, BatchLog]:  # type: ignore[no-untyped-def]
-    bp = build_batch([sc], **build)
+def _run(sc, native_ticks: bool, observers=()) -> tuple[ClosedLoop, BatchLog]:  # type: ignore[no-untyped-def]
+    bp = build_batch([sc])
     log = BatchLog(bp.n, bp.n_samples, len(bp.bodies))
     loop = ClosedLoop(bp, log, observers=observers, native=native_ticks)
     loop.reset()
