@@ -46,7 +46,7 @@ from .kernels import (
     _split_torques,
 )
 from .layout import contact_sensors, raw_batch_step, state_layout
-from .native import LAYER_KINDS, LayerArrays, NativeTick, PlantArrays, layer_arrays
+from .native import LAYER_KINDS, LayerArrays, NativeTick, PlantArrays, data_offsets, layer_arrays
 from .native import available as native_available
 
 
@@ -147,6 +147,7 @@ class MujocoBatchPlant:
         self._active = self._all.copy()
         self._stepped = self._all.copy()
         self._ids: np.ndarray | None = None
+        self._offsets: tuple[int, int, int] | None = None  # mjData's fields (bind_native)
         self._n_stepped = n_
         # the per-step kernel bound to its arguments: fixed arrays, updated in place
         self._after_step = bind_kernel(
@@ -327,6 +328,9 @@ class MujocoBatchPlant:
             moving: (1,) bool, the robots the loop drives (the layer's and the split's mask).
             sat_steps: (1,) int64, the loop's count of saturated steps.
             estimate: (records, gyro column) of the friction estimate's measurement, or None.
+
+        Raises:
+            SimulationError: mjData's fields were not found (``native.data_offsets``).
         """
         kind = LAYER_KINDS.get(layer_kernel)  # type: ignore[call-overload]
         if self.n != 1 or kind is None or not native_available():
@@ -336,10 +340,12 @@ class MujocoBatchPlant:
             return None
         if active is not moving:
             return None
+        if self._offsets is None:  # once per plant (a few ms: two MjData read word by word)
+            self._offsets = data_offsets(self.model)
         plant = PlantArrays(
             model=self.model, state=self._state, stepped=self._stepped, lay=self._lay,
             f=self._f, w=self._w, status=self.status, wheel_speed=self.wheel_speed,
-            nw=self._warning.shape[1], side_limit=self._side_limit,
+            nw=self._warning.shape[1], side_limit=self._side_limit, offsets=self._offsets,
         )  # fmt: skip
         layer = LayerArrays(kind, eta, cmd, cross, float(dt), moving, tau, sat, rows, sat_steps)
         return NativeTick.build(plant, layer, estimate)

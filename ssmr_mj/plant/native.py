@@ -72,6 +72,7 @@ class PlantArrays(NamedTuple):
     wheel_speed: np.ndarray  # (1, 4) float64, a view of f
     nw: int  # MuJoCo's warning kinds
     side_limit: float  # [N m]: each side's two motors, 2 tau_max
+    offsets: tuple[int, int, int]  # mjData's fields for this model (``data_offsets``)
 
 
 class LayerArrays(NamedTuple):
@@ -115,13 +116,9 @@ class NativeTick:
         cls, plant: PlantArrays, layer: LayerArrays, estimate: tuple[np.ndarray, int] | None
     ) -> NativeTick | None:
         """The context of a run (None where an array is not C-contiguous, or a gyro column is
-        out of range); ``estimate``: (records, gyro column) of the friction estimate, or None.
-
-        Raises:
-            SimulationError: mjData's fields were not found (``data_offsets``).
-        """
+        out of range); ``estimate``: (records, gyro column) of the friction estimate, or None."""
         m = plant.model
-        xmat_w, sens_w, warn_b = data_offsets(m)
+        xmat_w, sens_w, warn_b = plant.offsets
         scratch = np.zeros_like(plant.state)
         floats = np.array([layer.dt, plant.side_limit, 0.0])
         fields: dict[int, object] = {
