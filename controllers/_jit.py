@@ -234,6 +234,19 @@ def _check_settings(opts: dict) -> None:
         )
 
 
+@contextlib.contextmanager
+def _project_cache(cached: bool) -> Iterator[None]:
+    """numba's cache folder set to the project's (``_CACHE``) while a kernel is made, where it
+    is cached: numba's cache locator reads ``numba.config.CACHE_DIR`` then, and only then."""
+    saved = numba.config.CACHE_DIR
+    if _CACHE is not None and cached:
+        numba.config.CACHE_DIR = str(_CACHE)
+    try:
+        yield
+    finally:
+        numba.config.CACHE_DIR = saved
+
+
 def kernel(fn=None, **options):
     """``numba.njit`` with cache, nogil, IEEE math and numpy's error model; as ``@kernel`` or
     ``@kernel(inline="always")``. The cache is the project's folder (:func:`cache_dir`), given to
@@ -246,13 +259,8 @@ def kernel(fn=None, **options):
     _check_settings(opts)
 
     def make(f):
-        saved = numba.config.CACHE_DIR
-        if _CACHE is not None and opts["cache"]:
-            numba.config.CACHE_DIR = str(_CACHE)  # read by numba's cache locator, here only
-        try:
+        with _project_cache(opts["cache"]):
             d = numba.njit(**opts)(f)
-        finally:
-            numba.config.CACHE_DIR = saved
         KERNELS.append(d)
         return d
 
@@ -267,13 +275,8 @@ def native_callback(signature):
     _check_settings(opts)
 
     def make(f):
-        saved = numba.config.CACHE_DIR
-        if _CACHE is not None:
-            numba.config.CACHE_DIR = str(_CACHE)
-        try:
+        with _project_cache(True):
             return numba.cfunc(signature, **opts)(f)
-        finally:
-            numba.config.CACHE_DIR = saved
 
     return make
 

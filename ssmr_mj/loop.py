@@ -214,7 +214,6 @@ class ClosedLoop:
         self._ref_failures = hasattr(parts.reference, "failures")
         self._layer_failures = parts.layer is not None and hasattr(parts.layer, "failures")
         self._native: Any = None  # the plant's native tick (reset), or None: step by step
-        self._native_k = -1  # the tick length it runs (k_ctrl), -1: none
 
     # ------------------------------------------------------------------ lifecycle
     def reset(self) -> None:
@@ -268,7 +267,7 @@ class ClosedLoop:
         layer (``kernel_call``), no observer's ``on_physics_step`` and samples at tick starts
         only. The same bits as step by step; the ticks it cannot take go step by step."""
         p, st = self.p, self.state
-        self._native, self._native_k = None, -1
+        self._native = None
         bind = getattr(p.plant, "bind_native", None)
         call = getattr(p.layer, "kernel_call", None)
         if not self.native or bind is None or call is None or self._on_step:
@@ -280,8 +279,6 @@ class ClosedLoop:
             p.plant.eta, ws, st.eta_d, st.cross, self.dt, self._moving, self._tau_side, self._sat
         )
         self._native = bind(fn, args, self._moving, st.sat_steps, p.friction.measurement())
-        if self._native is not None:
-            self._native_k = p.k_ctrl
 
     def _bind_shape(self, ref_q: np.ndarray) -> None:
         """Bind ``ssmr_mj.command.shape_commands`` to this run's arrays (its records, the law's
@@ -496,7 +493,7 @@ class ClosedLoop:
         torque, plant, on_step = self._torque, p.plant, self._on_step
         k_end = min(k0 + p.k_ctrl, n_steps + 1)
         # the tick in one native call: a whole tick that ends before the run's last step
-        native = k_end - k0 == self._native_k and k_end <= n_steps
+        native = self._native is not None and k_end - k0 == p.k_ctrl and k_end <= n_steps
         for k in range(k0, k_end):
             logged = k % k_log == 0
             if logged and k != k0:

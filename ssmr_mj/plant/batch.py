@@ -366,14 +366,14 @@ class MujocoBatchPlant:
             self._select(active)
         if self._n_stepped == 0:
             return None
-        row = self._state
-        native.state[...] = row  # the failing step's row, if one fails before a callback
         ran = native.run(self._raw_step, nstep, _VEL)
         if ran is None:
             return None
         nerr, failed, calls = ran
+        row = self._state
         if nerr:  # MuJoCo raised: the row it kept is the call's first; the failing step's is
-            row[...] = native.state
+            if calls > 1 or failed:  # the scratch row, read in this call (else: the kept one)
+                row[...] = native.state
             if not failed:
                 self._stepped[0] = False
                 self.status[0] = MJ_ERROR
